@@ -2,160 +2,25 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
-
 import numpy as np
 from numpy.typing import ArrayLike
 
-from heartspline._typing import FloatArray
-from heartspline.errors import FitError, InputError
-from heartspline.fitting._threads import single_threaded_blas
-from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
-from heartspline.fitting.lsq import fit_grid, fit_scattered
-from heartspline.fitting.parametrize import MeridianParametrization, meridian_parametrization
+from heartspline.errors import InputError
+from heartspline.fitting.bias import debias_radius
+from heartspline.fitting.paper import fit_paper, interpolate_grid
+from heartspline.fitting.prepare import (
+    DEFAULT_SMOOTHING,
+    Prepared,
+    fit_prepared,
+    knots_for,
+    prepare,
+)
+from heartspline.fitting.refine import refine
 from heartspline.geometry.contours import ContourStack
-from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
-from heartspline.spline.knots import clamped_uniform, n_basis, periodic_uniform
 
 __all__ = ["DEFAULT_SMOOTHING", "Prepared", "fit", "fit_points", "fit_prepared", "prepare"]
-
-DEFAULT_SMOOTHING = 1e-6
-"""Default second-difference weight for scattered data: small enough not to bias a
-well-sampled surface (well under 0.01 mm on the phantoms), large enough to fill the
-gap between the lowest slice and the apex pole."""
-
-
-@dataclass(frozen=True)
-class Prepared:
-    """Data made ready for fitting: local points, parameters and channel values."""
-
-    kind: str
-    closed: bool
-    frame: AxisFrame
-    param: MeridianParametrization
-    u: FloatArray
-    v: FloatArray
-    values: FloatArray
-    pole: tuple[Any, ...]
-    n_points: int
-
-
-def _check_points(points: ArrayLike) -> FloatArray:
-    p = np.asarray(points, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise InputError(f"points must be an (N, 3) array of world mm; got shape {p.shape}")
-    if len(p) == 0:
-        raise InputError("no points were given; a surface needs data")
-    if not np.isfinite(p).all():
-        bad = ~np.all(np.isfinite(p), axis=1)
-        raise InputError(f"{int(bad.sum())} points contain NaN or inf (first at index "
-                         f"{int(np.flatnonzero(bad)[0])}); remove them first")
-    mean = p.mean(axis=0)
-    cov = p.T @ p / len(p) - np.outer(mean, mean)  # no (N, 3) centred copy
-    spread = np.sqrt(np.abs(np.linalg.eigvalsh(cov)))[::-1]
-    if spread[1] <= 1e-7 * max(spread[0], 1e-300):
-        raise InputError("the points are collinear (or all coincide): they span no surface")
-    return p
-
-
-def default_frame(points: FloatArray) -> AxisFrame:
-    """Axis along world z through the points' centroid (the paper's set-up)."""
-    c = points.mean(axis=0)
-    return AxisFrame(origin=np.array([c[0], c[1], points[:, 2].min()]),
-                     axis=np.array([0.0, 0.0, 1.0]))
-
-
-def prepare(points: ArrayLike, model: str = "cylindrical", *, frame: AxisFrame | None = None,
-            closed: bool = True, z_apex: float | None = None,
-            z_base: float | None = None) -> Prepared:
-    """Transform, parametrise and split points into the channels ``model`` splines.
-
-    Parameters
-    ----------
-    points : array_like, shape (N, 3)
-        World mm.
-    model : str
-        ``"cartesian"``, ``"cylindrical"`` or ``"radial"``.
-    frame : AxisFrame, optional
-        Long axis; default: world z through the centroid.
-    closed : bool
-        Closed model (periodic in u, apex pole) or the paper's open surface.
-    z_apex, z_base : float, optional
-        Known heights of the apex tip and of the base plane in the frame, mm.
-    """
-    if model not in MODEL_KINDS:
-        raise InputError(f"unknown model {model!r}; expected one of {MODEL_KINDS}")
-    p = _check_points(points)
-    frame = frame or default_frame(p)
-    local = frame.to_local(p)
-    rtz = to_cylindrical(local)
-    param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
-                                     z_base=z_base if closed else None)
-    u, v, values, pole = data_channels(model, local, rtz, param, closed)
-    return Prepared(model, closed, frame, param, u, v, values, pole, len(p))
-
-
-def _knots(n_ctrl: tuple[int, int], degree: tuple[int, int], closed: bool
-           ) -> tuple[FloatArray, FloatArray]:
-    nu, nv = n_ctrl
-    p, q = degree
-    if nv < q + 1 or nu < p + 1:
-        raise InputError(f"a degree ({p}, {q}) net needs at least ({p + 1}, {q + 1}) control "
-                         f"points; got n_ctrl={n_ctrl}. Raise n_ctrl or lower the degree.")
-    ku = periodic_uniform(nu, p) if closed else clamped_uniform(nu, p)
-    return ku, clamped_uniform(nv, q)
-
-
-def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
-                 degree: tuple[int, int], smoothing: float,
-                 grid_shape: tuple[int, int] | None = None,
-                 info: dict[str, Any] | None = None) -> ModelBase:
-    """Least-squares fit of prepared data with the given knots.
-
-    ``grid_shape = (n, m)`` declares that the data are an n x m grid (angle-major) with
-    one u per angle and one v per slice; it is then solved separably
-    (:func:`~heartspline.fitting.lsq.fit_grid`, smoothing along v only).
-    """
-    deg = (int(degree[0]), int(degree[1]))
-    n_unknown = n_basis(knots_u, deg[0], prep.closed) * n_basis(knots_v, deg[1])
-    if prep.n_points < n_unknown and smoothing == 0:
-        raise FitError(f"{prep.n_points} points cannot determine {n_unknown} control points "
-                       "per coordinate; use fewer control points or smoothing > 0")
-    with single_threaded_blas():
-        net = _solve(prep, knots_u, knots_v, deg, smoothing, grid_shape)
-    meta = {"method": "lsq", "smoothing": smoothing, "n_points": prep.n_points,
-            "degree": list(deg), "n_ctrl": list(net.shape[:2]), **(info or {})}
-    return assemble_model(prep.kind, net, knots_u, knots_v, deg, prep.closed, prep.frame,
-                          prep.param, meta)
-
-
-def _solve(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray, deg: tuple[int, int],
-           smoothing: float, grid_shape: tuple[int, int] | None) -> FloatArray:
-    """The control net: separable on a full grid, else by normal equations."""
-    net = None
-    if grid_shape is not None:
-        n, m = grid_shape
-        ug = prep.u.reshape(n, m)
-        vg = prep.v.reshape(n, m)
-        spread_u = np.abs(np.angle(np.exp(2j * np.pi * (ug - ug[:, :1])))).max() / (2 * np.pi)
-        if spread_u < 0.25 / n and np.ptp(vg, axis=0).max() < 1e-9:
-            u_axis = np.mod(ug[:, 0], 1.0) if prep.closed else ug[:, 0]
-            try:
-                net = fit_grid(u_axis, vg[0], prep.values.reshape(n, m, -1), knots_u,
-                               knots_v, deg, prep.closed, prep.pole, smoothing)
-            except FitError:
-                # e.g. fewer slices than control rows, or no data next to the
-                # pole without smoothing: the general solver, penalised in u and v, copes
-                net = None
-                smoothing = smoothing or DEFAULT_SMOOTHING
-    if net is None:
-        u = np.mod(prep.u, 1.0) if prep.closed else prep.u
-        net = fit_scattered(u, prep.v, prep.values, knots_u, knots_v, deg, prep.closed,
-                            prep.pole, smoothing)
-    return net
 
 
 def fit_points(points: ArrayLike, model: str = "cylindrical", degree: tuple[int, int] = (3, 3),
@@ -203,16 +68,12 @@ def fit_points(points: ArrayLike, model: str = "cylindrical", degree: tuple[int,
     """
     prep = prepare(points, model, frame=frame, closed=closed, z_apex=z_apex, z_base=z_base)
     lam = DEFAULT_SMOOTHING if smoothing is None else float(smoothing)
-    ku, kv = _knots(n_ctrl, degree, closed)
+    ku, kv = knots_for(n_ctrl, degree, closed)
     fitted = fit_prepared(prep, ku, kv, degree, lam)
     if target_rms_mm is not None:
-        from heartspline.fitting.refine import refine
-
         fitted = refine(prep, np.asarray(points, float), fitted, target_rms_mm,
                         max_ctrl or 4 * n_ctrl[0] * n_ctrl[1], lam)
     if debias:
-        from heartspline.fitting.bias import debias_radius
-
         fitted = debias_radius(fitted, prep)
     return fitted
 
@@ -245,8 +106,6 @@ def fit(stack: ContourStack, model: str = "cylindrical", degree: tuple[int, int]
         if stack.grid is None:
             raise InputError(f"method={method!r} needs a gridded stack (the paper's n x m "
                              "matrix); extract with n_angles/n_slices, or use method='lsq'")
-        from heartspline.fitting.paper import fit_paper, interpolate_grid
-
         if method == "paper":
             return fit_paper(stack.grid, model, degree, frame=stack.frame)
         return interpolate_grid(stack.grid, model, degree, frame=stack.frame, closed=closed)
@@ -260,7 +119,7 @@ def fit(stack: ContourStack, model: str = "cylindrical", degree: tuple[int, int]
                           debias=debias, **ends)
     grid = stack.grid
     prep = prepare(grid.reshape(-1, 3), model, frame=stack.frame, closed=closed, **ends)
-    ku, kv = _knots(n_ctrl, degree, closed)
+    ku, kv = knots_for(n_ctrl, degree, closed)
     lam = DEFAULT_SMOOTHING if smoothing is None else float(smoothing)
     return fit_prepared(prep, ku, kv, degree, lam, grid_shape=grid.shape[:2],
                         info={"label": stack.label})

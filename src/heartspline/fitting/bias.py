@@ -22,19 +22,20 @@ import dataclasses
 import numpy as np
 
 from heartspline.errors import InputError
+from heartspline.fitting.prepare import Prepared
 from heartspline.models import CylindricalModel, ModelBase, RadialModel
 
 __all__ = ["debias_radius"]
 
 
-def debias_radius(model: ModelBase, prep: object) -> ModelBase:
+def debias_radius(model: ModelBase, prep: Prepared) -> ModelBase:
     """Return ``model`` with the noise bias of its radius removed.
 
     Parameters
     ----------
     model : CylindricalModel or RadialModel
         A fit to the prepared data ``prep``.
-    prep : heartspline.fitting.api.Prepared
+    prep : heartspline.fitting.prepare.Prepared
         The data it was fitted to.
 
     Returns
@@ -42,9 +43,6 @@ def debias_radius(model: ModelBase, prep: object) -> ModelBase:
     ModelBase
         ``info["debias"]`` holds the estimated noise sigma (mm) and the mean shift (mm).
     """
-    from heartspline.fitting.api import Prepared
-
-    assert isinstance(prep, Prepared)
     if not isinstance(model, CylindricalModel | RadialModel):
         raise InputError("debias applies to radial channels: cylindrical and radial models; "
                          "a Cartesian fit has no first-order radial bias")

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 
 from heartspline._typing import FloatArray
+from heartspline.fitting.prepare import Prepared, fit_prepared
 from heartspline.fitting.residuals import distance
 from heartspline.models import ModelBase
 from heartspline.spline._refine import periodic_breaks
@@ -22,7 +23,7 @@ def _span_energy(x: FloatArray, breaks: FloatArray, d2: FloatArray) -> FloatArra
     return np.asarray(np.bincount(span, weights=d2, minlength=len(breaks) - 1), dtype=float)
 
 
-def refine(prep: object, points: FloatArray, model: ModelBase, target_rms_mm: float,
+def refine(prep: Prepared, points: FloatArray, model: ModelBase, target_rms_mm: float,
            max_ctrl: int, smoothing: float, seed: int = 0) -> ModelBase:
     """Refit with more knots where the fit is worst, until ``rms <= target_rms_mm``.
 
@@ -33,7 +34,7 @@ def refine(prep: object, points: FloatArray, model: ModelBase, target_rms_mm: fl
 
     Parameters
     ----------
-    prep : heartspline.fitting.api.Prepared
+    prep : heartspline.fitting.prepare.Prepared
         The prepared data the model was fitted to.
     points : ndarray, shape (N, 3)
         The same points, world mm.
@@ -54,9 +55,6 @@ def refine(prep: object, points: FloatArray, model: ModelBase, target_rms_mm: fl
         The refined fit; ``info["refinement"]`` lists (n_ctrl, rms_mm) per step and
         ``info["target_met"]`` whether the target was reached.
     """
-    from heartspline.fitting.api import Prepared, fit_prepared
-
-    assert isinstance(prep, Prepared)
     rng = np.random.default_rng(seed)
     idx = np.arange(len(points))
     if len(idx) > _SAMPLE:
