@@ -1,4 +1,4 @@
-"""Exact point-to-surface distance for an :class:`AnalyticSurface` (vectorised Newton).
+"""Exact point-to-surface distance for a :class:`StarSurface` (vectorised Newton).
 
 For each query point q (local frame) the squared distance
 ``F(theta, tau) = |S(theta, tau) - q|^2 / 2`` to the lateral surface
@@ -24,8 +24,6 @@ comparison with dense brute-force sampling).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
@@ -33,21 +31,19 @@ from scipy.spatial import cKDTree
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError
 from heartspline.geometry import theta_of
-
-if TYPE_CHECKING:
-    from heartspline.phantom.shapes import AnalyticSurface
+from heartspline.phantom.surface import StarSurface
 
 __all__ = ["closest_points"]
 
 TWO_PI = 2.0 * np.pi
 
 
-def _surface_local(surface: AnalyticSurface, th: FloatArray, ta: FloatArray) -> FloatArray:
+def _surface_local(surface: StarSurface, th: FloatArray, ta: FloatArray) -> FloatArray:
     ev = surface._eval(th, ta, order=0)
     return np.stack([ev.r * np.cos(th), ev.r * np.sin(th), ev.z], axis=-1)
 
 
-def _newton(surface: AnalyticSurface, q: FloatArray, th: FloatArray, ta: FloatArray,
+def _newton(surface: StarSurface, q: FloatArray, th: FloatArray, ta: FloatArray,
             max_iter: int = 60) -> tuple[FloatArray, FloatArray]:
     active: IntArray = np.arange(len(q))
     for _ in range(max_iter):
@@ -103,13 +99,14 @@ def _newton(surface: AnalyticSurface, q: FloatArray, th: FloatArray, ta: FloatAr
     return th, ta
 
 
-def closest_points(surface: AnalyticSurface,
+def closest_points(surface: StarSurface,
                    points: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Unsigned distance from world points to the closed surface and the nearest points.
 
     Parameters
     ----------
-    surface : AnalyticSurface
+    surface : StarSurface
+        The surface; every :class:`~heartspline.phantom.AnalyticSurface` is one.
     points : array_like, shape (..., 3)
         World mm.
 

@@ -1,6 +1,6 @@
-r"""Volume and surface area of an :class:`AnalyticSurface` by panel Gauss-Legendre quadrature.
+r"""Volume and surface area of a :class:`StarSurface` by panel Gauss-Legendre quadrature.
 
-In the smooth parameters (theta, tau) of :mod:`heartspline.phantom.shapes`
+In the smooth parameters (theta, tau) of :mod:`heartspline.phantom.surface`
 (``z = z_apex + H s(tau)``, ``s = tau^2`` or ``sin^2(pi tau / 2)``):
 
 .. math::
@@ -21,15 +21,11 @@ refinement n -> 2 n for the heart); :func:`surface_measures` reports the refinem
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from heartspline._typing import FloatArray
 from heartspline.errors import InputError
-
-if TYPE_CHECKING:
-    from heartspline.phantom.shapes import AnalyticSurface
+from heartspline.phantom.surface import StarSurface
 
 __all__ = ["surface_measures"]
 
@@ -45,7 +41,7 @@ def _panel_rule(breaks: FloatArray, n: int) -> tuple[FloatArray, FloatArray]:
     return nodes.ravel(), weights.ravel()
 
 
-def _breaks(surface: AnalyticSurface) -> tuple[FloatArray, FloatArray]:
+def _breaks(surface: StarSurface) -> tuple[FloatArray, FloatArray]:
     th = [0.0, TWO_PI]
     su: list[float] = [0.0, 1.0]
     for b in surface.bumps:
@@ -61,7 +57,7 @@ def _breaks(surface: AnalyticSurface) -> tuple[FloatArray, FloatArray]:
     return tb[np.diff(tb, prepend=-1.0) > 1e-14], ub[np.diff(ub, prepend=-1.0) > 1e-14]
 
 
-def _integrals(surface: AnalyticSurface, n: int) -> tuple[float, float, float]:
+def _integrals(surface: StarSurface, n: int) -> tuple[float, float, float]:
     """(volume mm^3, lateral area mm^2, cap area mm^2) with n nodes per panel and axis."""
     tb, ub = _breaks(surface)
     th, wt = _panel_rule(tb, n)
@@ -82,12 +78,13 @@ def _integrals(surface: AnalyticSurface, n: int) -> tuple[float, float, float]:
     return vol, lat, cap
 
 
-def surface_measures(surface: AnalyticSurface, n_nodes: int = 48) -> dict[str, float]:
+def surface_measures(surface: StarSurface, n_nodes: int = 48) -> dict[str, float]:
     """Volume and areas of an analytic surface, with a refinement error estimate.
 
     Parameters
     ----------
-    surface : AnalyticSurface
+    surface : StarSurface
+        The surface; every :class:`~heartspline.phantom.AnalyticSurface` is one.
     n_nodes : int, optional
         Gauss-Legendre nodes per panel and direction (>= 4).
 
