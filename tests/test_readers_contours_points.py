@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from heartspline.errors import InputError
 from heartspline.geometry import ContourStack
 from heartspline.imaging.readers import read_labelmap
 from heartspline.imaging.volume import Volume
@@ -84,12 +85,14 @@ def test_label_map_presets_and_mapping_string(tmp_path):
     acdc = read(path, labels="acdc")
     assert acdc.labels == {"rv": 1, "myo": 2, "endo": 3}
     assert int(acdc.mask("endo").sum()) == 1 and int(acdc.mask("myo").sum()) == 8
-    ukbb = read_labelmap(path, "ukbb")
-    assert int(ukbb.mask("rv").sum()) == 1 and int(ukbb.mask("endo").sum()) == 1
+    # label 3 lies inside label 2: the UK Biobank preset (endo=1) contradicts the anatomy
+    with pytest.raises(InputError, match=r"preset 'ukbb' says endo=1.*matches is labels='acdc'"):
+        read_labelmap(path, "ukbb")
     custom = read_labelmap(Volume(data.astype(float)), "cavity=3, wall=2")
     assert custom.labels == {"cavity": 3, "wall": 2} and custom.data.dtype.kind == "i"
-    plain = read(path)                            # without labels= it is just an image
-    assert plain.labels is None and plain.meta["reader"] == "nifti"
+    plain = read(path)              # without labels= the anatomy names them (1 is unplaced)
+    assert plain.labels == {"endo": 3, "myo": 2}
+    assert plain.meta["label_identification"]["from"] == "anatomy"
     write_dicom_series(Volume(data), tmp_path / "segdcm", rescale=False)
     from_dicom = read(tmp_path / "segdcm", labels="endo=3,myo=2")
     assert from_dicom.labels == {"endo": 3, "myo": 2}

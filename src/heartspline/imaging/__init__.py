@@ -4,6 +4,11 @@ from heartspline.imaging.volume import Volume
 
 __all__ = ["Volume"]
 
-from heartspline.imaging.extract import extract, extract_labels
+from heartspline.imaging.extract import extract
+from heartspline.imaging.labels import (
+    extract_label_structures,
+    extract_labels,
+    identify_labels,
+)
 
-__all__ += ["extract", "extract_labels"]
+__all__ += ["extract", "extract_label_structures", "extract_labels", "identify_labels"]

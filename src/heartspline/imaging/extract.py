@@ -38,6 +38,7 @@ from heartspline.imaging.edges import (
     sample_rays,
 )
 from heartspline.imaging.extent import align_to_base, apex_vertex, axial_extent
+from heartspline.imaging.labels import label_fraction
 from heartspline.imaging.noise import fill_from_neighbours, find_noise
 from heartspline.imaging.reformat import reformat
 from heartspline.imaging.roi import bounding_box, crop, crop_to_box, select_component
@@ -51,7 +52,7 @@ from heartspline.imaging.threshold import (
 )
 from heartspline.imaging.volume import Volume
 
-__all__ = ["extract", "extract_labels", "extract_pair"]
+__all__ = ["extract", "extract_label_rays", "extract_pair"]
 
 AxisSpec = Literal["auto", "z"] | AxisFrame | tuple[ArrayLike, ArrayLike]
 _COARSE_VOXELS = 4_000_000
@@ -417,43 +418,19 @@ remove_noise, margin_mm
     return out["endo"], out["epi"]
 
 
-def _label_fraction(volume: Volume, target: Target,
-                    labels: list[str] | list[int] | None) -> np.ndarray:
-    """Return the structure of ``target`` as a fraction in [0, 1] on the label map's grid."""
-    data = np.asarray(volume.data)
-    if labels is not None:
-        values = [volume.labels[v] if isinstance(v, str) and volume.labels else v
-                  for v in labels]
-        if any(isinstance(v, str) for v in values):
-            raise InputError(f"label names {labels} need a label map with names; this one "
-                             "has none: pass label values (ints) instead")
-        return np.isin(data, values).astype(np.float32)
-    if volume.labels:
-        names = {"endo": ["endo"], "epi": ["endo", "myo"],
-                 "outer": sorted(volume.labels)}[target]
-        missing = [v for v in names if v not in volume.labels]
-        if missing:
-            raise InputError(f"target {target!r} needs labels {names} but the map has "
-                             f"{sorted(volume.labels)}; pass labels=[...] explicitly")
-        return np.isin(data, [volume.labels[v] for v in names]).astype(np.float32)
-    if np.issubdtype(data.dtype, np.floating) and data.min() >= 0 and data.max() <= 1:
-        return data.astype(np.float32)                              # a partial-volume mask
-    if target == "outer":
-        return (data > 0).astype(np.float32)
-    raise InputError(f"target {target!r} needs named labels (volume.labels is None) or "
-                     "labels=[values]; or give a fractional mask in [0, 1]")
+def extract_label_rays(label_volume: Volume, target: Target = "endo", *,
+                       labels: list[str] | list[int] | None = None, n_angles: int = 25,
+                       n_slices: int | None = None, axis: AxisSpec = "auto",
+                       slice_step_mm: float | None = None,
+                       end_margin_mm: float | None = None,
+                       crossing: Literal["first", "last"] = "first",
+                       remove_noise: bool = True, noise_k: float = 4.0,
+                       noise_min_mm: float = 1.0, noise_size: int = 3) -> ContourStack:
+    """Surface points of a label map or a partial-volume mask on rays from a long axis.
 
-
-def extract_labels(label_volume: Volume, target: Target = "endo", *,
-                   labels: list[str] | list[int] | None = None, n_angles: int = 25,
-                   n_slices: int | None = None, axis: AxisSpec = "auto",
-                   slice_step_mm: float | None = None, end_margin_mm: float | None = None,
-                   crossing: Literal["first", "last"] = "first", remove_noise: bool = True,
-                   noise_k: float = 4.0, noise_min_mm: float = 1.0,
-                   noise_size: int = 3) -> ContourStack:
-    """Surface points straight from a label map or a partial-volume mask.
-
-    The structure is the mask of ``target`` (named labels: ``"endo"`` -> ``endo``,
+    The ray method, for dense (near-isotropic) maps; a map with one thick axis is
+    contoured per native slice instead (:func:`heartspline.imaging.labels.extract_labels`
+    picks). The structure is the mask of ``target`` (named labels: ``"endo"`` -> ``endo``,
     ``"epi"`` -> ``endo`` + ``myo``, ``"outer"`` -> every label; or ``labels=``; or the
     data itself when it is a fraction in [0, 1]). The rays sample the mask linearly and
     the edge is its 0.5 crossing, to sub-voxel precision by linear interpolation.
@@ -479,7 +456,7 @@ def extract_labels(label_volume: Volume, target: Target = "endo", *,
     """
     _check_3d(label_volume)
     _check_target(target)
-    frac = _label_fraction(label_volume, target, labels)
+    frac = label_fraction(label_volume, target, labels)
     box = bounding_box(frac >= 0.5, margin_vox=2)
     vol = crop_to_box(Volume(frac, label_volume.affine, meta=label_volume.meta), box)
     mask = np.asarray(vol.data >= 0.5)
@@ -503,7 +480,7 @@ def extract_labels(label_volume: Volume, target: Target = "endo", *,
     meta = {"source": label_volume.meta.get("source"), "target": target,
             "from_labels": True, "labels": labels, "n_angles": n_angles, "n_slices": n_slices,
             "axis": axis if isinstance(axis, str) else "given", "slice_step_mm": step,
-            "native": native, "end_margin_mm": em, "crossing": crossing,
+            "native": native, "end_margin_mm": em, "crossing": crossing, "method": "rays",
             "roi": {"crop_vox": vol.meta["roi_vox"]}, "base_plane": base_info,
             "extent": axial_extent(fraction, frame.to_local(pts), frame,
                                    window_mm=2.0 * max(vol.spacing), polarity="falling")}

@@ -29,6 +29,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,7 +38,11 @@ from heartspline.errors import InputError
 from heartspline.imaging.volume import Volume
 from heartspline.models import SurfaceModel
 
-__all__ = ["auto_resolution", "rasterize", "rasterize_mesh", "write_labelmap"]
+if TYPE_CHECKING:
+    from heartspline.io.contours import SunnybrookCase
+
+__all__ = ["auto_resolution", "contours_to_labelmap", "rasterize", "rasterize_mesh",
+           "write_labelmap"]
 
 _CHUNK = 2_000_000  # (triangle, lattice point) candidates handled at once
 _RES_LIMITS = ((32, 4096), (16, 2048))
@@ -254,3 +259,65 @@ def write_labelmap(models: Mapping[int, SurfaceModel] | Sequence[SurfaceModel], 
     named = {name: int(v) for v, name in (names or {}).items()}
     return write_nifti(Volume(labels, like.affine, labels=named or None, meta=meta),
                        Path(path))
+
+
+#: Label values of the conventions :func:`contours_to_labelmap` writes.
+CONVENTIONS: dict[str, dict[str, int]] = {"acdc": {"myo": 2, "endo": 3},
+                                          "ukbb": {"endo": 1, "myo": 2}}
+
+
+def contours_to_labelmap(case: SunnybrookCase, phase: int, convention: str = "acdc"
+                         ) -> Volume:
+    """Expert contours of one phase painted onto their own DICOM grid as a label map.
+
+    A pixel belongs to a contour when its centre lies inside the polygon
+    (:func:`skimage.draw.polygon`, pixel coordinates of the image the contour was drawn
+    on). The cavity is inside the endocardium; the myocardium is inside the epicardium
+    and not in the cavity (only where the phase has epicardial contours: Sunnybrook
+    draws them at end-diastole only).
+
+    Parameters
+    ----------
+    case : SunnybrookCase
+        From :func:`heartspline.io.contours.read_sunnybrook`.
+    phase : int
+        0-based cine phase with endocardial contours (``case.phases("endo")``).
+    convention : {"acdc", "ukbb"}
+        Label values: ACDC myo=2, endo=3; UK Biobank endo=1, myo=2 (no RV is drawn).
+
+    Returns
+    -------
+    Volume
+        uint8 (z, y, x) on the case's grid (its affine, patient LPS mm,
+        ``meta["world_frame"] = "LPS"``), ``labels`` the convention's values of the
+        structures present, ``meta["contour_slices"]`` the slices with contours per kind.
+    """
+    from skimage.draw import polygon
+
+    if convention not in CONVENTIONS:
+        raise InputError(f"convention must be one of {sorted(CONVENTIONS)}; got "
+                         f"{convention!r}")
+    if (phase, "endo") not in case.contours:
+        raise InputError(f"phase {phase} has no endocardial contours; phases with them: "
+                         f"{case.phases('endo')}")
+    values = CONVENTIONS[convention]
+    grid = case.volume.phase(phase)
+    shape = grid.shape
+    fills: dict[str, np.ndarray] = {}
+    slices: dict[str, list[int]] = {}
+    for kind in ("epi", "endo"):
+        inside = np.zeros(shape, dtype=bool)
+        for z, poly in case.contours.get((phase, kind), []):
+            idx = grid.world_to_index(poly)
+            rr, cc = polygon(idx[:, 1], idx[:, 2], shape[1:])
+            inside[z, rr, cc] = True
+            slices.setdefault(kind, []).append(int(z))
+        fills[kind] = inside
+    data = np.zeros(shape, dtype=np.uint8)
+    data[fills["epi"]] = values["myo"]
+    data[fills["endo"]] = values["endo"]
+    present = {k: v for k, v in values.items() if np.any(data == v)}
+    meta = {"source": case.volume.meta.get("source"), "world_frame": "LPS",
+            "phase": int(phase), "convention": convention, "contour_slices": slices,
+            "from": "expert contours, pixel centres inside the polygons"}
+    return Volume(data, grid.affine, labels=present, meta=meta)

@@ -9,6 +9,7 @@ from typing import Any
 
 from heartspline.errors import ReaderError
 from heartspline.imaging.readers import READERS as VOLUME_READERS
+from heartspline.imaging.readers.labelmap import sniff as labelmap_sniff
 from heartspline.io.contours import (
     read_contour_csv,
     read_guidepoints,
@@ -53,13 +54,18 @@ def sniff(path: str | Path, labels: bool = False) -> str | None:
     """Name of the format :func:`read` would use for ``path``, or ``None``.
 
     With ``labels`` true (a label mapping was given) any volume format becomes
-    ``"labelmap"``; otherwise an integer NIfTI is read as a plain image.
+    ``"labelmap"``; without, an unscaled integer NIfTI with few distinct values
+    (:func:`heartspline.imaging.readers.labelmap.sniff`) is a label map whose labels are
+    identified from the anatomy, and any other NIfTI is an image.
     """
     for name, fmt in FORMATS.items():
         if name == "labelmap":
             continue
         if fmt.sniff(path):
-            return "labelmap" if labels and fmt.returns == "Volume" else name
+            if fmt.returns == "Volume" and (labels or (name == "nifti"
+                                                       and labelmap_sniff(path))):
+                return "labelmap"
+            return name
     return None
 
 
@@ -70,7 +76,8 @@ def read(path: str | Path, format: str | None = None, **opts: Any) -> Any:
     ----------
     path : str or Path
         A DICOM folder or file, a NIfTI file, a folder of bitmaps with an index, a label
-        map (with ``labels=``), a Sunnybrook case folder, a biv-me guide-point file, a
+        map (an integer NIfTI of few values, labels found from the anatomy; or any volume
+        with ``labels=``), a Sunnybrook case folder, a biv-me guide-point file, a
         contour CSV (x, y, z with slice and/or label columns) or a point-cloud file (CSV
         with only x, y, z, XYZ, PLY, NPY).
     format : str, optional

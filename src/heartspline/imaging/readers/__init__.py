@@ -50,7 +50,8 @@ READERS: dict[str, VolumeFormat] = {
                           "DICOM file or folder (recursive), one series or a stack of them"),
     "nifti": VolumeFormat(read_nifti, nifti.sniff, "NIfTI-1/2 .nii or .nii.gz, 3-D or 4-D"),
     "labelmap": VolumeFormat(read_labelmap, labelmap.sniff,
-                             "integer label map (NIfTI or any volume) with labels="),
+                             "integer label map: a NIfTI of few integer values, or any "
+                             "volume with labels="),
     "bitmap": VolumeFormat(read_bitmap, bitmap.sniff,
                            "folder of PNG/TIFF/BMP/JPEG slices with index.csv or a file list"),
 }
@@ -59,14 +60,18 @@ READERS: dict[str, VolumeFormat] = {
 def sniff_volume(path: str | Path, labels: bool = False) -> str | None:
     """Name of the first volume format whose sniffer accepts ``path``, or ``None``.
 
-    ``"labelmap"`` is only returned when ``labels`` is true (a mapping was given): an
-    integer NIfTI is otherwise read as a plain image.
+    ``"labelmap"`` when ``labels`` is true (a mapping was given) for any volume format,
+    and for an unscaled integer NIfTI with few distinct values
+    (:func:`~heartspline.imaging.readers.labelmap.sniff`) without one; other integer
+    NIfTI files (CT in HU) are images.
     """
     for name, fmt in READERS.items():
         if name == "labelmap":
             continue
         if fmt.sniff(path):
-            return "labelmap" if labels else name
+            if labels or (name == "nifti" and labelmap.sniff(path)):
+                return "labelmap"
+            return name
     return None
 
 
@@ -94,10 +99,6 @@ def read_volume(path: str | Path, format: str | None = None, **opts: Any) -> Vol
     if format not in READERS:
         raise ReaderError(f"unknown volume format {format!r}; expected one of {list(READERS)}")
     if format == "labelmap":
-        inner = sniff_volume(path)
-        if inner is None:
-            raise ReaderError(f"{path}: not a volume format heartspline knows; a label map "
-                              "must be a NIfTI, DICOM or bitmap volume")
-        labels = opts.pop("labels", "acdc")
-        return read_labelmap(READERS[inner].read(path, **opts), labels=labels)
+        labels = opts.pop("labels", None)  # None: identified from the anatomy
+        return read_labelmap(path, labels=labels, **opts)
     return READERS[format].read(path, **opts)

@@ -9,10 +9,11 @@ from typing import Any
 import numpy as np
 
 from heartspline.errors import InputError, ReaderError
+from heartspline.imaging.labels import MAX_LABEL_VALUES, check_labels, identify_labels
 from heartspline.imaging.readers.nifti import is_integer_nifti
 from heartspline.imaging.volume import Volume
 
-__all__ = ["PRESETS", "parse_labels", "read_labelmap", "sniff"]
+__all__ = ["PRESETS", "few_values", "parse_labels", "read_labelmap", "sniff"]
 
 PRESETS: dict[str, dict[str, int]] = {
     # ACDC challenge: 1 RV cavity, 2 LV myocardium, 3 LV cavity
@@ -22,9 +23,37 @@ PRESETS: dict[str, dict[str, int]] = {
 }
 
 
+def few_values(data: np.ndarray, limit: int = MAX_LABEL_VALUES) -> bool:
+    """Tell whether non-negative integer ``data`` holds at most ``limit`` distinct values.
+
+    A strided sample is checked first, so an intensity image is rejected without a
+    full pass; 0 counts as one of the values.
+    """
+    arr = np.asarray(data)
+    if arr.size == 0 or not np.issubdtype(arr.dtype, np.integer):
+        return False
+    flat = arr.reshape(-1)
+    for sample in (flat[::97], flat):
+        if sample.min() < 0 or len(np.unique(sample)) > limit:
+            return False
+    return True
+
+
 def sniff(path: str | Path) -> bool:
-    """Tell whether ``path`` is a NIfTI file that stores unscaled integers."""
-    return is_integer_nifti(path)
+    """Tell whether ``path`` is a label map: an unscaled integer NIfTI of few values.
+
+    Few: at most :data:`~heartspline.imaging.labels.MAX_LABEL_VALUES` distinct values,
+    0 included, none negative (an integer CT in HU has hundreds). A file that cannot be
+    read is not a label map here; the NIfTI reader then says what is wrong with it.
+    """
+    try:
+        if not is_integer_nifti(path):
+            return False
+        from heartspline.imaging.readers.nifti import read_nifti
+
+        return few_values(read_nifti(path).data)
+    except Exception:  # a damaged file: the NIfTI reader reports it
+        return False
 
 
 def parse_labels(labels: str | Mapping[str, int]) -> dict[str, int]:
@@ -70,57 +99,89 @@ def parse_labels(labels: str | Mapping[str, int]) -> dict[str, int]:
     return out
 
 
-def read_labelmap(source: str | Path | Volume, labels: str | Mapping[str, int] = "acdc",
-                  **opts: Any) -> Volume:
-    """Read a label map and attach its label mapping.
+def read_labelmap(source: str | Path | Volume,
+                  labels: str | Mapping[str, int] | None = None, **opts: Any) -> Volume:
+    """Read a label map and attach its label mapping, found from the anatomy or checked.
 
     Parameters
     ----------
     source : str, Path or Volume
         A file or folder any volume reader accepts (NIfTI, DICOM, bitmaps), or a Volume.
-    labels : str or mapping
+    labels : str or mapping, optional
         Preset (``"acdc"``: rv=1, myo=2, endo=3; ``"ukbb"``: endo=1, myo=2, rv=3), a string
-        ``"endo=3,myo=2"`` or a dict.
+        ``"endo=3,myo=2"`` or a dict. ``None``: identified from the anatomy
+        (:func:`~heartspline.imaging.labels.identify_labels`; one structure ->
+        ``{"outer": v}``). A mapping that the anatomy contradicts is refused
+        (:func:`~heartspline.imaging.labels.check_labels`).
     **opts
         Passed to the volume reader chosen for ``source``.
 
     Returns
     -------
     Volume
-        Integer ``data`` (int16 or wider) with ``labels`` set.
+        Integer ``data`` (int16 or wider) with ``labels`` set;
+        ``meta["label_identification"]``: the mapping, where it came from
+        (``"anatomy"`` or ``"given"``) and the anatomy's evidence.
 
     Raises
     ------
     ReaderError
         Non-integer voxel values, or a label value that no voxel has (a preset keeps
         the structures present, as long as one is).
+    InputError
+        No mapping given and the anatomy cannot tell the labels apart; or a mapping that
+        the anatomy contradicts (the message names the preset that matches).
     """
-    mapping = parse_labels(labels)
+    mapping = None if labels is None else parse_labels(labels)
     if isinstance(source, Volume):
         vol = source
     else:
-        from heartspline.imaging.readers import read_volume
-        vol = read_volume(source, **opts)
+        from heartspline.imaging.readers import READERS
+
+        inner = next((k for k, f in READERS.items() if k != "labelmap" and f.sniff(source)),
+                     None)
+        if inner is None:
+            raise ReaderError(f"{source}: not a volume format heartspline knows; a label map "
+                              "must be a NIfTI, DICOM or bitmap volume")
+        vol = READERS[inner].read(source, **opts)
     data = np.asarray(vol.data)
+    name = vol.meta.get("source", "volume")
     if not np.issubdtype(data.dtype, np.integer):
         if not np.all(np.isfinite(data)) or not np.array_equal(data, np.round(data)):
             frac = int(np.count_nonzero(data != np.round(data)))
-            raise ReaderError(f"{vol.meta.get('source', 'volume')}: a label map needs integer "
+            raise ReaderError(f"{name}: a label map needs integer "
                               f"values; {frac} voxel(s) are not integers (this looks like an "
                               "intensity image; read it with the image reader instead)")
         data = data.astype(np.int32)
-    present = np.unique(data)
-    absent = {k: v for k, v in mapping.items() if v not in present}
-    preset = isinstance(labels, str) and labels.strip().lower() in PRESETS
-    if preset and len(absent) < len(mapping):
-        # A preset names every structure of its convention; an LV-only map in the ACDC
-        # convention simply has no RV. Keep the structures that are there.
-        mapping = {k: v for k, v in mapping.items() if k not in absent}
-        absent = {}
-    if absent:
-        raise ReaderError(f"{vol.meta.get('source', 'volume')}: label(s) {absent} do not occur "
-                          f"in the data, which holds the values {present.tolist()[:20]}; check "
-                          "the mapping or the preset")
-    meta = {**vol.meta, "label_map": True}
+    as_int = Volume(data=data, affine=vol.affine, trigger_times_ms=vol.trigger_times_ms,
+                    meta=vol.meta)
+    if mapping is None:
+        try:
+            found = identify_labels(as_int)
+        except InputError as exc:
+            raise InputError(f"{name}: {exc}") from None
+        mapping = found.mapping
+        ident: dict[str, Any] = {"mapping": dict(mapping), "from": "anatomy", **found.report}
+    else:
+        present = np.unique(data)
+        absent = {k: v for k, v in mapping.items() if v not in present}
+        preset = isinstance(labels, str) and labels.strip().lower() in PRESETS
+        if preset and len(absent) < len(mapping):
+            # A preset names every structure of its convention; an LV-only map in the ACDC
+            # convention simply has no RV. Keep the structures that are there.
+            mapping = {k: v for k, v in mapping.items() if k not in absent}
+            absent = {}
+        if absent:
+            raise ReaderError(f"{name}: label(s) {absent} do not occur "
+                              f"in the data, which holds the values {present.tolist()[:20]}; "
+                              "check the mapping or the preset")
+        given = (f"the preset {labels.strip().lower()!r}" if preset and isinstance(labels, str)
+                 else f"the mapping {mapping}")
+        try:
+            report = check_labels(as_int, mapping, given)
+        except InputError as exc:
+            raise InputError(f"{name}: {exc}") from None
+        ident = {"mapping": dict(mapping), "from": "given", **report}
+    meta = {**vol.meta, "label_map": True, "label_identification": ident}
     return Volume(data=data, affine=vol.affine, labels=mapping,
                   trigger_times_ms=vol.trigger_times_ms, meta=meta)
