@@ -36,12 +36,13 @@ from typing import Any
 import numpy as np
 
 import heartspline as hs
-from heartspline.analysis.compare import compare_all, compare_ef
+from heartspline.analysis.compare import compare_ef
 from heartspline.analysis.regional import aha_segment
 from heartspline.analysis.regional_models import regional_analysis
 from heartspline.geometry import theta_of
 from heartspline.phantom import Phantom, artificial_heart, lv_phantom
 from heartspline.phantom.render import add_noise
+from heartspline.study.compare import compare_all
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "accuracy.md"

@@ -10,9 +10,10 @@ from typing import Any
 
 import pytest
 
-from heartspline.analysis.compare import compare_all, compare_ef
+from heartspline.analysis.compare import compare_ef
 from heartspline.errors import InputError
 from heartspline.phantom import artificial_heart, lv_phantom
+from heartspline.study.compare import compare_all
 
 
 def _get(rows: list[dict[str, Any]], surface: str, quantity: str, method: str) -> dict:

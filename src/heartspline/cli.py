@@ -1,6 +1,7 @@
-"""The ``heartspline`` command: parses, calls the pipeline, prints, sets exit codes.
+"""The ``heartspline`` command: parses, calls the study layer, prints, sets exit codes.
 
-Exit codes: 0 ok, 2 usage, 3 bad input, 4 fit failure, 1 any other heartspline error
+Exit codes: 0 ok, 2 usage (bad options, an output folder that would overwrite an
+input), 3 bad input, 4 fit failure, 1 any other heartspline error
 (an output that cannot be written, a missing optional dependency) or, for ``batch``, a
 study that failed. Errors print one line without a traceback; ``--debug`` shows it.
 """
@@ -15,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from heartspline.errors import FitError, HeartsplineError, InputError
+from heartspline.errors import FitError, HeartsplineError, InputError, UsageError
 
 __all__ = ["build_parser", "main"]
 
@@ -78,6 +79,11 @@ def _add_fit_options(p: argparse.ArgumentParser) -> None:
                         "on a full grid, 1e-6 on scattered points")
     m.add_argument("--target-rms", type=float, default=None, metavar="MM",
                    help="insert knots where residuals are largest until this RMS distance")
+    m.add_argument("--convention", choices=["auto", "slabs", "surface"], default="auto",
+                   help="how volumes are counted: slabs (each short-axis contour a slab one "
+                        "slice spacing thick, as disc summation and voxel counting), surface "
+                        "(the model's own closed volume); auto: slabs for slice spacings of "
+                        "3 mm or more (docs/conventions.md) [auto]")
     e = p.add_argument_group("edge extraction (paper Sec. 4.1)")
     e.add_argument("--target", choices=["auto", "outer", "endo", "epi", "myo"], default="auto",
                    help="surface to model: the object's outer surface, the blood pool, the "
@@ -99,8 +105,11 @@ def _add_fit_options(p: argparse.ArgumentParser) -> None:
                         "bitmap, labelmap, sunnybrook, guidepoints, contour_csv, pointcloud)")
     r.add_argument("--series", default=None, help="DICOM series (UID, number or description)")
     r.add_argument("--labels", default=None,
-                   help="label mapping of a label map, e.g. 'endo=3,myo=2', or a preset: acdc, "
-                        "ukbb")
+                   help="label mapping of a label map: a preset, acdc (1 RV cavity, 2 LV "
+                        "myocardium, 3 LV cavity) or ukbb (1 LV cavity, 2 LV myocardium, 3 RV "
+                        "cavity), or name=value pairs, e.g. 'endo=3,myo=2' (names endo, myo, "
+                        "rv, outer); default: found from the anatomy of an integer image with "
+                        "few values")
     r.add_argument("--phase", type=int, default=None, help="cine phase to fit (0-based)")
     b = p.add_argument_group("patient (for indexed values)")
     b.add_argument("--height-cm", type=float, default=None, help="height, cm (for BSA)")
@@ -179,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_fit_options(p)
 
     p = sub.add_parser("view", help="write and open the HTML viewer of a model.json",
-                       description="Write viewer.html beside MODEL.json and open it.")
+                       description="Write MODEL_viewer.html beside MODEL.json and open it.")
     p.add_argument("model", type=Path, metavar="MODEL.json")
     p.add_argument("--no-open", action="store_true", help="write the file only")
     p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
@@ -187,16 +196,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _options(args: argparse.Namespace) -> Any:
-    from heartspline.pipeline import FitOptions
+    from heartspline.study.options import FitOptions, check_options
 
-    return FitOptions(model=args.model, degree=args.degree, n_ctrl=args.n_ctrl,
-                      target=args.target, n_angles=args.n_angles, n_slices=args.n_slices,
+    options = FitOptions(model=args.model, degree=args.degree, n_ctrl=args.n_ctrl,
+                      target=args.target, convention=args.convention,
+                      n_angles=args.n_angles, n_slices=args.n_slices,
                       smoothing_mm=args.smoothing_mm, threshold=args.threshold,
                       seed_point=args.seed_point, fit_smoothing=args.fit_smoothing,
                       target_rms_mm=args.target_rms, format=args.format, series=args.series,
                       labels=args.labels, phase=args.phase, mesh_res=args.mesh_res,
                       figures=not args.no_figures, height_cm=args.height_cm,
                       weight_kg=args.weight_kg, heart_rate_bpm=args.heart_rate)
+    problems = check_options(options)
+    if problems:
+        raise UsageError("invalid options: " + "; ".join(problems))
+    return options
 
 
 class _Progress:
@@ -224,31 +238,56 @@ class _Progress:
             self.bar.close()
 
 
+_CLINICAL = ("cardiac_phase", "phase", "edv_ml", "esv_ml", "sv_ml", "ef_percent", "lv_mass_g",
+             "lv_mass_es_g", "co_l_per_min", "edvi_ml_m2", "esvi_ml_m2", "svi_ml_m2",
+             "lv_mass_index_g_m2", "lv_mass_index_g_per_kg", "bsa_mosteller_m2",
+             "ed_phase", "es_phase", "ed_time_ms", "es_time_ms", "v_endo_ml", "v_epi_ml",
+             "myocardial_volume_ml", "edv_discs_ml", "esv_discs_ml", "ef_discs_percent",
+             "lv_mass_discs_g", "convention", "convention_reason")
+_PER_SURFACE = ("volume_ml", "volume_surface_ml", "volume_slabs_ml", "volume_discs_ml",
+                "surface_area_cm2", "fit_rms_mm", "fit_max_mm", "n_points", "n_slices")
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
 def _print_metrics(metrics: dict[str, Any], as_json: bool, quiet: bool, out: Path) -> None:
     if as_json:
         print(json.dumps(metrics, indent=2, default=str))
         return
     if quiet:
         return
-    rows = [(k, v) for k, v in metrics.items() if isinstance(v, int | float | str)]
-    width = max(len(k) for k, _ in rows) if rows else 0
+    rows = [(k, metrics[k]) for k in _CLINICAL if metrics.get(k) is not None]
+    if "surface" in metrics:
+        rows.insert(0, ("headline surface", metrics["surface"]))
+    width = max([len(k) for k, _ in rows] + [24])
     for k, v in rows:
-        print(f"{k:<{width}}  {v:.4g}" if isinstance(v, float) else f"{k:<{width}}  {v}")
+        print(f"{k:<{width}}  {_fmt(v)}")
+    for name, vals in metrics.get("surfaces", {}).items():
+        shown = ", ".join(f"{q} {_fmt(vals[q])}" for q in _PER_SURFACE if q in vals)
+        print(f"{name + ' surface':<{width}}  {shown}")
+    for label in ("ed", "es"):
+        block = metrics.get(label)
+        if isinstance(block, dict):
+            phase = "" if block.get("phase") is None else f" (phase {block['phase']})"
+            for name, vals in block.get("surfaces", {}).items():
+                shown = ", ".join(f"{q} {_fmt(vals[q])}" for q in _PER_SURFACE if q in vals)
+                print(f"{label.upper() + phase + ' ' + name:<{width}}  {shown}")
     for name, t in metrics.get("truth", {}).items():
         if isinstance(t, dict) and "volume_error_pct" in t:
             area = t.get("area_error_pct")
             print(f"truth ({name}): volume {t['volume_ml']:.2f} ml, error "
                   f"{t['volume_error_pct']:+.3f} %"
                   + ("" if area is None else f"; lateral area error {area:+.3f} %"))
-    comp = metrics.get("comparison", {}).get("cartesian_truth", {})
-    for name, t in comp.items():
-        if isinstance(t, dict) and "volume_error_pct" in t:
-            print(f"cartesian model ({name}): volume error {t['volume_error_pct']:+.3f} %")
+    if metrics.get("studies") is not None:
+        for k in ("studies", "ok", "failed", "reused", "run", "wall_s", "cluster"):
+            print(f"{k:<{width}}  {_fmt(metrics.get(k))}")
     print(f"outputs in {out}")
 
 
 def _run(args: argparse.Namespace) -> int:
-    from heartspline import pipeline
+    from heartspline import study
 
     if args.command == "phantom":
         from heartspline.phantom import artificial_heart, lv_phantom, write_phantom
@@ -268,7 +307,7 @@ def _run(args: argparse.Namespace) -> int:
         from heartspline.viz.viewer import write_viewer
 
         models = load_models(args.model)
-        path = write_viewer(args.model.with_name("viewer.html"), models,
+        path = write_viewer(args.model.with_name(f"{args.model.stem}_viewer.html"), models,
                             title=f"heartspline: {args.model.name}")
         print(path)
         if not args.no_open:
@@ -282,22 +321,22 @@ def _run(args: argparse.Namespace) -> int:
     try:
         with memory_budget(args.memory_budget):
             if args.command in ("demo", "fit"):
-                result = (pipeline.run_demo(args.out, progress) if args.command == "demo" else
-                          pipeline.run_fit(args.input, args.out, _options(args), progress))
-                for text in result.warnings:  # skipped files, a series chosen: never silent
-                    print(f"heartspline: warning: {' '.join(text.split())}", file=sys.stderr)
+                result = (study.run_demo(args.out, progress) if args.command == "demo" else
+                          study.run_fit(args.input, args.out, _options(args), progress))
                 metrics = result.metrics
             elif args.command == "ef":
-                metrics = pipeline.run_ef(args.ed_input, args.es_input, args.out,
-                                          _options(args), progress)
+                metrics = study.run_ef(args.ed_input, args.es_input, args.out,
+                                       _options(args), progress)
             else:
-                from heartspline import batch
+                from heartspline.study.batch import run_batch
 
-                metrics = batch.run_batch(args.manifest, args.out, scheduler=args.scheduler,
-                                          workers=args.workers, progress=progress,
-                                          options=_options(args))
+                metrics = run_batch(args.manifest, args.out, scheduler=args.scheduler,
+                                    workers=args.workers, progress=progress,
+                                    options=_options(args))
     finally:
         progress.close()
+    for text in metrics.get("warnings", []):  # skipped files, implausible numbers: never silent
+        print(f"heartspline: warning: {' '.join(str(text).split())}", file=sys.stderr)
     _print_metrics(metrics, args.json, args.quiet, args.out)
     if args.command == "batch" and metrics.get("failed"):
         print(f"heartspline: error: {metrics['failed']} of {metrics['studies']} studies failed; "
@@ -316,6 +355,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, "debug", False):
             traceback.print_exc()
         print(f"heartspline: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        if isinstance(exc, UsageError):
+            return EXIT_USAGE
         if isinstance(exc, InputError):
             return EXIT_INPUT
         if isinstance(exc, FitError):

@@ -4,8 +4,8 @@ Every error the library raises on purpose is a :class:`HeartsplineError`. Errors
 cause is a bad value are also :class:`ValueError`, so generic callers can catch them the
 usual way. Messages say what was expected, what was found and what to do.
 
-The command line maps the classes to exit codes: :class:`InputError` -> 3,
-:class:`FitError` -> 4, anything else -> 1.
+The command line maps the classes to exit codes: :class:`UsageError` -> 2,
+:class:`InputError` -> 3, :class:`FitError` -> 4, anything else -> 1.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ __all__ = [
     "InputError",
     "OutputError",
     "ReaderError",
+    "UsageError",
 ]
 
 
@@ -26,6 +27,11 @@ class HeartsplineError(Exception):
 
 class InputError(HeartsplineError, ValueError):
     """An argument or an input file holds a value heartspline cannot use."""
+
+
+class UsageError(HeartsplineError, ValueError):
+    """The command or its options ask for something that must not be done (an output
+    folder that would overwrite an input, an option out of range)."""
 
 
 class ReaderError(InputError):

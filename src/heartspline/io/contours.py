@@ -143,6 +143,21 @@ def _sunnybrook_files(root: Path) -> Iterator[Path]:
     return (f for f in root.rglob("*contour-manual.txt") if _SB_NAME.match(f.name))
 
 
+def _check_one_case(files: list[Path], root: Path) -> None:
+    """Refuse a folder holding several cases: one contour file name in several folders."""
+    folders: dict[str, list[Path]] = {}
+    for f in files:
+        folders.setdefault(f.name, []).append(f.parent)
+    repeated = {name: dirs for name, dirs in folders.items() if len(dirs) > 1}
+    if repeated:
+        cases = sorted({d.relative_to(root).as_posix() for dirs in repeated.values()
+                        for d in dirs})
+        raise ReaderError(f"{root}: holds the contours of several cases (e.g. "
+                          f"{next(iter(repeated))} in {len(cases)} folders: {cases[:10]}); "
+                          "expected one study: give each case's folder on its own (or list "
+                          "them in a batch manifest)")
+
+
 def read_sunnybrook(root: str | Path) -> SunnybrookCase:
     """Read a Sunnybrook case: the cine DICOM folder and its expert contour files.
 
@@ -170,6 +185,7 @@ def read_sunnybrook(root: str | Path) -> SunnybrookCase:
     if not files:
         raise ReaderError(f"{root}: no Sunnybrook contour files (*-icontour-manual.txt, "
                           "*-ocontour-manual.txt) found")
+    _check_one_case(files, root)
     images_dir = root / "images" if (root / "images").is_dir() else root
     volume = read_dicom(images_dir)
     if volume.data.ndim == 3:

@@ -83,6 +83,7 @@ class _Header:
     thickness: float | None
     trigger_time: float | None
     instance: int
+    patient: str
 
 
 def sniff(path: str | Path) -> bool:
@@ -131,7 +132,8 @@ def _header(path: Path, ds: Any) -> _Header:
         pixel_spacing=(float(ds.PixelSpacing[0]), float(ds.PixelSpacing[1])),
         thickness=None if th in (None, "") else float(th),
         trigger_time=None if tt in (None, "") else float(tt),
-        instance=int(ds.get("InstanceNumber") or 0))
+        instance=int(ds.get("InstanceNumber") or 0),
+        patient=str(ds.get("PatientID", "") or ds.get("PatientName", "") or ""))
 
 
 def _scan(root: Path) -> dict[str, list[_Header]]:
@@ -159,7 +161,24 @@ def _scan(root: Path) -> dict[str, list[_Header]]:
     if skipped:
         warnings.warn(f"{root}: skipped {len(skipped)} file(s) that are not readable DICOM "
                       f"images: {'; '.join(skipped[:5])}", stacklevel=3)
+    _check_one_patient(groups, root)
     return groups
+
+
+def _check_one_patient(groups: dict[str, list[_Header]], root: Path) -> None:
+    """Refuse a folder whose images belong to several patients (never merge studies)."""
+    folders: dict[str, set[str]] = {}
+    for hs in groups.values():
+        for h in hs:
+            if h.patient:
+                folders.setdefault(h.patient, set()).add(
+                    h.path.parent.relative_to(root).as_posix() if root.is_dir() else ".")
+    if len(folders) > 1:
+        listing = "; ".join(f"{pid} in {', '.join(sorted(f))[:120]}"
+                            for pid, f in sorted(folders.items())[:10])
+        raise ReaderError(f"{root}: holds the images of {len(folders)} patients ({listing}); "
+                          "expected one study: give each patient's folder on its own (or "
+                          "list them in a batch manifest)")
 
 
 def _series_info(hs: list[_Header]) -> SeriesInfo:

@@ -2,8 +2,7 @@
 
 A batch never loses finished work:
 
-- The manifest (CSV, one row per study) is validated up front; every problem is listed in
-  one :class:`~heartspline.errors.InputError` and nothing runs.
+- The manifest is validated up front (:mod:`~heartspline.study.batch.manifest`).
 - Each study runs on a worker (:func:`run_study`) into a temporary folder under
   ``DIR/studies/`` that is renamed to ``DIR/studies/<id>/`` when the study ends, ok or
   failed: the folder holds the study's outputs, ``log.txt`` (progress, printed output,
@@ -15,340 +14,41 @@ A batch never loses finished work:
 - ``DIR/results.csv`` and ``DIR/results.parquet`` are rewritten atomically after every
   finished study, one row per manifest row (``status`` ok, failed or pending).
 - Rerunning a batch reuses every study whose folder is complete and valid for the same
-  checksum (:func:`study_checksum`: the bytes of the input files and the options) and
-  redoes the rest: changed inputs or options, failures, studies never finished.
-
-Manifest columns: ``id`` (names the folder: letters, digits, ``.``, ``_``, ``-``),
-``input`` (a fit study, or a cine series for ``ef``), or ``ed_input`` and ``es_input`` (an
-``ef`` study), optional ``command`` (``fit`` or ``ef``; ``ef`` when ``ed_input`` is given),
-and any :class:`~heartspline.pipeline.FitOptions` field as a column (``model``,
-``n_ctrl`` as ``"16,12"``, ``16x12`` or ``16 12``, ``figures`` as true/false, ...). An empty
-cell keeps the default. Relative paths are taken from the manifest's folder.
+  checksum (:mod:`~heartspline.study.batch.reuse`) and redoes the rest.
 """
 
 from __future__ import annotations
 
 import contextlib
-import csv
-import difflib
-import hashlib
-import io
 import json
 import os
-import re
 import shutil
-import signal
 import socket
 import sys
 import time
 import traceback
-import types
-import typing
 import uuid
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from heartspline.errors import DependencyError, HeartsplineError, InputError, OutputError
-from heartspline.pipeline import FitOptions
+from heartspline.study.batch.manifest import StudySpec, read_manifest
+from heartspline.study.batch.reuse import finished_row, study_checksum, write_result
+from heartspline.study.options import FitOptions
 
-__all__ = [
-    "ALLOWED_FAILURES",
-    "CRASH_ONCE_ENV",
-    "LEAD_COLUMNS",
-    "StudySpec",
-    "flatten_metrics",
-    "read_manifest",
-    "run_batch",
-    "run_study",
-    "study_checksum",
-]
+__all__ = ["ALLOWED_FAILURES", "LEAD_COLUMNS", "flatten_metrics", "run_batch", "run_study"]
 
 #: Times a study may take its worker down with it before it is recorded as failed
 #: (``distributed.scheduler.allowed-failures`` of the local cluster).
 ALLOWED_FAILURES = 2
-#: Test-only hook: a worker that starts the study with this id kills itself (SIGKILL), once
-#: per output folder (a marker file ``studies/.<id>.crashed`` remembers it). Used by the
-#: tests of fault tolerance; never set it in production.
-CRASH_ONCE_ENV = "HEARTSPLINE_BATCH_TEST_CRASH_ONCE"
 #: The first columns of the results tables, then every scalar metric in sorted order.
 LEAD_COLUMNS = ("id", "command", "status", "reused", "error_class", "error_message",
                 "duration_s", "checksum", "batch", "input", "ed_input", "es_input")
 
-_ROLES = ("input", "ed_input", "es_input")
-_COMMANDS = ("fit", "ef")
-_TARGETS = ("auto", "outer", "endo", "epi", "myo")
-_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*\Z")
-_RESULT_SCHEMA = 1
-_CHUNK = 1 << 20
-
 Progress = Callable[[str], None]
-
-
-@dataclass(frozen=True)
-class StudySpec:
-    """One validated manifest row.
-
-    Attributes
-    ----------
-    id : str
-        Study id, the name of its folder ``studies/<id>``.
-    command : {"fit", "ef"}
-        :func:`~heartspline.pipeline.run_fit` or :func:`~heartspline.pipeline.run_ef`.
-    inputs : mapping of str to str
-        ``{"input": path}`` or ``{"ed_input": ..., "es_input": ...}``; absolute paths.
-    options : FitOptions
-        The defaults given to :func:`read_manifest` with the row's option cells applied.
-    line : int
-        Line of the manifest the row came from (for messages).
-    """
-
-    id: str
-    command: str
-    inputs: Mapping[str, str]
-    options: FitOptions
-    line: int
-
-
-# -- the manifest ----------------------------------------------------------------------
-def _describe(hint: Any) -> str:
-    """What a cell of a FitOptions field of type ``hint`` must look like, for messages."""
-    args = typing.get_args(hint)
-    if typing.get_origin(hint) in (types.UnionType, typing.Union):
-        return _describe(next(a for a in args if a is not type(None)))
-    if typing.get_origin(hint) is tuple:
-        if args[-1] is Ellipsis:
-            return "a list of names like cartesian,radial"
-        what = "integers" if args[0] is int else "numbers"
-        return f"{len(args)} {what} like " + ",".join(["16", "12", "40"][:len(args)])
-    return {bool: "true or false", int: "an integer", float: "a number"}.get(hint, "text")
-
-
-def _scalar(text: str, kind: Any) -> Any:
-    if kind is bool:
-        flags = {"true": True, "yes": True, "1": True, "on": True,
-                 "false": False, "no": False, "0": False, "off": False}
-        if text.lower() not in flags:
-            raise ValueError(text)
-        return flags[text.lower()]
-    if kind is int:
-        return int(text)
-    if kind is float:
-        return float(text)
-    return text
-
-
-def _parse_option(text: str, hint: Any) -> Any:
-    """Convert one manifest cell to the type of a FitOptions field (``ValueError`` if not)."""
-    args = typing.get_args(hint)
-    if typing.get_origin(hint) in (types.UnionType, typing.Union):
-        return _parse_option(text, next(a for a in args if a is not type(None)))
-    if typing.get_origin(hint) is tuple:
-        parts = [p for p in re.split(r"[,;\s]+" if args[0] is str else r"[,;x\s]+", text) if p]
-        kinds = [args[0]] * len(parts) if args[-1] is Ellipsis else list(args)
-        if len(parts) != len(kinds):
-            raise ValueError(text)
-        return tuple(_scalar(p, k) for p, k in zip(parts, kinds, strict=True))
-    return _scalar(text, hint)
-
-
-def _check_values(opts: FitOptions) -> list[str]:
-    """Problems of option values that would fail every study the same way."""
-    from heartspline.models import MODEL_CLASSES
-
-    out = []
-    for name, value in (("model", opts.model), *(("compare", c) for c in opts.compare)):
-        if value not in MODEL_CLASSES:
-            out.append(f"{name}={value!r} is not a model; use one of {sorted(MODEL_CLASSES)}")
-    if opts.target not in _TARGETS:
-        out.append(f"target={opts.target!r} is not one of {list(_TARGETS)}")
-    return out
-
-
-def _row_spec(cells: dict[str, str], line: int, base_dir: Path, base: FitOptions,
-              hints: dict[str, Any], problems: list[str]) -> StudySpec | None:
-    """Validate one manifest row; append its problems and return None if there are any."""
-    n_before = len(problems)
-    sid = cells.get("id", "")
-    where = f"line {line}" + (f" ({sid})" if sid else "")
-    if not sid:
-        problems.append(f"line {line}: the id is empty; give every study an id")
-    elif not _ID.match(sid):
-        problems.append(f"{where}: id {sid!r} may hold only letters, digits, '.', '_' and "
-                        "'-' and must not start with '.' (it names the folder studies/<id>)")
-    roles = {r: cells[r] for r in _ROLES if cells.get(r)}
-    command = cells.get("command") or ("ef" if "ed_input" in roles else "fit")
-    if command not in _COMMANDS:
-        problems.append(f"{where}: command {command!r} is not one of {list(_COMMANDS)}")
-    elif command == "fit" and set(roles) != {"input"}:
-        problems.append(f"{where}: a fit study needs an input and no ed_input/es_input; found "
-                        f"{sorted(roles) or 'no input'}")
-    elif command == "ef" and set(roles) not in ({"ed_input", "es_input"}, {"input"}):
-        problems.append(f"{where}: an ef study needs ed_input and es_input, or one cine "
-                        f"input; found {sorted(roles) or 'no input'}")
-    inputs: dict[str, str] = {}
-    for role, text in roles.items():
-        path = Path(os.path.abspath(base_dir / Path(text).expanduser()))
-        if not path.exists():
-            problems.append(f"{where}: {role} {path} does not exist; check the path (relative "
-                            "paths are taken from the manifest's folder)")
-        inputs[role] = str(path)
-    changes: dict[str, Any] = {}
-    for name, hint in hints.items():
-        if cells.get(name):
-            try:
-                changes[name] = _parse_option(cells[name], hint)
-            except ValueError:
-                problems.append(f"{where}: {name}={cells[name]!r} is not {_describe(hint)}")
-    if len(problems) > n_before:
-        return None
-    options = replace(base, **changes)
-    problems.extend(f"{where}: {p}" for p in _check_values(options))
-    if len(problems) > n_before:
-        return None
-    return StudySpec(sid, command, inputs, options, line)
-
-
-def read_manifest(manifest: str | Path, options: FitOptions | None = None) -> list[StudySpec]:
-    """Read and validate a batch manifest; every problem is reported at once.
-
-    Parameters
-    ----------
-    manifest : str or Path
-        CSV file with a header row (UTF-8, an Excel BOM is fine). Columns: ``id``,
-        ``input`` or ``ed_input`` + ``es_input``, optional ``command``, and any
-        :class:`~heartspline.pipeline.FitOptions` field. Empty cells keep the default;
-        blank rows are skipped; relative paths are taken from the manifest's folder.
-    options : FitOptions, optional
-        Defaults of every study (``FitOptions()`` if None); the row's cells override them.
-
-    Returns
-    -------
-    list of StudySpec
-        In manifest order.
-
-    Raises
-    ------
-    InputError
-        The manifest cannot be read, or has unknown or repeated columns, no ``id`` column,
-        empty, malformed or repeated ids, unknown commands, missing or non-existent
-        inputs, or option cells that do not parse. The message lists every problem with
-        its line.
-    """
-    path = Path(manifest)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"the manifest {path} does not exist; give a CSV file with one row "
-                         "per study (columns id, input, ...)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read the manifest {path} as UTF-8 text: {exc}") from None
-    types_of = typing.get_type_hints(FitOptions)
-    hints = {f.name: types_of[f.name] for f in fields(FitOptions)}
-    known = [*_ROLES, "id", "command", *hints]
-    reader = csv.reader(io.StringIO(text))
-    header = [h.strip() for h in next(reader, [])]
-    problems: list[str] = []
-    for h in sorted(set(header) - set(known)):
-        near = difflib.get_close_matches(h, known, n=1)
-        problems.append(f"unknown column {h!r}" + (f" (did you mean {near[0]!r}?)" if near
-                                                    else f"; known columns: {known}"))
-    problems += [f"column {h!r} appears {header.count(h)} times"
-                 for h in sorted({h for h in header if header.count(h) > 1})]
-    if "id" not in header:
-        problems.append("the manifest has no 'id' column")
-    base = options or FitOptions()
-    specs: list[StudySpec] = []
-    lines_of: dict[str, list[int]] = {}
-    for cells_list in reader:
-        line = reader.line_num
-        if not any(c.strip() for c in cells_list):
-            continue
-        if len(cells_list) > len(header):
-            problems.append(f"line {line}: {len(cells_list)} cells but the header has "
-                            f"{len(header)} columns (quote cells holding commas: \"16,12\")")
-            continue
-        cells = {h: c.strip() for h, c in zip(header, cells_list, strict=False)}
-        if cells.get("id"):
-            lines_of.setdefault(cells["id"], []).append(line)
-        spec = _row_spec(cells, line, path.parent, base, hints, problems)
-        if spec is not None:
-            specs.append(spec)
-    problems += [f"id {sid!r} appears on lines {', '.join(map(str, lines))}; ids name the "
-                 "output folders and must be unique" for sid, lines in lines_of.items()
-                 if len(lines) > 1]
-    if not lines_of and not problems:
-        problems.append("the manifest holds no studies")
-    if problems:
-        listing = "\n  - ".join(problems)
-        raise InputError(f"the manifest {path} has {len(problems)} problem(s); nothing was "
-                         f"run:\n  - {listing}")
-    return specs
-
-
-# -- checksums and flattening -----------------------------------------------------------
-def _files_read(path: Path) -> list[tuple[str, Path]]:
-    """The files a study reads for one input, with the names they are hashed under.
-
-    The file, or every file of the folder sorted by relative path; and a ``truth.json``
-    beside it (the pipeline reports errors against it).
-    """
-    if path.is_dir():
-        found = sorted((p.relative_to(path).as_posix(), p) for p in path.rglob("*")
-                       if p.is_file())
-    elif path.is_file():
-        found = [(path.name, path)]
-    else:
-        raise InputError(f"{path} does not exist on {socket.gethostname()}; inputs must lie "
-                         "on a file system that the client and every worker see at the same "
-                         "path")
-    truth = path.parent / "truth.json"
-    if truth.is_file() and truth != path:
-        found.append(("../truth.json", truth))
-    return found
-
-
-def _hash_into(h: Any, path: Path) -> Any:
-    """Feed the bytes of ``path`` into the hash object ``h``; return ``h``."""
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(_CHUNK), b""):
-            h.update(block)
-    return h
-
-
-def _sha256_file(path: Path) -> str:
-    return str(_hash_into(hashlib.sha256(), path).hexdigest())
-
-
-def study_checksum(spec: StudySpec) -> str:
-    """sha256 of everything that decides a study's results.
-
-    Hashes the heartspline version, the command, the options (every
-    :class:`~heartspline.pipeline.FitOptions` field, defaults included, so a cell that
-    repeats a default changes nothing) and, per input role, the relative name, size and
-    bytes of each file read (a folder: every file, sorted by relative path; plus a
-    ``truth.json`` beside the input). Paths themselves are not hashed: a moved or copied
-    cohort is still recognised.
-
-    Returns
-    -------
-    str
-        64 hexadecimal digits.
-    """
-    from heartspline import __version__
-
-    h = hashlib.sha256()
-    opts = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(spec.options).items()}
-    h.update(json.dumps({"heartspline": __version__, "command": spec.command,
-                         "options": opts, "roles": sorted(spec.inputs)},
-                        sort_keys=True).encode())
-    for role in sorted(spec.inputs):
-        for rel, path in _files_read(Path(spec.inputs[role])):
-            h.update(f"\0{role}\0{rel}\0{path.stat().st_size}\0".encode())
-            _hash_into(h, path)
-    return h.hexdigest()
 
 
 def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -373,33 +73,7 @@ def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, A
 
 
 # -- one study, on a worker -------------------------------------------------------------
-def _crash_once_for_tests(study_id: str, studies: Path) -> None:
-    """Test-only (:data:`CRASH_ONCE_ENV`): kill this worker process the first time."""
-    if os.environ.get(CRASH_ONCE_ENV) != study_id:
-        return
-    try:
-        fd = os.open(studies / f".{study_id}.crashed", os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-    except FileExistsError:
-        return
-    os.close(fd)
-    os.kill(os.getpid(), signal.SIGKILL)
-
-
-def _finished_row(folder: Path, checksum: str) -> dict[str, Any] | None:
-    """The stored row of a complete, valid, ok study folder for ``checksum``, else None."""
-    try:
-        stored = json.loads((folder / "result.json").read_text())
-        row, files = stored["row"], stored["files"]
-        if stored["schema"] != _RESULT_SCHEMA or row["status"] != "ok" \
-                or row["checksum"] != checksum:
-            return None
-        if any(_sha256_file(folder / rel) != digest for rel, digest in files.items()):
-            return None
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    return dict(row)
-
-
+# -- one study, on a worker -------------------------------------------------------------
 def _new_tmp(studies: Path, study_id: str) -> Path:
     """A new private folder for one attempt at a study (permissions from the umask)."""
     tmp = studies / f".{study_id}.tmp-{uuid.uuid4().hex[:12]}"
@@ -409,10 +83,7 @@ def _new_tmp(studies: Path, study_id: str) -> Path:
 
 def _commit(tmp: Path, final: Path, row: dict[str, Any]) -> None:
     """Write ``result.json`` into ``tmp`` and move the folder to ``final`` (replacing it)."""
-    files = {p.relative_to(tmp).as_posix(): _sha256_file(p)
-             for p in sorted(tmp.rglob("*")) if p.is_file()}
-    stored = {"schema": _RESULT_SCHEMA, "row": row, "files": files}
-    (tmp / "result.json").write_text(json.dumps(stored, indent=2, default=str) + "\n")
+    write_result(tmp, row)
     if final.exists():
         old = final.with_name(f".{final.name}.old-{uuid.uuid4().hex[:8]}")
         os.replace(final, old)
@@ -431,7 +102,7 @@ def _base_row(spec: StudySpec, batch: str | None) -> dict[str, Any]:
 
 def _execute(spec: StudySpec, out: Path, progress: Progress) -> tuple[dict[str, Any], list[str]]:
     """Run the study's command into ``out``; its metrics and warnings."""
-    from heartspline.pipeline import run_ef, run_fit
+    from heartspline.study.run import run_ef, run_fit
 
     if spec.command == "fit":
         result = run_fit(spec.inputs["input"], out, spec.options, progress)
@@ -483,10 +154,9 @@ def run_study(spec: StudySpec, studies_dir: str | Path, batch: str = "") -> dict
         log.write(f"options: {json.dumps(asdict(spec.options), default=str)}\n")
         try:
             row["checksum"] = study_checksum(spec)
-            reused = _finished_row(final, row["checksum"])
+            reused = finished_row(final, row["checksum"])
             if reused is None:
                 progress(f"checksum {row['checksum']}")
-                _crash_once_for_tests(spec.id, studies)
                 with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log), \
                         warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")

@@ -1,0 +1,257 @@
+"""What an input path holds: read it, and turn it into surface points per structure.
+
+:func:`read_input` reads any supported path (the reader is picked from the content);
+:func:`stacks_from_input` turns what was read — an image, a label map, expert contours,
+guide points, a mesh or a point cloud — into one :class:`ContourStack` (or point set) per
+structure, with a JSON-ready description of the input; :func:`cine_phases` and
+:func:`cardiac_phase` say which phases a cine input holds and which is ED or ES.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+
+from heartspline._typing import FloatArray
+from heartspline.errors import HeartsplineError, InputError, ReaderError
+from heartspline.geometry import ContourStack
+from heartspline.imaging import Volume
+from heartspline.study.options import FitOptions
+
+__all__ = ["Stacks", "cardiac_phase", "cine_phases", "read_input", "stacks_from_input",
+           "trigger_time"]
+
+Stacks = dict[str, ContourStack | FloatArray]
+Progress = Callable[[str], None]
+
+_MIN_SLICES = 3  # an image thinner than this in any direction holds no 3-D surface
+_MAX_DROPPED_RAYS = 0.15  # phantoms: 0 % of rays without an edge; C-shapes, cut objects > 25 %
+
+
+def _quiet(_: str) -> None:
+    """A progress callback that says nothing."""
+
+
+def read_input(path: str | Path, options: FitOptions) -> Any:
+    """Read ``path`` with the reader its content (or ``options.format``) calls for.
+
+    ``options.series`` and ``options.labels`` are given to the readers that take them
+    (DICOM series; label maps) and refused, with a message, by the others.
+    """
+    from heartspline.io import read
+    from heartspline.io.read import sniff
+
+    src = Path(path)
+    fmt = options.format or sniff(src, labels=options.labels is not None)
+    opts: dict[str, Any] = {}
+    if options.series is not None:
+        if fmt not in ("dicom", "sunnybrook", None) and not (
+                fmt == "labelmap" and src.is_dir()):
+            raise InputError(f"--series {options.series!r} selects a DICOM series, but {src} "
+                             f"is read as {fmt}; leave --series out for this input")
+        opts["series"] = options.series
+    if options.labels is not None:
+        if fmt not in ("labelmap", "nifti", "dicom", "bitmap", None):
+            raise InputError(f"--labels {options.labels!r} maps label values, but {src} is "
+                             f"read as {fmt} (not a label map); leave --labels out")
+        opts["labels"] = options.labels
+        fmt = "labelmap"
+    try:
+        return read(src, format=fmt, **opts)
+    except HeartsplineError:
+        raise
+    except OSError as exc:
+        raise ReaderError(f"{src}: cannot be read ({exc.strerror or exc}); expected a readable "
+                          "file or folder; check its permissions and that it is complete"
+                          ) from exc
+
+
+# -- phases ------------------------------------------------------------------------------
+def cine_phases(data: Any) -> list[int]:
+    """The phases of a cine input that hold data (0-based), or an error for one phase."""
+    from heartspline.io.contours import SunnybrookCase
+
+    if isinstance(data, SunnybrookCase):
+        return list(data.phases("endo"))
+    if isinstance(data, Volume) and data.n_phases > 1:
+        return list(range(data.n_phases))
+    raise InputError("one input for 'ef' must be a cine series (a 4-D image or label map, "
+                     "or contours over several phases); otherwise give ED and ES inputs")
+
+
+def trigger_time(data: Any, phase: int) -> float:
+    """Trigger time of ``phase`` in ms (NaN when the input does not record it)."""
+    vol = getattr(data, "volume", data)
+    times = getattr(vol, "trigger_times_ms", None)
+    return float(times[phase]) if times is not None and phase < len(times) else float("nan")
+
+
+def _cavity_sizes(data: Any) -> dict[int, float]:
+    """A cheap cavity size per phase (contour areas or cavity voxels), for ED/ES labels."""
+    from heartspline.io.contours import SunnybrookCase
+
+    if isinstance(data, SunnybrookCase):
+        out = {}
+        for p in data.phases("endo"):
+            st = data.stack(p, "endo")
+            out[p] = float(sum(_polygon_area(st.slice_points(j), st.frame.axis)
+                               for j in range(st.n_slices)))
+        return out
+    if isinstance(data, Volume) and data.labels and "endo" in data.labels and data.n_phases > 1:
+        value = data.labels["endo"]
+        return {t: float(np.count_nonzero(np.asarray(data.data[t]) == value))
+                for t in range(data.n_phases)}
+    return {}
+
+
+def cardiac_phase(data: Any, phase: int | None) -> str | None:
+    """``"ED"`` or ``"ES"`` when the input tells (largest / smallest cavity), else None."""
+    sizes = _cavity_sizes(data)
+    if phase is None or phase not in sizes or len(sizes) < 2:
+        return None
+    if phase == max(sizes, key=lambda p: sizes[p]):
+        return "ED"
+    if phase == min(sizes, key=lambda p: sizes[p]):
+        return "ES"
+    return None
+
+
+def _polygon_area(points: FloatArray, normal: FloatArray) -> float:
+    c = points - points.mean(axis=0)
+    return 0.5 * abs(float(np.cross(c, np.roll(c, -1, axis=0)).sum(axis=0) @ normal))
+
+
+def _default_phase(case: Any, kind: str, phase: int | None) -> int:
+    phases = case.phases(kind)
+    if not phases:
+        raise InputError(f"the contour case has no {kind} contours")
+    if phase is None:
+        return int(phases[0])
+    if phase not in phases:
+        raise InputError(f"phase {phase} has no {kind} contours; phases with contours: "
+                         f"{phases}")
+    return int(phase)
+
+
+# -- input -> stacks ---------------------------------------------------------------------
+def stacks_from_input(data: Any, options: FitOptions, progress: Progress = _quiet
+                      ) -> tuple[Stacks, dict[str, Any]]:
+    """Surface points per structure from whatever :func:`read_input` returned.
+
+    Returns
+    -------
+    stacks : dict
+        ``{"outer": stack}``, ``{"endo": ..., "epi": ...}`` or ``{"outer": (N, 3) points}``.
+    geometry : dict
+        JSON-ready description of the input (kind, shape, spacing, phase...).
+    """
+    from heartspline.io.contours import GuidePoints, SunnybrookCase
+
+    target = options.target
+    if isinstance(data, np.ndarray):
+        return {"outer" if target == "auto" else target: data}, {
+            "kind": "points", "n_points": len(data)}
+    if isinstance(data, ContourStack):
+        label = data.label if target == "auto" else target
+        return {label: data}, {"kind": "contours", "n_points": len(data.points),
+                               "n_slices": data.n_slices}
+    if isinstance(data, SunnybrookCase):
+        return _sunnybrook_stacks(data, options)
+    if isinstance(data, GuidePoints):
+        names = {"endo": "SAX_LV_ENDOCARDIAL", "epi": "SAX_LV_EPICARDIAL"}
+        kinds = ["endo", "epi"] if target in ("auto", "myo") else [target]
+        return ({k: data.stack(names[k]) for k in kinds if names[k] in data.types},
+                {"kind": "guide points", "types": data.types, "phase": data.time_frame})
+    if not isinstance(data, Volume):
+        raise InputError(f"cannot fit a {type(data).__name__}; expected an image, a label "
+                         "map, contours or points")
+    return _volume_stacks(data, options, progress)
+
+
+def _sunnybrook_stacks(case: Any, options: FitOptions) -> tuple[Stacks, dict[str, Any]]:
+    target = options.target
+    kinds = ["endo", "epi"] if target in ("auto", "myo") else [target]
+    if options.phase is None and target in ("auto", "myo"):
+        both = [p for p in case.phases("endo") if p in case.phases("epi")]
+        phase = both[0] if both else _default_phase(case, "endo", None)
+    else:
+        phase = _default_phase(case, kinds[0], options.phase)
+    found: Stacks = {k: case.stack(phase, k) for k in kinds if phase in case.phases(k)}
+    return found, {"kind": "expert contours (Sunnybrook)", "phase": phase,
+                   "cardiac_phase": cardiac_phase(case, phase),
+                   "shape": list(case.volume.data.shape),
+                   "spacing_mm": list(case.volume.spacing)}
+
+
+def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
+                   ) -> tuple[Stacks, dict[str, Any]]:
+    from heartspline.imaging import extract
+
+    geometry: dict[str, Any] = {"kind": "label map" if vol.labels else "image",
+                                "shape": list(vol.data.shape), "spacing_mm": list(vol.spacing),
+                                "affine": vol.affine.tolist(), "n_phases": vol.n_phases}
+    if vol.labels:
+        geometry["labels"] = dict(vol.labels)
+    if vol.n_phases > 1:
+        phase = options.phase or 0
+        if phase >= vol.n_phases:
+            raise InputError(f"phase {phase} does not exist: the input has {vol.n_phases} "
+                             f"phases (0..{vol.n_phases - 1})")
+        geometry["phase"] = phase
+        geometry["cardiac_phase"] = cardiac_phase(vol, phase)
+        vol = vol.phase(phase)
+    thin = min(vol.data.shape[-3:])
+    if thin < _MIN_SLICES:
+        raise InputError(f"the image has shape {tuple(vol.data.shape)}: only {thin} voxel(s) "
+                         f"along one axis; a 3-D surface needs at least {_MIN_SLICES} slices "
+                         "in every direction; give the whole stack of slices, not one image")
+    if vol.labels:
+        progress("extracting borders from the label map")
+        return _label_stacks(vol, options), geometry
+    kinds = {"auto": ["outer"], "myo": ["endo", "epi"]}.get(options.target, [options.target])
+    seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
+    extracted: Stacks = {}
+    for k in kinds:
+        progress(f"extracting the {k} surface (paper Sec. 4.1)")
+        st = extract(vol, cast(Any, k), n_angles=options.n_angles, n_slices=options.n_slices,
+                     smoothing_mm=options.smoothing_mm, threshold=options.threshold, seed=seed)
+        _check_rays(st, k)
+        extracted[k] = st
+    return extracted, geometry
+
+
+def _label_stacks(vol: Volume, options: FitOptions) -> Stacks:
+    """Every structure of a label map that the target asks for, as contour stacks."""
+    from heartspline.imaging import extract_labels
+
+    assert vol.labels is not None
+    if set(vol.labels) == {"outer"} or (options.target == "outer"):
+        kinds = ["outer"]
+    else:
+        kinds = [k for k in ("endo", "epi") if options.target in ("auto", "myo", k)]
+    return {k: extract_labels(vol, cast(Any, k), n_angles=options.n_angles,
+                              n_slices=options.n_slices) for k in kinds}
+
+
+def _check_rays(stack: ContourStack, kind: str) -> None:
+    """Refuse an extraction in which many rays from the axis found no edge.
+
+    A star-shaped surface gives an edge on every ray; many rays without one mean a
+    C-shaped or open structure, or an object that runs out of the field of view.
+    """
+    meta = stack.meta
+    n_rays = int(meta.get("n_angles", 0)) * (len(meta.get("heights_mm", []))
+                                           + len(meta.get("dropped_slices_mm", [])))
+    dropped = int(meta.get("n_dropped_rays", 0))
+    if n_rays and dropped > _MAX_DROPPED_RAYS * n_rays:
+        raise InputError(
+            f"{dropped} of {n_rays} rays from the long axis ({100 * dropped / n_rays:.0f} %) "
+            f"found no {kind} edge (on {len(meta.get('dropped_slices_mm', []))} slice(s) "
+            "almost none did); expected a closed surface, star-shaped about the axis, inside "
+            f"the field of view (at most {100 * _MAX_DROPPED_RAYS:.0f} % of rays without an "
+            "edge); the structure may be C-shaped or cut by the image border: check the "
+            "threshold (--threshold), the seed point (--seed-point) and that the scan covers "
+            "the whole heart")

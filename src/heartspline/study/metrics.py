@@ -1,0 +1,362 @@
+"""The numbers of one study: each surface measured, the clinical set, and what to doubt.
+
+:func:`surface_metrics` measures one fitted surface (its own closed volume, the slab
+volume of a short-axis stack, the disc-summation figure of its contours, the fit
+residuals); :func:`summary` names the clinical quantities (EDV or ESV by the phase, LV
+mass, indexed values) under one key each and states the volume convention;
+:func:`plausibility` lists the warnings a reader must see before trusting a number;
+:func:`truth_errors` compares with a phantom's exact truth.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from heartspline._typing import FloatArray
+from heartspline.analysis import measure
+from heartspline.analysis.clinical import body_surface_area_m2, mass_index
+from heartspline.analysis.slabs import default_convention, slab_volume_ml
+from heartspline.analysis.wall import WALL_MIN_MM, radial_wall_thickness, thin_wall_fraction
+from heartspline.errors import HeartsplineError, InputError
+from heartspline.fitting import residual_summary
+from heartspline.fitting.residuals import closest_points
+from heartspline.geometry import ContourStack
+from heartspline.models import ModelBase
+
+__all__ = ["PLAUSIBLE", "body_indices", "find_truth", "plausibility", "slice_layout", "summary",
+           "surface_metrics", "truth_by_metric", "truth_errors", "voxel_volumes_ml"]
+
+#: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
+PLAUSIBLE = {"lv_mass_g": (30.0, 400.0), "edv_ml": (20.0, 600.0), "ef_percent": (5.0, 90.0)}
+_RESIDUAL_SAMPLE = 50_000
+_THIN_SHARE = 0.10      # warn when more than this share of the wall is under 2 mm
+
+
+# -- one surface -------------------------------------------------------------------------
+def _ordered_polygon(points: FloatArray, normal: FloatArray) -> FloatArray:
+    """A slice's points ordered by angle about their centroid in the slice plane."""
+    c = points.mean(axis=0)
+    e1 = np.cross(normal, np.eye(3)[int(np.argmin(np.abs(normal)))])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    d = points - c
+    return points[np.argsort(np.arctan2(d @ e2, d @ e1))]
+
+
+def _area(polygon: FloatArray, normal: FloatArray) -> float:
+    c = polygon - polygon.mean(axis=0)
+    return 0.5 * abs(float(np.cross(c, np.roll(c, -1, axis=0)).sum(axis=0) @ normal))
+
+
+def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
+    """Heights, spacing and contour areas of a short-axis stack (None for point sets).
+
+    Heights are the mean height of each slice's points along ``stack.frame.axis``; the
+    spacing is the stack's recorded slice spacing, else the median step between
+    heights; areas are the recorded contour areas, else each slice's points ordered by
+    angle about their centroid, by the shoelace formula.
+    """
+    if not isinstance(stack, ContourStack) or stack.n_slices < 2:
+        return None
+    axis = stack.frame.axis
+    z = stack.frame.to_local(stack.points)[:, 2]
+    counts = np.bincount(stack.slice_index, minlength=stack.n_slices)
+    heights = np.bincount(stack.slice_index, weights=z, minlength=stack.n_slices) / np.maximum(
+        counts, 1)
+    keep = counts >= 3
+    heights = heights[keep]
+    spacing = stack.meta.get("slice_spacing_mm")
+    if spacing is None:
+        spacing = float(np.median(np.diff(np.sort(heights))))
+    areas = stack.meta.get("slice_areas_mm2")
+    if areas is None or len(areas) != len(heights):
+        areas = [_area(_ordered_polygon(stack.slice_points(j), axis), axis)
+                 for j in np.flatnonzero(keep)]
+    return {"heights_mm": heights, "spacing_mm": float(spacing),
+            "areas_mm2": np.asarray(areas, dtype=float), "n_slices": len(heights)}
+
+
+def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, convention: str
+                    ) -> dict[str, Any]:
+    """Every number of one fitted surface, under the volume convention asked for.
+
+    Parameters
+    ----------
+    model : ModelBase
+        The fitted closed model.
+    data : ContourStack or ndarray, shape (N, 3)
+        What it was fitted to.
+    convention : {"auto", "slabs", "surface"}
+        ``volume_ml`` is ``volume_slabs_ml`` or ``volume_surface_ml`` accordingly;
+        ``"auto"`` picks slabs for stacks with a slice spacing of 3 mm or more.
+
+    Returns
+    -------
+    dict
+        :func:`heartspline.analysis.measure`'s keys, ``volume_surface_ml``, the fit
+        residuals (``fit_rms_mm``, ``fit_max_mm``, ``fit_mean_mm``, ``fit_p95_mm``,
+        ``n_points``), ``convention`` and ``convention_reason``; for a short-axis stack
+        also ``volume_slabs_ml`` (and its parts), ``volume_discs_ml`` (disc summation of
+        the contours), ``n_slices`` and ``slice_spacing_mm``.
+    """
+    points = data.points if isinstance(data, ContourStack) else np.asarray(data)
+    sample = points
+    if len(points) > _RESIDUAL_SAMPLE:
+        rng = np.random.default_rng(0)
+        sample = points[rng.choice(len(points), _RESIDUAL_SAMPLE, replace=False)]
+    res = residual_summary(closest_points(model, sample)[2])
+    out: dict[str, Any] = {**measure(model), "fit_rms_mm": res["rms_mm"],
+                           "fit_max_mm": res["max_mm"], "fit_mean_mm": res["mean_mm"],
+                           "fit_p95_mm": res["p95_mm"], "n_points": len(points)}
+    out["volume_surface_ml"] = out["volume_ml"]
+    layout = slice_layout(data)
+    spacing = None if layout is None else layout["spacing_mm"]
+    chosen = default_convention(spacing) if convention == "auto" else convention
+    if layout is None:
+        if chosen == "slabs":
+            raise InputError("convention 'slabs' counts short-axis contours as slabs, but this "
+                             "input is a point set without slices; use --convention surface")
+        reason = "points without slices: the model's own closed volume"
+    else:
+        assert isinstance(data, ContourStack)
+        slabs = slab_volume_ml(model, data.frame, layout["heights_mm"], spacing or 0.0)
+        out.update({"volume_slabs_ml": slabs["volume_ml"],
+                    "volume_between_contours_ml": slabs["between_ml"],
+                    "apex_half_slab_ml": slabs["apex_half_slab_ml"],
+                    "base_half_slab_ml": slabs["base_half_slab_ml"],
+                    "volume_discs_ml": float(layout["areas_mm2"].sum()) * float(spacing) / 1e3,
+                    "n_slices": layout["n_slices"], "slice_spacing_mm": spacing})
+        if convention != "auto":
+            reason = "asked for (--convention)"
+        elif chosen == "slabs":
+            reason = (f"slice spacing {spacing:.1f} mm >= 3 mm: each contour a slab one "
+                      "spacing thick, as disc summation and voxel counting")
+        else:
+            reason = f"slice spacing {spacing:.2f} mm < 3 mm: dense data, the model's surface"
+    out["volume_ml"] = out[f"volume_{chosen}_ml"]
+    out["convention"], out["convention_reason"] = chosen, reason
+    dropped = data.meta.get("dropped_slices") if isinstance(data, ContourStack) else None
+    if dropped:
+        out["dropped_slices"] = list(dropped)
+    return out
+
+
+# -- the clinical summary ----------------------------------------------------------------
+def summary(per: Mapping[str, Mapping[str, Any]], density_g_per_ml: float,
+            geometry: Mapping[str, Any], height_cm: float | None = None,
+            weight_kg: float | None = None) -> dict[str, Any]:
+    """Top-level metrics: the headline surface, the myocardium and the clinical names.
+
+    The headline (``surface``) is the endocardium when there is one (the cavity is what
+    EDV, ESV and EF are about), else the only surface; ``volume_ml``,
+    ``surface_area_cm2``, ``fit_rms_mm``... are all that surface's own. With both
+    borders: ``v_endo_ml``, ``v_epi_ml``, ``myocardial_volume_ml``, ``lv_mass_g`` and the
+    disc-summation figures beside them; at a known ED or ES phase the cavity volume is
+    also ``edv_ml`` or ``esv_ml``.
+    """
+    main = "endo" if "endo" in per else next(iter(per))
+    m: dict[str, Any] = {k: per[main][k] for k in (
+        "volume_ml", "surface_area_cm2", "fit_rms_mm", "fit_max_mm", "n_points",
+        "n_control_points", "model", "degree", "convention", "convention_reason")}
+    m["surface"] = main
+    if "volume_discs_ml" in per[main]:
+        m["volume_discs_ml"] = per[main]["volume_discs_ml"]
+    m["phase"] = geometry.get("phase")
+    m["cardiac_phase"] = geometry.get("cardiac_phase")
+    if "endo" in per and "epi" in per:
+        v_endo, v_epi = per["endo"]["volume_ml"], per["epi"]["volume_ml"]
+        m.update({"v_endo_ml": v_endo, "v_epi_ml": v_epi,
+                  "myocardial_volume_ml": v_epi - v_endo,
+                  "lv_mass_g": density_g_per_ml * (v_epi - v_endo),
+                  "density_g_per_ml": density_g_per_ml})
+        if "volume_discs_ml" in per["endo"] and "volume_discs_ml" in per["epi"]:
+            d_endo, d_epi = per["endo"]["volume_discs_ml"], per["epi"]["volume_discs_ml"]
+            m["lv_mass_discs_g"] = density_g_per_ml * (d_epi - d_endo)
+    if main == "endo" and m["cardiac_phase"] in ("ED", "ES"):
+        m[f"{m['cardiac_phase'].lower()}v_ml"] = m["volume_ml"]
+    m.update(body_indices(m.get("lv_mass_g"), height_cm, weight_kg))
+    m["surfaces"] = {k: dict(v) for k, v in per.items()}
+    return m
+
+
+def body_indices(mass_g: float | None, height_cm: float | None, weight_kg: float | None,
+                 volumes_ml: Mapping[str, float] | None = None) -> dict[str, float]:
+    """BSA, the LV mass index and volumes indexed by BSA (``edvi_ml_m2``...) when known.
+
+    Parameters
+    ----------
+    mass_g : float, optional
+        LV mass.
+    height_cm, weight_kg : float, optional
+        The patient's size; BSA by Mosteller (and DuBois, reported beside it).
+    volumes_ml : mapping, optional
+        ``{"edv": ..., "esv": ..., "sv": ...}``: each gives ``<name>i_ml_m2``.
+    """
+    out: dict[str, float] = {}
+    if height_cm is None or weight_kg is None:
+        if mass_g is not None and weight_kg is not None:
+            out["lv_mass_index_g_per_kg"] = mass_index(mass_g, weight_kg=weight_kg)["g_per_kg"]
+        return out
+    bsa = body_surface_area_m2(height_cm, weight_kg, "mosteller")
+    out["bsa_mosteller_m2"] = bsa
+    out["bsa_dubois_m2"] = body_surface_area_m2(height_cm, weight_kg, "dubois")
+    if mass_g is not None:
+        idx = mass_index(mass_g, weight_kg=weight_kg, bsa_m2=bsa)
+        out["lv_mass_index_g_m2"] = idx["g_per_m2"]
+        out["lv_mass_index_g_per_kg"] = idx["g_per_kg"]
+    for name, v in (volumes_ml or {}).items():
+        out[f"{name}i_ml_m2"] = float(v) / bsa
+    return out
+
+
+def voxel_volumes_ml(labels: Any) -> dict[str, float]:
+    """Voxel-count volumes of a label map's LV structures (the reference of label inputs).
+
+    ``endo`` (cavity voxels), ``epi`` (cavity + myocardium) and ``outer`` (a single
+    structure), each the count times the voxel volume, ml.
+    """
+    names = labels.labels or {}
+    data = np.asarray(labels.data)
+    voxel_ml = float(abs(np.linalg.det(labels.affine[:3, :3]))) / 1000.0
+    out: dict[str, float] = {}
+    if "endo" in names:
+        out["endo"] = float(np.count_nonzero(data == names["endo"])) * voxel_ml
+        if "myo" in names:
+            out["epi"] = out["endo"] + float(np.count_nonzero(data == names["myo"])) * voxel_ml
+    if "outer" in names:
+        out["outer"] = float(np.count_nonzero(data == names["outer"])) * voxel_ml
+    return out
+
+
+# -- what to doubt -----------------------------------------------------------------------
+def _wall_warnings(models: Mapping[str, ModelBase], stacks: Mapping[str, Any]) -> list[str]:
+    endo, epi = models["endo"], models["epi"]
+    stack = stacks.get("endo")
+    layout = slice_layout(stack) if stack is not None else None
+    frame = stack.frame if isinstance(stack, ContourStack) else endo.frame
+    if layout is not None:
+        heights = layout["heights_mm"]
+    else:
+        z = frame.to_local(endo.evaluate_grid(np.linspace(0, 1, 16, endpoint=False),
+                                              np.linspace(0.15, 0.95, 9)))[..., 2]
+        heights = np.linspace(z.min(), z.max(), 9)
+    try:
+        t = radial_wall_thickness(endo, epi, frame, heights)
+    except HeartsplineError as exc:
+        return [f"the wall thickness could not be checked ({exc})"]
+    share = thin_wall_fraction(t)
+    out = []
+    if share["crossed_fraction"] > 0.01:
+        out.append(f"the epicardium lies inside the endocardium over "
+                   f"{100 * share['crossed_fraction']:.0f} % of the wall: the two borders "
+                   "cross; check the contours or labels of both surfaces")
+    if share["thin_fraction"] > _THIN_SHARE:
+        out.append(f"the wall is thinner than {WALL_MIN_MM:g} mm over "
+                   f"{100 * share['thin_fraction']:.0f} % of it (median "
+                   f"{share['median_mm']:.1f} mm): the myocardium, and the LV mass, are not "
+                   "plausible; check the epicardial contours or labels")
+    return out
+
+
+def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
+                 stacks: Mapping[str, Any]) -> list[str]:
+    """Warnings for numbers that may be wrong: implausible values, crossed borders, drops.
+
+    Checks the LV mass (30-400 g), EDV (20-600 ml), EF (5-90 %), the wall (the
+    epicardium inside the endocardium, or thinner than 2 mm over more than 10 % of it),
+    endo and epi contours that are identical, and slices left out of a stack.
+    """
+    out: list[str] = []
+    for key, (lo, hi) in PLAUSIBLE.items():
+        v = metrics.get(key)
+        if isinstance(v, int | float) and not lo <= v <= hi:
+            out.append(f"{key} = {v:.1f} is outside the plausible range {lo:g}-{hi:g}; check "
+                       "the input (labels, contours, spacing) before using it")
+    if "endo" in stacks and "epi" in stacks:
+        a, b = stacks["endo"], stacks["epi"]
+        pa = a.points if isinstance(a, ContourStack) else np.asarray(a)
+        pb = b.points if isinstance(b, ContourStack) else np.asarray(b)
+        if pa.shape == pb.shape and np.allclose(pa, pb, atol=1e-6):
+            out.append("the endocardial and epicardial contours are identical: the "
+                       "myocardium is empty; check that the epicardium was given")
+        elif "endo" in models and "epi" in models:
+            out += _wall_warnings(models, stacks)
+    for name, st in stacks.items():
+        dropped = st.meta.get("dropped_slices") if isinstance(st, ContourStack) else None
+        if dropped:
+            listing = "; ".join(f"{d.get('height_mm', float('nan')):.1f} mm ({d.get('reason')})"
+                                if isinstance(d, Mapping) else str(d) for d in dropped)
+            out.append(f"{len(dropped)} slice(s) of the {name} surface were left out: {listing}")
+    return out
+
+
+# -- truth (phantoms) --------------------------------------------------------------------
+def find_truth(source: Any) -> dict[str, Any] | None:
+    """The ``truth.json`` written beside an image by ``heartspline phantom``, if any.
+
+    Looks in the folder ``source`` names (a DICOM or bitmap folder) and in the folder
+    holding it (a NIfTI file); for a Volume, ``source`` is its ``meta["source"]``.
+    Returns ``None`` when neither holds a readable ``truth.json`` with a ``surfaces``
+    mapping.
+    """
+    meta = getattr(source, "meta", None)
+    src = meta.get("source") if isinstance(meta, dict) else source
+    if not src:
+        return None
+    path = Path(str(src))
+    for candidate in (path / "truth.json", path.parent / "truth.json"):
+        if candidate.is_file():
+            try:
+                truth = json.loads(candidate.read_text())
+            except (OSError, ValueError):
+                return None
+            return truth if isinstance(truth, dict) and isinstance(
+                truth.get("surfaces", {}), dict) else None
+    return None
+
+
+def _positive(value: Any) -> float | None:
+    return float(value) if isinstance(value, int | float) and value > 0 else None
+
+
+def truth_errors(metrics: Mapping[str, Any], truth: Mapping[str, Any]) -> dict[str, Any]:
+    """Relative errors of each surface's volume and area against a phantom's truth."""
+    out: dict[str, Any] = {}
+    for name, vals in metrics["surfaces"].items():
+        t = truth.get("surfaces", {}).get(name)
+        if not isinstance(t, Mapping) or _positive(t.get("volume_ml")) is None:
+            continue
+        area = _positive(t.get("lateral_area_cm2"))
+        out[name] = {
+            "volume_ml": t["volume_ml"],
+            "volume_error_pct": 100 * (vals["volume_ml"] / t["volume_ml"] - 1),
+            "lateral_area_cm2": area,
+            "area_error_pct": (100 * (vals["surface_area_cm2"] / area - 1) if area else None),
+        }
+    mass = _positive(truth.get("lv_mass_g"))
+    if "lv_mass_g" in metrics and mass is not None:
+        out["lv_mass_g"] = mass
+        out["lv_mass_error_pct"] = 100 * (metrics["lv_mass_g"] / mass - 1)
+    return out
+
+
+def truth_by_metric(metrics: Mapping[str, Any], truth: Mapping[str, Any]) -> dict[str, float]:
+    """A phantom's exact values under the names of the top-level metrics they check."""
+    surfaces = truth.get("surfaces", {})
+    out: dict[str, float] = {}
+    main = surfaces.get(metrics.get("surface", ""), {})
+    if "volume_ml" in main:
+        out["volume_ml"] = main["volume_ml"]
+    if "lateral_area_cm2" in main and metrics.get("surface") in ("outer", "epi"):
+        out["surface_area_cm2"] = main["lateral_area_cm2"]
+    for name, key in (("endo", "v_endo_ml"), ("epi", "v_epi_ml")):
+        if name in surfaces and key in metrics:
+            out[key] = surfaces[name]["volume_ml"]
+    if "lv_mass_g" in truth and "lv_mass_g" in metrics:
+        out["lv_mass_g"] = truth["lv_mass_g"]
+    return out
