@@ -18,6 +18,7 @@ from heartspline.viz._common import (
     atomic_write,
     control_net_world,
     cross_section,
+    mesh_plane_segments,
     plane_section,
     sample_plane,
 )
@@ -135,3 +136,24 @@ def test_atomic_write_leaves_nothing_behind_on_failure(tmp_path):
     assert done.read_text() == "whole" and list(tmp_path.iterdir()) == [done]
     with pytest.raises(OutputError, match="does not exist"):
         atomic_write(tmp_path / "missing" / "out.txt", lambda t: t.write_text("x"))
+
+
+def test_mesh_plane_segments_cut_a_cube_in_its_exact_square():
+    """The unit cube's 12 triangles cut at z = 0.3: a square of perimeter 4, on the plane."""
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    seg = mesh_plane_segments(corners, faces, [0.0, 0.0, 0.3], [0.0, 0.0, 2.0])
+    assert seg.shape == (8, 2, 3)  # two triangles per side face
+    np.testing.assert_allclose(seg[..., 2], 0.3, atol=1e-15)
+    assert np.linalg.norm(seg[:, 1] - seg[:, 0], axis=-1).sum() == pytest.approx(4.0, rel=1e-14)
+    # Through the top face (every vertex there counts as above): the side triangles that
+    # touch it at one corner give zero-length cuts, dropped; the top edges remain, once.
+    top = mesh_plane_segments(corners, faces, [0, 0, 1.0], [0, 0, 1])
+    assert top.shape == (4, 2, 3)
+    np.testing.assert_allclose(top[..., 2], 1.0)
+    assert np.linalg.norm(top[:, 1] - top[:, 0], axis=-1).sum() == pytest.approx(4.0)
+    assert len(mesh_plane_segments(corners, faces, [0, 0, 2.0], [0, 0, 1])) == 0  # a miss
+    with pytest.raises(InputError, match="non-zero"):
+        mesh_plane_segments(corners, faces, [0, 0, 0], [0, 0, 0])
+

@@ -11,7 +11,15 @@ import pytest
 from heartspline.errors import InputError
 from heartspline.fitting import distance, fit, fit_points
 from heartspline.geometry import AxisFrame
-from heartspline.viz import figures as F
+from heartspline.viz.clinical_figures import fig_bullseye, fig_volume_curve
+from heartspline.viz.fit_figures import fig_error_by_height, fig_residual_map, rms_by_height
+from heartspline.viz.paper_figures import (
+    fig_local_modification,
+    fig_point_cloud,
+    fig_roi,
+    fig_slice_fit,
+    fig_surface,
+)
 
 from shapes import prolate
 
@@ -65,7 +73,7 @@ def phantom():
 @pytest.mark.parametrize("kind", ["cartesian", "cylindrical"])
 def test_local_modification_changes_only_the_rectangle(tmp_path, models, kind):
     d = 8.0
-    text = assert_figure(F.fig_local_modification(models[kind], 5, 6, d, tmp_path / "fig3"),
+    text = assert_figure(fig_local_modification(models[kind], 5, 6, d, tmp_path / "fig3"),
                          "fig3")
     assert "Fig. 3" in text
     outside = float(re.search(r"outside: ([-0-9.e+]+) mm", text).group(1))
@@ -78,45 +86,45 @@ def test_local_modification_changes_only_the_rectangle(tmp_path, models, kind):
 
 def test_local_modification_rejects_the_apex_pole_and_missing_points(tmp_path, models):
     with pytest.raises(InputError, match="apex pole"):
-        F.fig_local_modification(models["cartesian"], 0, 0, 5.0, tmp_path / "pole")
+        fig_local_modification(models["cartesian"], 0, 0, 5.0, tmp_path / "pole")
     with pytest.raises(InputError, match="does not exist"):
-        F.fig_local_modification(models["cylindrical"], 16, 3, 5.0, tmp_path / "none")
+        fig_local_modification(models["cylindrical"], 16, 3, 5.0, tmp_path / "none")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_roi_on_phantom_slices(tmp_path, phantom):
     ph, _, mask = phantom
     k = [int(s) for s in np.linspace(5, ph.volume.shape[0] - 8, 4)]
-    text = assert_figure(F.fig_roi(ph.volume, mask, k, tmp_path / "fig4.png"), "fig4")
+    text = assert_figure(fig_roi(ph.volume, mask, k, tmp_path / "fig4.png"), "fig4")
     assert "Fig. 4" in text and "x (mm)" in text and f"slice {k[0]} " in text
     assert "intensity (HU)" in text
     with pytest.raises(InputError, match="mask has shape"):
-        F.fig_roi(ph.volume, mask[1:], k, tmp_path / "bad")
+        fig_roi(ph.volume, mask[1:], k, tmp_path / "bad")
     with pytest.raises(InputError, match="slices must be"):
-        F.fig_roi(ph.volume, mask, [ph.volume.shape[0]], tmp_path / "bad")
+        fig_roi(ph.volume, mask, [ph.volume.shape[0]], tmp_path / "bad")
 
 
 def test_point_cloud_subsamples_large_clouds(tmp_path):
     rng = np.random.default_rng(2)
     many = prolate(rng.uniform(0, 2 * np.pi, 3000), rng.uniform(0, 70, 3000))
-    text = assert_figure(F.fig_point_cloud(many, tmp_path / "fig5", max_points=1000), "fig5")
+    text = assert_figure(fig_point_cloud(many, tmp_path / "fig5", max_points=1000), "fig5")
     assert "Fig. 5" in text and "1000 of 3000 points" in text and "z (mm)" in text
     with pytest.raises(InputError, match=r"\(N, 3\)"):
-        F.fig_point_cloud(many[:, :2], tmp_path / "bad")
+        fig_point_cloud(many[:, :2], tmp_path / "bad")
 
 
 def test_slice_fit_on_the_phantom_pipeline(tmp_path, phantom):
     ph, stack, _ = phantom
     model = fit(stack, "cylindrical")
     j = stack.n_slices // 2
-    text = assert_figure(F.fig_slice_fit(ph.volume, stack, model, j, tmp_path / "fig9"), "fig9")
+    text = assert_figure(fig_slice_fit(ph.volume, stack, model, j, tmp_path / "fig9"), "fig9")
     assert "Figs. 6/7/9" in text and f"slice {j} " in text
     rms = float(re.search(r"distance ([0-9.e+-]+) mm", text).group(1))
     exact = float(np.sqrt(np.mean(distance(model, stack.slice_points(j)) ** 2)))
     assert rms == pytest.approx(exact, rel=5e-3)  # three significant digits
     assert rms < 1.0  # the model passes through its own contour points
     with pytest.raises(InputError, match="out of range"):
-        F.fig_slice_fit(ph.volume, stack, model, stack.n_slices, tmp_path / "bad")
+        fig_slice_fit(ph.volume, stack, model, stack.n_slices, tmp_path / "bad")
 
 
 def test_slice_fit_on_real_mri_with_expert_contours(tmp_path):
@@ -129,7 +137,7 @@ def test_slice_fit_on_real_mri_with_expert_contours(tmp_path):
     case = read_sunnybrook(case_dir)
     stack = case.stack(18, "endo")
     model = fit_points(stack.points, "cylindrical", n_ctrl=(12, 6), frame=stack.frame)
-    text = assert_figure(F.fig_slice_fit(case.volume.phase(18), stack, model, 4,
+    text = assert_figure(fig_slice_fit(case.volume.phase(18), stack, model, 4,
                                          tmp_path / "sunnybrook"), "sunnybrook")
     rms = float(re.search(r"distance ([0-9.e+-]+) mm", text).group(1))
     assert rms < 2.0  # measured 1.02 mm for a 12 x 6 net on 255 expert points
@@ -138,19 +146,19 @@ def test_slice_fit_on_real_mri_with_expert_contours(tmp_path):
 
 @pytest.mark.parametrize(("kind", "fig"), [("cartesian", "Fig. 10"), ("cylindrical", "Fig. 11")])
 def test_surface_figures_name_the_paper_figure(tmp_path, models, kind, fig):
-    text = assert_figure(F.fig_surface(models[kind], tmp_path / kind, show_control_net=True),
+    text = assert_figure(fig_surface(models[kind], tmp_path / kind, show_control_net=True),
                          kind)
     assert fig in text and "16 x 12 control points" in text and "z (mm)" in text
 
 
 def test_residual_map_reports_the_rms(tmp_path, models, points):
     d = distance(models["cylindrical"], points)
-    text = assert_figure(F.fig_residual_map(models["cylindrical"], points, d,
+    text = assert_figure(fig_residual_map(models["cylindrical"], points, d,
                                             tmp_path / "resid"), "resid")
     assert f"RMS {np.sqrt(np.mean(d**2)):.3g} mm" in text
     assert "point-to-surface distance (mm)" in text
     with pytest.raises(InputError, match="one per point"):
-        F.fig_residual_map(models["cylindrical"], points, d[:-1], tmp_path / "bad")
+        fig_residual_map(models["cylindrical"], points, d[:-1], tmp_path / "bad")
 
 
 def test_rms_by_height_matches_a_naive_loop():
@@ -159,7 +167,7 @@ def test_rms_by_height_matches_a_naive_loop():
     d = rng.exponential(0.3, 500)
     edges = np.array([0.0, 10.0, 25.0, 40.0, 70.0, 80.0])
     h[0] = 70.0  # on an inner edge: belongs to the bin [70, 80]
-    centres, rms, counts = F.rms_by_height(h, d, edges)
+    centres, rms, counts = rms_by_height(h, d, edges)
     for b in range(len(edges) - 1):
         last = b == len(edges) - 2
         sel = (h >= edges[b]) & ((h <= edges[b + 1]) if last else (h < edges[b + 1]))
@@ -168,34 +176,34 @@ def test_rms_by_height_matches_a_naive_loop():
             assert rms[b] == pytest.approx(np.sqrt(np.mean(d[sel] ** 2)), rel=1e-12)
     assert counts[-1] == 1 and rms[-1] == pytest.approx(d[0])
     np.testing.assert_allclose(centres, [5.0, 17.5, 32.5, 55.0, 75.0])
-    assert np.isnan(F.rms_by_height([1.0], [1.0], [5.0, 6.0])[1][0])
+    assert np.isnan(rms_by_height([1.0], [1.0], [5.0, 6.0])[1][0])
     with pytest.raises(InputError, match="increasing"):
-        F.rms_by_height(h, d, [0.0, 0.0])
+        rms_by_height(h, d, [0.0, 0.0])
 
 
 def test_error_by_height_compares_models(tmp_path, models, points):
     errors = {k: (points[:, 2], distance(m, points)) for k, m in models.items()}
-    text = assert_figure(F.fig_error_by_height(errors, tmp_path / "height"), "height")
+    text = assert_figure(fig_error_by_height(errors, tmp_path / "height"), "height")
     assert "bottom of the heart" in text and "cartesian" in text and "cylindrical" in text
     with pytest.raises(InputError, match="errors is empty"):
-        F.fig_error_by_height({}, tmp_path / "bad")
+        fig_error_by_height({}, tmp_path / "bad")
 
 
 def test_volume_curve_gives_the_sunnybrook_ef(tmp_path):
     t = np.arange(20) * 45.0
     v = 166.3 + 25.0 * np.cos(2 * np.pi * (t - t[18]) / (20 * 45.0))
     v[18], v[7] = 191.3, 141.3  # the data README's EDV and ESV
-    text = assert_figure(F.fig_volume_curve(t, v, 18, 7, tmp_path / "curve"), "curve")
+    text = assert_figure(fig_volume_curve(t, v, 18, 7, tmp_path / "curve"), "curve")
     assert "EF 26.1 %" in text and "EDV 191.3 ml" in text and "SV 50.0 ml" in text
     assert "time (ms)" in text and "volume (ml)" in text
     with pytest.raises(InputError, match="out of range"):
-        F.fig_volume_curve(t, v, 20, 7, tmp_path / "bad")
+        fig_volume_curve(t, v, 20, 7, tmp_path / "bad")
 
 
 def test_bullseye_places_17_segments_in_the_aha_layout(tmp_path):
     values = np.arange(1.0, 18.0) * 0.5
     values[16] = np.nan
-    paths = F.fig_bullseye(values, tmp_path / "bull", label="wall thickness (mm)")
+    paths = fig_bullseye(values, tmp_path / "bull", label="wall thickness (mm)")
     assert_figure(paths, "bull")
     svg = paths[1].read_text()
     pos = {}
@@ -218,4 +226,4 @@ def test_bullseye_places_17_segments_in_the_aha_layout(tmp_path):
     text = svg_text(paths[1])
     assert "8.0" in text and "n/a" in text and "wall thickness (mm)" in text
     with pytest.raises(InputError, match="17 AHA segments"):
-        F.fig_bullseye(values[:16], tmp_path / "bad")
+        fig_bullseye(values[:16], tmp_path / "bad")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from heartspline.errors import InputError, OutputError
-from heartspline.viz.figures import fig_bullseye
+from heartspline.viz.clinical_figures import fig_bullseye
 from heartspline.viz.report import format_value, unit_of, write_report
 
 

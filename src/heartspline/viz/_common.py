@@ -1,8 +1,9 @@
 """Shared helpers of the figures, the viewer and the report.
 
 Atomic output (temporary name in the target folder, then ``os.replace``), the control
-net of any model in world millimetres, and the model's cross-section at a height on
-its long axis.
+net of any model in world millimetres (and one control point moved outward), the model's
+cross-section by a plane (sampled meridians, or exact on a triangle mesh) and an image
+resampled on a plane.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from heartspline._atomic import atomic_path
-from heartspline._typing import FloatArray
+from heartspline._typing import BoolArray, FloatArray
 from heartspline.errors import InputError, OutputError
 from heartspline.geometry.cylindrical import from_cylindrical
 from heartspline.geometry.frames import AxisFrame
@@ -31,7 +32,10 @@ __all__ = [
     "control_net_world",
     "cross_section",
     "height_range",
+    "in_periodic_interval",
+    "mesh_plane_segments",
     "output_folder",
+    "outward_control_value",
     "plane_section",
     "sample_plane",
 ]
@@ -101,6 +105,38 @@ def control_net_world(model: SurfaceModel) -> FloatArray:
     return np.asarray(model.frame.to_world(control_net_local(model)))
 
 
+def outward_control_value(model: SurfaceModel, i: int, j: int, displacement_mm: float
+                          ) -> FloatArray:
+    """Return control value (i, j) moved away from the long axis by ``displacement_mm``.
+
+    The radius of a cylindrical (r, theta, z) or radial (r,) net; the in-plane radial
+    direction of a Cartesian net. Raises when (i, j) does not exist or is the apex pole.
+    """
+    nu, nv = model.surface.shape
+    if not (0 <= i < nu and 0 <= j < nv):
+        raise InputError(f"control point ({i}, {j}) does not exist; the net is {nu} x {nv}")
+    if model.closed and j == 0:
+        raise InputError("row j = 0 of a closed model is the apex pole on the long axis: "
+                         "moving one of its points would tear the apex open; pick j >= 1")
+    cp = np.asarray(model.surface.control_points[i, j], dtype=float).copy()
+    if isinstance(model, CartesianModel):
+        radial = np.array([cp[0], cp[1], 0.0])
+        norm = float(np.linalg.norm(radial))
+        if norm < 1e-9:
+            raise InputError(f"control point ({i}, {j}) lies on the long axis (the apex pole), "
+                             "where outward is undefined; pick a row j >= 1")
+        return np.asarray(cp + displacement_mm * radial / norm)
+    cp[0] += displacement_mm  # cylindrical (r, theta, z) and radial (r,): the radius
+    return cp
+
+
+def in_periodic_interval(x: FloatArray, lo: float, hi: float) -> BoolArray:
+    """Test x in [lo, hi) or, for a wrapped periodic interval (lo > hi), in [lo, 1) u [0, hi)."""
+    if lo <= hi:
+        return np.asarray((x >= lo) & ((x < hi) | (hi >= 1.0)))
+    return np.asarray((x >= lo) | (x < hi))
+
+
 def height_range(model: SurfaceModel, samples: tuple[int, int] = (64, 64)) -> tuple[float, float]:
     """Lowest and highest point of the surface along its long axis, local z in mm."""
     u = np.arange(samples[0]) / samples[0]
@@ -150,6 +186,55 @@ def plane_section(model: SurfaceModel, point: ArrayLike, normal: ArrayLike,
     if model.closed and len(rows) == mu:
         ring = np.concatenate([ring, ring[:1]])
     return np.asarray(ring).reshape(-1, 3)
+
+
+def mesh_plane_segments(vertices: ArrayLike, faces: ArrayLike, point: ArrayLike,
+                        normal: ArrayLike) -> FloatArray:
+    """Where a plane cuts a triangle mesh, as one line segment per cut triangle.
+
+    A vertex on the plane counts as above it, so every triangle with vertices on both
+    sides has exactly two crossing edges and gives one segment (linear interpolation of
+    the signed distance along each edge); zero-length segments (a triangle touching the
+    plane at a vertex) are dropped. Segments are not ordered or joined.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (V, 3)
+        Mesh vertices, world mm.
+    faces : array_like of int, shape (F, 3)
+        Vertex indices of each triangle.
+    point : array_like, shape (3,)
+        A point of the plane, world mm.
+    normal : array_like, shape (3,)
+        Plane normal (need not be unit length).
+
+    Returns
+    -------
+    ndarray, shape (K, 2, 3)
+        Segment end points, world mm; ``K = 0`` when the plane misses the mesh.
+    """
+    v = np.asarray(vertices, dtype=float)
+    f = np.asarray(faces, dtype=np.intp)
+    n = np.asarray(normal, dtype=float).reshape(3)
+    if not float(np.linalg.norm(n)) > 0:
+        raise InputError(f"plane normal must be a non-zero vector; got {n.tolist()}")
+    d = (v - np.asarray(point, dtype=float).reshape(3)) @ (n / np.linalg.norm(n))
+    above = (d >= 0.0)[f]
+    count = above.sum(axis=1)
+    cut = (count == 1) | (count == 2)
+    f, above, count = f[cut], above[cut], count[cut]
+    # The lone vertex is the one on its own side; the segment joins its two edges' crossings.
+    lone = np.where(count == 1, np.argmax(above, axis=1), np.argmin(above, axis=1))
+    rows = np.arange(len(f))
+    a, b, c = (f[rows, (lone + k) % 3] for k in range(3))
+
+    def crossing(i: np.ndarray, j: np.ndarray) -> FloatArray:
+        t = d[i] / (d[i] - d[j])
+        return np.asarray(v[i] + t[:, None] * (v[j] - v[i]))
+
+    seg = np.stack([crossing(a, b), crossing(a, c)], axis=1)
+    keep = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=-1) > 1e-12
+    return np.asarray(seg[keep]).reshape(-1, 2, 3)
 
 
 def cross_section(model: SurfaceModel, height_mm: float, samples: tuple[int, int] = (128, 256)

@@ -1,0 +1,175 @@
+"""Drawing helpers shared by the figure modules (matplotlib, Agg, no pyplot state).
+
+One figure factory and one writer (PNG and SVG with text kept as text, each written
+atomically), input checks for point sets and volumes, the grey-level window of an image,
+and the small 3-D helpers (sampled surface grid, equal axes, control-net polylines).
+matplotlib is imported inside the functions, so importing this module stays cheap.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from heartspline._typing import FloatArray
+from heartspline.errors import InputError
+from heartspline.imaging.volume import Volume
+from heartspline.models.base import SurfaceModel
+from heartspline.viz._common import atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "DPI",
+    "MAX_SCATTER",
+    "SURFACE_GRID",
+    "check_3d",
+    "check_points",
+    "draw_net",
+    "equal_3d",
+    "fmt",
+    "intensity_label",
+    "new_figure",
+    "plane_labels",
+    "save_figure",
+    "slice_extent",
+    "subsample",
+    "surface_grid",
+    "window",
+]
+
+#: Resolution of every figure, dots per inch.
+DPI = 110
+#: At most this many points in a scatter plot (a seeded subsample beyond).
+MAX_SCATTER = 20_000
+#: u samples (closing the seam) x v samples of a 3-D surface plot.
+SURFACE_GRID = (73, 41)
+
+
+def new_figure(size: tuple[float, float]) -> Figure:
+    """Return a new Agg figure of ``size`` (width, height) inches at :data:`DPI`."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=size, dpi=DPI, layout="constrained")
+
+
+def save_figure(fig: Figure, path: str | Path) -> list[Path]:
+    """Write ``fig`` as ``<path>.png`` and ``<path>.svg`` atomically; return both paths."""
+    import matplotlib
+
+    base = Path(path)
+    if base.suffix.lower() in (".png", ".svg"):
+        base = base.with_suffix("")
+    png = base.with_name(base.name + ".png")
+    svg = base.with_name(base.name + ".svg")
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "heartspline"}):
+        atomic_write(png, lambda tmp: fig.savefig(tmp, format="png", dpi=DPI))
+        atomic_write(svg, lambda tmp: fig.savefig(tmp, format="svg", metadata={"Date": None}))
+    return [png, svg]
+
+
+def check_points(points: ArrayLike, what: str = "points") -> FloatArray:
+    """Return ``points`` as a finite non-empty (N, 3) float array of world mm, or raise."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0:
+        raise InputError(f"{what} must be a non-empty (N, 3) array of world mm; got shape "
+                         f"{p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"{what} contain NaN or inf; remove them before plotting")
+    return p
+
+
+def subsample(n: int, limit: int = MAX_SCATTER, seed: int = 0) -> np.ndarray:
+    """Return indices of at most ``limit`` of ``n`` items (all, in order, if n <= limit)."""
+    if n <= limit:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(seed).choice(n, size=limit, replace=False))
+
+
+def surface_grid(model: SurfaceModel, res: tuple[int, int] = SURFACE_GRID
+                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """World samples (Mu, Mv, 3) with the seam repeated, and their u, v parameters."""
+    u = np.linspace(0.0, 1.0, res[0])
+    v = np.linspace(0.0, 1.0, res[1])
+    return model.evaluate_grid(u, v), u, v
+
+
+def equal_3d(ax: Any, pts: FloatArray) -> None:
+    """Equal mm per unit on the three axes of a 3-D plot, labelled in mm."""
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo)) * 1.02 + 1e-9
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+
+
+def draw_net(ax: Any, net: FloatArray, closed: bool, **style: Any) -> None:
+    """Draw a (nu, nv, 3) control net as polylines along u (closed) and along v."""
+    rows = np.concatenate([net, net[:1]], axis=0) if closed else net
+    for j in range(net.shape[1]):  # one polyline per row of the net
+        ax.plot(rows[:, j, 0], rows[:, j, 1], rows[:, j, 2], **style)
+    for i in range(net.shape[0]):
+        ax.plot(net[i, :, 0], net[i, :, 1], net[i, :, 2], **style)
+
+
+def fmt(value: float, digits: int = 3) -> str:
+    """Format ``value`` to ``digits`` significant digits; ``"n/a"`` when not finite."""
+    return "n/a" if not np.isfinite(value) else f"{value:.{digits}g}"
+
+
+def slice_extent(volume: Volume, k: int) -> tuple[tuple[float, float, float, float], str, str]:
+    """Return the imshow extent (left, right, bottom, top) of slice k in mm and the axis labels.
+
+    World x and y when the slice's rows and columns run along world x and y; in-plane
+    millimetres from voxel (k, 0, 0) otherwise.
+    """
+    a = volume.affine
+    _, ny, nx = volume.shape
+    col, row = a[:3, 0], a[:3, 1]
+    aligned = (abs(col[1]) + abs(col[2]) < 1e-6 * abs(col[0])
+               and abs(row[0]) + abs(row[2]) < 1e-6 * abs(row[1]))
+    if aligned:
+        x0 = volume.index_to_world([k, 0, -0.5])[0]
+        x1 = volume.index_to_world([k, 0, nx - 0.5])[0]
+        y0 = volume.index_to_world([k, -0.5, 0])[1]
+        y1 = volume.index_to_world([k, ny - 0.5, 0])[1]
+        return (float(x0), float(x1), float(y0), float(y1)), "x (mm)", "y (mm)"
+    _, dy, dx = volume.spacing
+    return ((-0.5 * dx, (nx - 0.5) * dx, -0.5 * dy, (ny - 0.5) * dy),
+            "along the rows (mm)", "along the columns (mm)")
+
+
+def window(data: np.ndarray) -> tuple[float, float]:
+    """Grey-level window (lo, hi) of an image: its 1st and 99.5th percentiles, lo < hi."""
+    lo, hi = np.percentile(data, [1.0, 99.5])
+    return float(lo), float(hi if hi > lo else lo + 1.0)
+
+
+def intensity_label(volume: Volume) -> str:
+    """Colour-bar label of an image's intensity, with HU for CT."""
+    modality = str(volume.meta.get("modality", ""))
+    return "intensity (HU)" if modality == "CT" else f"intensity ({modality or 'image'} units)"
+
+
+def check_3d(volume: Volume) -> None:
+    """Raise unless ``volume`` holds one 3-D image (not a cine series)."""
+    if volume.data.ndim != 3:
+        raise InputError(f"figures need one 3-D volume; got a series of {volume.n_phases} "
+                         "phases: pass volume.phase(t)")
+
+
+def plane_labels(rot: FloatArray) -> tuple[str, str]:
+    """Axis labels of a plane spanned by ``rot[0]`` and ``rot[1]`` (world x, y or x', y')."""
+    if np.allclose(rot[0], [1, 0, 0], atol=1e-9) and np.allclose(rot[1], [0, 1, 0], atol=1e-9):
+        return "x (mm)", "y (mm)"
+    return "x' (mm, long-axis frame)", "y' (mm, long-axis frame)"
+
+
