@@ -17,8 +17,10 @@ MODULES = [
     "heartspline.fitting", "heartspline.imaging", "heartspline.analysis",
     "heartspline.analysis.baselines", "heartspline.analysis.regional",
     "heartspline.phantom", "heartspline.io", "heartspline.io.mesh", "heartspline.io.iges",
-    "heartspline.io.rasterize", "heartspline.io.model_json", "heartspline.viz.figures",
-    "heartspline.viz.viewer", "heartspline.viz.report", "heartspline.pipeline",
+    "heartspline.io.rasterize", "heartspline.io.model_json",
+    "heartspline.viz.paper_figures", "heartspline.viz.fit_figures",
+    "heartspline.viz.clinical_figures", "heartspline.viz.viewer", "heartspline.viz.report",
+    "heartspline.pipeline",
     "heartspline.errors",
 ]
 
