@@ -382,7 +382,8 @@ def extract_label_slices(label_volume: Volume, target: Target = "endo", *,
         from ``frame.origin``), ``slice_spacing_mm``, ``slice_areas_mm2`` (polygon area
         of the full-resolution contour, mm^2), ``slab_volume_ml`` (sum of area x
         spacing), ``voxel_volume_ml`` (structure voxels x voxel volume, before any
-        selection), ``dropped_slices`` (``{"height_mm", "reason"}``), ``dropped_pieces``
+        selection), ``components_removed_ml`` (outside the largest 3-D component),
+        ``dropped_slices`` (``{"height_mm", "reason"}``), ``dropped_pieces``
         (``{"height_mm", "pixels", "area_mm2"}`` of smaller pieces on kept slices),
         ``holes_filled_mm2`` per slice, ``empty_slices_mm`` (gaps inside the extent),
         ``extent`` (``z_apex_mm``/``z_base_mm``: half a spacing beyond the end slices,
@@ -490,6 +491,8 @@ def extract_label_slices(label_volume: Volume, target: Target = "endo", *,
         "slice_areas_mm2": areas[order].tolist(),
         "slab_volume_ml": float(areas.sum() * step / 1000.0),
         "voxel_volume_ml": float(np.count_nonzero(full) * voxel_ml),
+        "components_removed_ml": float((np.count_nonzero(full) - np.count_nonzero(mask))
+                                       * voxel_ml),
         "dropped_slices": dropped, "dropped_slices_mm": [d["height_mm"] for d in dropped],
         "dropped_pieces": pieces, "n_dropped_rays": 0,
         "holes_filled_mm2": [recs[i]["holes"] for i in order],

@@ -47,6 +47,11 @@ OBLIQUE_AXIS = (-0.45, 0.55, 0.70)
 FOURIER_COS = ((0.0, 0.02), (0.0, 0.05))
 FOURIER_SIN = ((0.0, 0.03),)
 LABELS = {"myo": 2, "endo": 3}
+#: Label values of the label-map conventions (ACDC, UK Biobank).
+CONVENTIONS = {"acdc": {"rv": 1, "myo": 2, "endo": 3}, "ukbb": {"endo": 1, "myo": 2, "rv": 3}}
+#: Angle (rad, from the frame reference) at the centre of the open basal ring (the LV
+#: outflow tract, anterior-septal); the septum and the RV are at theta = pi.
+OUTFLOW_THETA = 0.75 * np.pi
 
 _DESIGN = {  # base z', epi (a, c), endo apex z', endo (a, c)
     "ed": (82.0, (37.0, 62.0), 9.0, (27.0, 54.0)),
@@ -108,17 +113,56 @@ def _mid_wall_thickness(endo: AnalyticSurface, epi: AnalyticSurface) -> float:
 
 
 def _fov(epi: AnalyticSurface, fov_mm: tuple[float, float, float] | None,
-         margin: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
-    th, zz = np.meshgrid(np.linspace(0, 2 * np.pi, 256), np.linspace(epi.z_apex,
-                                                                     epi.z_base, 97))
-    return field_of_view(epi.points(th, zz).reshape(-1, 3), margin, fov_mm)
+         margin: float = 8.0, extra: tuple[AnalyticSurface, ...] = ()
+         ) -> tuple[np.ndarray, np.ndarray]:
+    pts = []
+    for surf in (epi, *extra):
+        th, zz = np.meshgrid(np.linspace(0, 2 * np.pi, 256),
+                             np.linspace(surf.z_apex, surf.z_base, 97))
+        pts.append(surf.points(th, zz).reshape(-1, 3))
+    return field_of_view(np.concatenate(pts), margin, fov_mm)
+
+
+def _rv_wall(frame: AxisFrame, epi: AnalyticSurface) -> AnalyticSurface:
+    """A right-ventricular cavity: a prolate wall beside the septum (theta = pi).
+
+    Its axis is parallel to the LV's, 0.9 epicardial radii towards the septum, so the
+    cavity wraps the septal epicardium without reaching round the LV.
+    """
+    a_epi = float(epi.radius(np.array([np.pi]), np.array([0.6 * epi.z_base]))[0])
+    origin = frame.to_world(np.array([-0.9 * a_epi, 0.0, 0.0]))
+    rv_frame = AxisFrame(origin=origin, axis=frame.axis, reference=frame.reference)
+    return _wall(rv_frame, 0.8 * a_epi, 0.85 * (epi.z_base - 15.0), 15.0, epi.z_base)
+
+
+def _open_ring(label: np.ndarray, grid: Grid, frame: AxisFrame, myo: int,
+               open_deg: float) -> int:
+    """Clear the myocardium over ``open_deg`` degrees of the basal slice; voxels cleared.
+
+    The basal slice is the last slice (along array axis 0) holding myocardium; the arc
+    is centred on :data:`OUTFLOW_THETA`.
+    """
+    rows = np.flatnonzero((label == myo).reshape(len(label), -1).any(axis=1))
+    if open_deg <= 0 or len(rows) == 0:
+        return 0
+    k = int(rows[-1])
+    jj, ii = np.nonzero(label[k] == myo)
+    world = (np.asarray(grid.origin)
+             + np.column_stack([ii * grid.spacing[2], jj * grid.spacing[1],
+                                np.full(len(ii), k * grid.spacing[0])]))
+    loc = frame.to_local(world)
+    dth = np.angle(np.exp(1j * (np.arctan2(loc[:, 1], loc[:, 0]) - OUTFLOW_THETA)))
+    cut = np.abs(dth) <= np.radians(open_deg) / 2.0
+    label[k, jj[cut], ii[cut]] = 0
+    return int(cut.sum())
 
 
 def lv_phantom(phase: str = "ed", *, spacing: tuple[float, float, float] = (1.5, 0.8, 0.8),
                oblique: bool = False, noise_hu: float = 0.0, blur_mm: float = 0.6,
                seed: int = 0, background_hu: float = -50.0,
                fov_mm: tuple[float, float, float] | None = None,
-               supersample: int = 3) -> Phantom:
+               supersample: int = 3, convention: str = "acdc", rv: bool = False,
+               open_base_deg: float = 0.0) -> Phantom:
     """CT-like image and ACDC-style label map of the LV at ED or ES, with exact truth.
 
     Parameters
@@ -138,13 +182,25 @@ def lv_phantom(phase: str = "ed", *, spacing: tuple[float, float, float] = (1.5,
         Field of view (z, y, x) mm centred on the LV; default its bounding box + 8 mm.
     supersample : int
         Sub-samples per axis for partial volume.
+    convention : {"acdc", "ukbb"}
+        Label values of the label map: ACDC rv=1, myo=2, endo=3 (default); UK Biobank
+        endo=1, myo=2, rv=3.
+    rv : bool
+        Add a right-ventricular cavity to the label map (only there, not in the image):
+        voxels at least half inside a prolate wall beside the septum and not LV.
+    open_base_deg : float
+        Clear the myocardium label over this arc (degrees) of the basal slice - the last
+        slice along array axis 0 holding myocardium - centred on :data:`OUTFLOW_THETA`,
+        as a segmentation leaves the ring open at the LV outflow tract. Use with thick
+        slices, e.g. ``spacing=(10, 1.4, 1.4)`` and ``open_base_deg=90``.
 
     Returns
     -------
     Phantom
         ``surfaces = {"endo", "epi"}``; ``labels``: uint8 label map, ``{"myo": 2,
-        "endo": 3}`` (a voxel is cavity when at least half of it is inside the endocardium,
-        else myocardium when at least half is inside the epicardium). ``truth``:
+        "endo": 3}`` by default (a voxel is cavity when at least half of it is inside the
+        endocardium, else myocardium when at least half is inside the epicardium), plus
+        ``"rv"`` with ``rv=True``, in the values of ``convention``. ``truth``:
         ``cavity_volume_ml`` (= endo ``volume_ml``, the volume enclosed by the endocardium
         below the base plane), ``myocardial_volume_ml = V_epi - V_endo`` (V_epi includes
         the cavity), ``lv_mass_g = 1.05 * myocardial_volume_ml``, per-surface quadrature
@@ -152,16 +208,27 @@ def lv_phantom(phase: str = "ed", *, spacing: tuple[float, float, float] = (1.5,
         ``mid_wall_thickness_mm`` (design check: mean radial wall thickness at mid-cavity),
         grid, HU values, frame, base plane, noise, blur and seed.
     """
+    if convention not in CONVENTIONS:
+        raise InputError(f"convention must be one of {sorted(CONVENTIONS)}; got "
+                         f"{convention!r}")
+    if not 0.0 <= open_base_deg < 360.0:
+        raise InputError(f"open_base_deg must be in [0, 360) degrees; got {open_base_deg}")
+    values = {k: v for k, v in CONVENTIONS[convention].items() if rv or k != "rv"}
     frame = _frame(oblique)
     endo, epi = lv_surfaces(phase, frame)
-    grid = Grid.covering(*_fov(epi, fov_mm), spacing)
+    rv_wall = _rv_wall(frame, epi) if rv else None
+    grid = Grid.covering(*_fov(epi, fov_mm, extra=(rv_wall,) if rv_wall else ()), spacing)
     f_epi = partial_volume(epi, grid, supersample)
     f_endo = partial_volume(endo, grid, supersample)
     myo, blood = LV_HU["myocardium"], LV_HU["blood"]
     data = (np.float32(background_hu) + np.float32(myo - background_hu) * f_epi
             + np.float32(blood - myo) * f_endo).astype(np.float32)
-    label = np.where(f_endo >= 0.5, LABELS["endo"],
-                     np.where(f_epi >= 0.5, LABELS["myo"], 0)).astype(np.uint8)
+    label = np.where(f_endo >= 0.5, values["endo"],
+                     np.where(f_epi >= 0.5, values["myo"], 0)).astype(np.uint8)
+    if rv_wall is not None:
+        label[(partial_volume(rv_wall, grid, supersample) >= 0.5) & (label == 0)] = \
+            values["rv"]
+    n_open = _open_ring(label, grid, frame, values["myo"], open_base_deg)
     vv = grid.voxel_volume_mm3 / 1000.0
     blur(data, blur_mm, grid.spacing)
     add_noise(data, noise_hu, seed)
@@ -175,9 +242,11 @@ def lv_phantom(phase: str = "ed", *, spacing: tuple[float, float, float] = (1.5,
         "myocardial_volume_ml": v_myo,
         "density_g_per_ml": DENSITY_G_PER_ML,
         "lv_mass_g": DENSITY_G_PER_ML * v_myo,
-        "label_volumes_ml": {"endo": float(np.count_nonzero(label == LABELS["endo"]) * vv),
-                             "myo": float(np.count_nonzero(label == LABELS["myo"]) * vv)},
-        "labels": dict(LABELS),
+        "label_volumes_ml": {k: float(np.count_nonzero(label == v) * vv)
+                             for k, v in values.items()},
+        "labels": dict(values), "label_convention": convention,
+        "open_base": {"degrees": float(open_base_deg), "voxels_cleared": n_open,
+                      "theta_deg": float(np.degrees(OUTFLOW_THETA))},
         "mid_wall_thickness_mm": _mid_wall_thickness(endo, epi),
         "grid": grid_truth(grid),
         "hu": {"blood": blood, "myocardium": myo, "background": float(background_hu)},
@@ -189,7 +258,7 @@ def lv_phantom(phase: str = "ed", *, spacing: tuple[float, float, float] = (1.5,
     }
     meta = {"modality": "CT", "source": "heartspline.phantom.lv_phantom",
             "series_description": f"LV phantom {phase.upper()}"}
-    labels = grid_volume(label, grid, labels=dict(LABELS),
+    labels = grid_volume(label, grid, labels=dict(values),
                          meta={"source": "heartspline.phantom.lv_phantom", "phase": phase})
     seed_point = frame.to_world(np.array([0.0, 0.0, 0.5 * (endo.z_apex + endo.z_base)]))
     return Phantom(grid_volume(data, grid, meta=meta), {"endo": endo, "epi": epi}, labels,
