@@ -29,8 +29,8 @@ from typing import Any
 
 import pandas as pd
 
-from heartspline.batch import run_batch
 from heartspline.phantom import artificial_heart, write_phantom
+from heartspline.study.batch import run_batch
 
 OPTIONS = "n_angles,figures\n"
 #: (level, tilt deg, voxel mm) of the studies. Tilted phantoms on 4 mm voxels are left

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -17,10 +18,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from heartspline.batch import CRASH_ONCE_ENV, LEAD_COLUMNS, run_batch
 from heartspline.phantom import artificial_heart, ed_es_pair, write_phantom
+from heartspline.study.batch import ALLOWED_FAILURES, LEAD_COLUMNS, run_batch
 
 pytestmark = pytest.mark.slow
+distributed = pytest.importorskip("distributed", reason="the batch tests need dask.distributed "
+                                  "(pip install 'heartspline[batch]')")
 
 # Measured errors (4 mm heart, 3x2x2 mm LV label maps, 12x10 control points): heart volumes
 # -0.1 to -0.5 %, EDV +1.5 %, ESV +2.3 %, EF -0.3 points. Bounds leave room for noise in
@@ -30,6 +33,32 @@ LV_VOLUME_PCT = 4.0
 EF_POINTS = 1.5
 OPTIONS = "32,12x10,48x24,false"
 HEADER = "id,command,input,ed_input,es_input,n_angles,n_ctrl,mesh_res,figures\n"
+
+
+class KillOnce(distributed.WorkerPlugin):  # type: ignore[misc]
+    """Fault injection from the test: the worker that starts study ``study_id`` dies once.
+
+    A Dask worker plugin (registered on the scheduler, so workers restarted by their
+    nanny get it too); a marker file beside the studies remembers that it fired.
+    """
+
+    def __init__(self, study_id: str, studies: str) -> None:
+        self.study_id, self.studies = study_id, studies
+
+    def setup(self, worker: Any) -> None:
+        self.worker = worker
+
+    def transition(self, key: Any, start: str, finish: str, **kwargs: Any) -> None:
+        if finish != "executing" or f"heartspline-{self.study_id}-" not in str(key):
+            return
+        Path(self.studies).mkdir(parents=True, exist_ok=True)
+        try:
+            fd = os.open(Path(self.studies) / f".{self.study_id}.crashed",
+                         os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            return
+        os.close(fd)
+        os.kill(os.getpid(), signal.SIGKILL)
 
 
 def _heart(level: int, folder: Path) -> dict[str, Path]:
@@ -64,12 +93,18 @@ def cohort(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         "truncated,,data/broken/truncated.nii.gz,,",
         "empty,,data/broken/empty.nii.gz,,")))
     lines: list[str] = []
-    os.environ[CRASH_ONCE_ENV] = "heart3"   # inherited by the spawned workers
-    try:
-        summary = run_batch(manifest, root / "out", workers=2, progress=lines.append)
-    finally:
-        del os.environ[CRASH_ONCE_ENV]
-    return {"root": root, "out": root / "out", "manifest": manifest, "summary": summary,
+    import dask
+    from distributed import Client, LocalCluster
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}), \
+            LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+        with Client(cluster) as client:  # the plugin stays on the scheduler for every worker
+            client.register_plugin(KillOnce("heart3", str(root / "out" / "studies")))
+        summary = run_batch(manifest, root / "out", scheduler=cluster.scheduler_address,
+                            progress=lines.append)
+        address = cluster.scheduler_address
+    return {"address": address, "root": root, "out": root / "out", "manifest": manifest,
+            "summary": summary,
             "lines": lines, "truth": {"heart1": json.loads(h1["truth"].read_text()),
                                       "heart3": json.loads(h3["truth"].read_text()),
                                       "lv": pair.truth},
@@ -86,7 +121,7 @@ def test_ok_studies_match_the_truth_and_failures_are_recorded(cohort: dict[str, 
         "studies": 6, "ok": 4, "failed": 2, "reused": 0, "run": 6, "wall_s": 0,
         "results_csv": str(cohort["out"] / "results.csv"),
         "results_parquet": str(cohort["out"] / "results.parquet"),
-        "cluster": "local, 2 workers"}
+        "cluster": cohort["address"]}
     assert list(res.index) == ["heart1", "heart1_copy", "heart3", "lv_ef", "truncated", "empty"]
     assert res["status"].tolist() == ["ok"] * 4 + ["failed"] * 2
     truth = cohort["truth"]

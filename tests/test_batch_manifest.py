@@ -12,20 +12,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from heartspline.batch import (
+from heartspline.cli import main
+from heartspline.errors import InputError, OutputError
+from heartspline.study.batch import (
     LEAD_COLUMNS,
     StudySpec,
-    _batch_lock,
-    _lost_row,
-    _table,
     flatten_metrics,
     read_manifest,
     run_batch,
     study_checksum,
 )
-from heartspline.cli import main
-from heartspline.errors import InputError, OutputError
-from heartspline.pipeline import FitOptions
+from heartspline.study.batch.runner import _batch_lock, _lost_row, _table
+from heartspline.study.options import FitOptions
 
 
 def _write(folder: Path, text: str) -> Path:

@@ -208,9 +208,14 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
         raise InputError(f"the image has shape {tuple(vol.data.shape)}: only {thin} voxel(s) "
                          f"along one axis; a 3-D surface needs at least {_MIN_SLICES} slices "
                          "in every direction; give the whole stack of slices, not one image")
-    if vol.labels:
+    if vol.labels or vol.meta.get("label_map"):
         progress("extracting borders from the label map")
-        return _label_stacks(vol, options), geometry
+        stacks = _label_stacks(vol, options)
+        ident = next(iter(stacks.values())).meta.get("label_identification")  # type: ignore[union-attr]
+        if ident:
+            geometry["kind"] = "label map"
+            geometry["labels"] = ident
+        return stacks, geometry
     kinds = {"auto": ["outer"], "myo": ["endo", "epi"]}.get(options.target, [options.target])
     seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
     extracted: Stacks = {}
@@ -224,16 +229,21 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
 
 
 def _label_stacks(vol: Volume, options: FitOptions) -> Stacks:
-    """Every structure of a label map that the target asks for, as contour stacks."""
-    from heartspline.imaging import extract_labels
+    """Every structure of a label map that the target asks for, as contour stacks.
 
-    assert vol.labels is not None
-    if set(vol.labels) == {"outer"} or (options.target == "outer"):
-        kinds = ["outer"]
-    else:
-        kinds = [k for k in ("endo", "epi") if options.target in ("auto", "myo", k)]
-    return {k: extract_labels(vol, cast(Any, k), n_angles=options.n_angles,
-                              n_slices=options.n_slices) for k in kinds}
+    The labels are those given (checked against the anatomy) or identified from it
+    (:func:`heartspline.imaging.labels.extract_label_structures`); sparse short-axis maps
+    are contoured slice by slice, so every slice that holds a structure counts.
+    """
+    from heartspline.imaging.labels import extract_label_structures
+
+    found: Stacks = dict(extract_label_structures(vol, n_angles=options.n_angles))
+    if options.target in ("auto", "myo"):
+        return found
+    if options.target in found:
+        return {options.target: found[options.target]}
+    raise InputError(f"--target {options.target} is not in this label map, which holds "
+                     f"{sorted(found)}; leave --target out (auto) or name a structure it has")
 
 
 def _check_rays(stack: ContourStack, kind: str) -> None:

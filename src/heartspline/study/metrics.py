@@ -81,6 +81,11 @@ def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
             "areas_mm2": np.asarray(areas, dtype=float), "n_slices": len(heights)}
 
 
+def _ray_sampled(stack: ContourStack) -> bool:
+    """Edges found along rays at resampled heights (not one contour per native slice)."""
+    return "n_angles" in stack.meta and stack.meta.get("method") != "slices"
+
+
 def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, convention: str
                     ) -> dict[str, Any]:
     """Every number of one fitted surface, under the volume convention asked for.
@@ -116,7 +121,9 @@ def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, conventio
     out["volume_surface_ml"] = out["volume_ml"]
     layout = slice_layout(data)
     spacing = None if layout is None else layout["spacing_mm"]
-    chosen = default_convention(spacing) if convention == "auto" else convention
+    rays = isinstance(data, ContourStack) and _ray_sampled(data)
+    chosen = ("surface" if rays else default_convention(spacing)) if convention == "auto" \
+        else convention
     if layout is None:
         if chosen == "slabs":
             raise InputError("convention 'slabs' counts short-axis contours as slabs, but this "
@@ -133,6 +140,9 @@ def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, conventio
                     "n_slices": layout["n_slices"], "slice_spacing_mm": spacing})
         if convention != "auto":
             reason = "asked for (--convention)"
+        elif rays:
+            reason = ("edges found along rays from an image, which stop short of the ends: "
+                      "the model's surface, its apex extrapolated")
         elif chosen == "slabs":
             reason = (f"slice spacing {spacing:.1f} mm >= 3 mm: each contour a slab one "
                       "spacing thick, as disc summation and voxel counting")
