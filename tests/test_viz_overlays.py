@@ -96,6 +96,17 @@ def test_figure_labels_every_surface_and_slice(tmp_path, lv):
     assert "pixels 1.2 x 1.2 mm" in svg
 
 
+def test_a_dense_ct_shows_40_slices_spanning_the_models(tmp_path, lv):
+    """The same LV on 1 mm slices (about 100): 40 panels from apex to base, not 100."""
+    models = lv[2]
+    dense = lv_phantom("ed", spacing=(1.0, 2.5, 2.5), supersample=1).volume
+    assert dense.shape[0] > 80
+    svg = assert_written(fig_slice_overlays(dense, models, tmp_path / "ct"), "ct")
+    shown = sorted({int(k) for k in re.findall(r'<g id="overlay-epi-slice-(\d+)"', svg)})
+    cut = [k for k, c in slice_intersections(dense, models["epi"]).items() if len(c)]
+    assert 38 <= len(shown) <= 40 and (shown[0], shown[-1]) == (cut[0], cut[-1])
+
+
 def test_bad_requests_say_what_to_pass(tmp_path, lv):
     ph, _, models = lv
     with pytest.raises(InputError, match="models is empty"):

@@ -43,6 +43,7 @@ __all__ = [
 # the next colour of _MORE_COLOURS.
 _SURFACE_COLOURS = {"endo": "#e8202a", "epi": "#21b34a", "outer": "#2b7bd6"}
 _MORE_COLOURS = ("#f29a12", "#9b4fd1", "#19c3d0", "#e64fa8", "#c9c21e")
+_MAX_PANELS = 40  # default panels at most (one per slice of a short-axis stack)
 
 
 # -- slice overlays ----------------------------------------------------------------------
@@ -140,7 +141,8 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
     out_stem : path-like
         Output name; ``.png`` and ``.svg`` are written.
     slices : sequence of int, optional
-        Slices (array axis 0) to show; default every slice.
+        Slices (array axis 0) to show; default every slice, or for more than 40 slices
+        (a dense CT) 40 evenly spaced from the first to the last one the models cut.
     contours : mapping of str to ContourStack, optional
         Input points by surface name, drawn on the slice they lie on (within half a
         slice step).
@@ -164,6 +166,9 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
         volume = volume.phase(int(phase))
     ks = _check_slices(volume, slices)
     cuts = {name: slice_intersections(volume, m, ks) for name, m in models.items()}
+    if slices is None and len(ks) > _MAX_PANELS:  # a dense CT: the cut slices, evenly
+        hit = [k for k in ks if any(len(c[k]) for c in cuts.values())] or ks
+        ks = sorted({int(k) for k in np.linspace(hit[0], hit[-1], _MAX_PANELS).round()})
     dots = {name: _contour_pixels(volume, st, ks) for name, st in (contours or {}).items()}
     drawn = [c.reshape(-1, 2) for per in cuts.values() for c in per.values()]
     drawn += [d for per in dots.values() for d in per.values()]
