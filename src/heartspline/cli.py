@@ -196,17 +196,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _options(args: argparse.Namespace) -> Any:
+    """FitOptions from the parsed flags; out-of-range values are a UsageError (exit 2)."""
     from heartspline.study.options import FitOptions, check_options
 
     options = FitOptions(model=args.model, degree=args.degree, n_ctrl=args.n_ctrl,
-                      target=args.target, convention=args.convention,
-                      n_angles=args.n_angles, n_slices=args.n_slices,
-                      smoothing_mm=args.smoothing_mm, threshold=args.threshold,
-                      seed_point=args.seed_point, fit_smoothing=args.fit_smoothing,
-                      target_rms_mm=args.target_rms, format=args.format, series=args.series,
-                      labels=args.labels, phase=args.phase, mesh_res=args.mesh_res,
-                      figures=not args.no_figures, height_cm=args.height_cm,
-                      weight_kg=args.weight_kg, heart_rate_bpm=args.heart_rate)
+                         target=args.target, convention=args.convention,
+                         n_angles=args.n_angles, n_slices=args.n_slices,
+                         smoothing_mm=args.smoothing_mm, threshold=args.threshold,
+                         seed_point=args.seed_point, fit_smoothing=args.fit_smoothing,
+                         target_rms_mm=args.target_rms, format=args.format, series=args.series,
+                         labels=args.labels, phase=args.phase, mesh_res=args.mesh_res,
+                         figures=not args.no_figures, height_cm=args.height_cm,
+                         weight_kg=args.weight_kg, heart_rate_bpm=args.heart_rate)
     problems = check_options(options)
     if problems:
         raise UsageError("invalid options: " + "; ".join(problems))

@@ -60,7 +60,7 @@ def report_metrics(metrics: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str
 def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], name: str,
                    volume: Volume | None, figdir: Path, options: Any,
                    warnings: list[str]) -> list[Path]:
-    from heartspline.viz import figures
+    from heartspline.viz import paper_figures as figures
 
     model, stack = models[name], stacks[name]
     sample = _points(stack)[:: max(1, len(_points(stack)) // _FIGURE_POINTS)]
@@ -93,7 +93,7 @@ def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], n
 def _clinical_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], name: str,
                       volume: Volume | None, metrics: Mapping[str, Any], figdir: Path,
                       options: Any, warnings: list[str]) -> list[Path]:
-    from heartspline.viz import figures
+    from heartspline import viz as figures
 
     model = models[name]
     sample = _points(stacks[name])[:: max(1, len(_points(stacks[name])) // _FIGURE_POINTS)]
@@ -176,7 +176,7 @@ def write_ef_views(out: Path, metrics: Mapping[str, Any], phases: Mapping[str, A
         ``{"ED": (models, stacks, volume or None), "ES": (...)}``.
     """
     from heartspline.study.options import options_dict
-    from heartspline.viz import figures
+    from heartspline.viz import clinical_figures as figures
     from heartspline.viz.report import write_report
 
     progress("drawing the volume curve, the overlays and the report")

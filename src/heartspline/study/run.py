@@ -221,12 +221,23 @@ def _ef_options(data: Any, options: FitOptions) -> FitOptions:
     return options
 
 
-def _cavity_volume(per: dict[str, dict[str, Any]], src: Any) -> float:
-    if "endo" not in per:
-        raise InputError(f"{src}: no blood pool (endocardium) was found, so EDV/ESV cannot be "
-                         f"measured; found {sorted(per)}; give contours or labels of the LV "
-                         "cavity, or --target endo for an image")
-    return float(per["endo"]["volume_ml"])
+def _cavity_volume(an: _Analysis, src: Any, notes: list[str] | None = None) -> float:
+    """The blood pool's volume of one analysed phase (ml), or an error naming what was found.
+
+    A label map holding a single structure (an end-systolic map with the cavity only,
+    say) gives that structure as the cavity, with a note.
+    """
+    per = an.result.metrics["surfaces"]
+    if "endo" in per:
+        return float(per["endo"]["volume_ml"])
+    if set(per) == {"outer"} and an.geometry.get("kind") == "label map":
+        if notes is not None:
+            notes.append(f"{src}: the label map holds one structure; it is taken as the LV "
+                         "cavity (name it with --labels endo=VALUE to say so)")
+        return float(per["outer"]["volume_ml"])
+    raise InputError(f"{src}: no blood pool (endocardium) was found, so EDV/ESV cannot be "
+                     f"measured; found {sorted(per)}; give contours or labels of the LV "
+                     "cavity, or --target endo for an image")
 
 
 def _phase_block(an: _Analysis) -> dict[str, Any]:
@@ -264,7 +275,7 @@ def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Pat
             progress(f"fitting the {label} study")
             analysed[label] = _analyse(data, src, _ef_options(data, options), progress, caught)
             notes += [f"{label}: {w}" for w in analysed[label].result.warnings]
-        volumes = [_cavity_volume(analysed[k].result.metrics["surfaces"], sources[i])
+        volumes = [_cavity_volume(analysed[k], sources[i], notes)
                    for i, k in enumerate(("ED", "ES"))]
         phases: list[int] = [0, 1]
         times: list[float] = [float("nan"), float("nan")]
@@ -276,9 +287,10 @@ def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Pat
         volumes, times = [], []
         for t in phases:
             progress(f"fitting the cavity at phase {t}")
-            stacks, _ = stacks_from_input(data, replace(cavity, phase=t))
+            stacks, geometry = stacks_from_input(data, replace(cavity, phase=t))
             _, per = fit_stacks(stacks, cavity)
-            volumes.append(_cavity_volume(per, sources[0]))
+            volumes.append(_cavity_volume(_Analysis(StudyResult({"surfaces": per}, {}, stacks),
+                                                    geometry, None, None), sources[0]))
             times.append(trigger_time(data, t))
         curve = volume_curve_summary(np.asarray(volumes))
         analysed = {}
@@ -290,9 +302,8 @@ def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Pat
     t_known = None if any(np.isnan(times)) else np.asarray(times)
     summary = volume_curve_summary(np.asarray(volumes), t_known)
     ed, es = analysed["ED"].result.metrics, analysed["ES"].result.metrics
-    metrics: dict[str, Any] = {
-        "edv_ml": _cavity_volume(ed["surfaces"], sources[0]),
-        "esv_ml": _cavity_volume(es["surfaces"], sources[-1])}
+    metrics: dict[str, Any] = {"edv_ml": _cavity_volume(analysed["ED"], sources[0]),
+                               "esv_ml": _cavity_volume(analysed["ES"], sources[-1])}
     metrics["sv_ml"] = metrics["edv_ml"] - metrics["esv_ml"]
     metrics["ef_percent"] = 100.0 * metrics["sv_ml"] / metrics["edv_ml"]
     if "lv_mass_g" in ed:
