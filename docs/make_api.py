@@ -14,13 +14,15 @@ from pathlib import Path
 MODULES = [
     "heartspline",
     "heartspline.spline", "heartspline.geometry", "heartspline.models",
-    "heartspline.fitting", "heartspline.imaging", "heartspline.analysis",
-    "heartspline.analysis.baselines", "heartspline.analysis.regional",
+    "heartspline.fitting", "heartspline.imaging", "heartspline.imaging.labels",
+    "heartspline.analysis", "heartspline.analysis.baselines", "heartspline.analysis.regional",
+    "heartspline.analysis.slabs", "heartspline.analysis.wall",
     "heartspline.phantom", "heartspline.io", "heartspline.io.mesh", "heartspline.io.iges",
     "heartspline.io.rasterize", "heartspline.io.model_json",
     "heartspline.viz.paper_figures", "heartspline.viz.fit_figures",
     "heartspline.viz.clinical_figures", "heartspline.viz.viewer", "heartspline.viz.report",
-    "heartspline.pipeline",
+    "heartspline.study", "heartspline.study.options", "heartspline.study.inputs",
+    "heartspline.study.metrics", "heartspline.study.compare", "heartspline.study.batch",
     "heartspline.errors",
 ]
 
