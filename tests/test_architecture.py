@@ -35,7 +35,7 @@ ROOT = SRC / "heartspline"
 
 BASE = "base"  # errors.py, _typing.py, _atomic.py
 FACADE = "heartspline"  # heartspline/__init__.py, the public face
-BASE_MODULES = {"errors", "_typing", "_atomic"}
+BASE_MODULES = {"errors", "_typing", "_atomic", "_version"}
 PACKAGES = ("spline", "geometry", "models", "fitting", "imaging", "analysis", "phantom",
             "io", "viz", "study")
 
@@ -56,7 +56,7 @@ ALLOWED: dict[str, frozenset[str]] = {
                       "phantom", "io"}),
     "study": frozenset({BASE, "spline", "geometry", "models", "fitting", "imaging",
                         "analysis", "phantom", "io", "viz"}),
-    "cli": frozenset({"study"}),  # and heartspline.errors, see _allowed
+    "cli": frozenset({"study"}),  # and heartspline.errors and _version, see _allowed
     FACADE: frozenset({BASE, "spline", "geometry", "models", "fitting", "imaging",
                        "analysis", "phantom", "io", "viz"}),
 }
@@ -188,7 +188,7 @@ def _allowed(source_pkg: str, target: str) -> bool:
     if target_pkg == source_pkg:
         return True
     if source_pkg == "cli":
-        return target == "heartspline.errors" or target_pkg == "study"
+        return target in ("heartspline.errors", "heartspline._version") or target_pkg == "study"
     return target_pkg in ALLOWED[source_pkg]
 
 
@@ -248,7 +248,7 @@ def test_imports_follow_the_layer_table(package):
         if (key := (imp.source, imp.line, package_of(imp.target))) in seen:
             continue  # one line per statement and package reached (module and its __init__)
         seen.add(key)
-        allowed = "study and heartspline.errors" if package == "cli" else (
+        allowed = "study, heartspline.errors and _version" if package == "cli" else (
             ", ".join(sorted(ALLOWED[package])) or "nothing of the package")
         bad.append(f"{imp}\n      {package} imports {package_of(imp.target) or imp.target}; "
                    f"{package} may import only {allowed}")

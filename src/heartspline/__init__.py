@@ -9,9 +9,8 @@ The public face (see the README)::
     hs.measure(model)["volume_ml"]
 """
 
-__version__ = "0.1.0"  # first: submodules (the IGES writer) read it during import
-
 from heartspline import spline
+from heartspline._version import __version__
 from heartspline.analysis import ejection_fraction, lv_mass, measure
 from heartspline.errors import FitError, HeartsplineError, InputError
 from heartspline.fitting import distance, fit, fit_points
@@ -27,6 +26,7 @@ __all__ = [
     "InputError",
     "RadialModel",
     "Volume",
+    "__version__",
     "distance",
     "ejection_fraction",
     "extract",

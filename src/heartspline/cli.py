@@ -42,7 +42,7 @@ def _point(text: str) -> tuple[float, float, float]:
 
 
 def _size(text: str) -> int:
-    from heartspline.imaging.budget import parse_size
+    from heartspline.study.options import parse_size
 
     try:
         return parse_size(text)
@@ -130,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="heartspline",
         description="Closed B-spline models of heart surfaces from CT/MRI slices, and the "
                     "volumes, mass and ejection fraction they give.")
-    from heartspline import __version__
+    from heartspline._version import __version__
 
     parser.add_argument("--version", action="version", version=f"heartspline {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -190,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("view", help="write and open the HTML viewer of a model.json",
                        description="Write MODEL_viewer.html beside MODEL.json and open it.")
     p.add_argument("model", type=Path, metavar="MODEL.json")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for MODEL_viewer.html [beside MODEL.json]")
     p.add_argument("--no-open", action="store_true", help="write the file only")
     p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     return parser
@@ -291,32 +293,21 @@ def _run(args: argparse.Namespace) -> int:
     from heartspline import study
 
     if args.command == "phantom":
-        from heartspline.phantom import artificial_heart, lv_phantom, write_phantom
-
-        if args.kind == "heart":
-            ph = artificial_heart(args.level, noise_hu=args.noise,
-                                  tilt_deg=20.0 if args.oblique else 0.0)
-        else:
-            ph = lv_phantom(args.kind[3:], noise_hu=args.noise, oblique=args.oblique)
-        paths = write_phantom(ph, args.out, formats=tuple(args.formats.split(",")))
+        paths = study.run_phantom(args.kind, args.out, level=args.level, noise_hu=args.noise,
+                                  oblique=args.oblique, formats=tuple(args.formats.split(",")))
         if not args.quiet:
             for k, v in paths.items():
                 print(f"{k:<8} {v}")
         return EXIT_OK
     if args.command == "view":
-        from heartspline.io.model_json import load_models
-        from heartspline.viz.viewer import write_viewer
-
-        models = load_models(args.model)
-        path = write_viewer(args.model.with_name(f"{args.model.stem}_viewer.html"), models,
-                            title=f"heartspline: {args.model.name}")
+        path = study.run_view(args.model, args.out)
         print(path)
         if not args.no_open:
             import webbrowser
 
             webbrowser.open(path.resolve().as_uri())
         return EXIT_OK
-    from heartspline.imaging.budget import memory_budget
+    from heartspline.study.options import memory_budget
 
     progress = _Progress(args.quiet or args.json, args.verbose)
     try:

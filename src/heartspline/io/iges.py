@@ -58,9 +58,9 @@ import numpy as np
 import scipy.linalg
 from scipy.interpolate import BSpline
 
-from heartspline import __version__
 from heartspline._atomic import atomic_open
 from heartspline._typing import FloatArray
+from heartspline._version import __version__
 from heartspline.errors import InputError
 from heartspline.models import SurfaceModel
 

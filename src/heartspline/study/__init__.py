@@ -8,7 +8,9 @@ figures and the report); :mod:`~heartspline.study.compare` measures one image by
 method; :mod:`~heartspline.study.batch` maps a study over a manifest on Dask.
 """
 
+from heartspline.study.commands import run_phantom, run_view
 from heartspline.study.options import FitOptions
 from heartspline.study.run import StudyResult, fit_stacks, run_demo, run_ef, run_fit
 
-__all__ = ["FitOptions", "StudyResult", "fit_stacks", "run_demo", "run_ef", "run_fit"]
+__all__ = ["FitOptions", "StudyResult", "fit_stacks", "run_demo", "run_ef", "run_fit",
+           "run_phantom", "run_view"]

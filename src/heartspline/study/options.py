@@ -1,5 +1,8 @@
 """The parameters of one study: :class:`FitOptions`, their validation and their text form.
 
+(The memory budget, :func:`memory_budget` and :func:`parse_size`, is re-exported from
+:mod:`heartspline.imaging.budget` for the command line, which talks to this layer only.)
+
 One definition serves the command line, the Python API and batch manifests: the CLI
 builds a :class:`FitOptions` from its flags, a manifest cell is parsed by
 :func:`parse_option` into the type of the field it names, and :func:`check_options`
@@ -16,9 +19,11 @@ from typing import Any
 
 from heartspline.analysis.clinical import MYOCARDIAL_DENSITY_G_PER_ML
 from heartspline.errors import InputError
+from heartspline.imaging.budget import memory_budget, parse_size
 
 __all__ = ["CONVENTIONS", "TARGETS", "FitOptions", "check_options", "describe_type",
-           "option_types", "options_dict", "parse_option", "validate"]
+           "memory_budget", "option_types", "options_dict", "parse_option", "parse_size",
+           "validate"]
 
 TARGETS = ("auto", "outer", "endo", "epi", "myo")
 #: Volume conventions (``docs/conventions.md``); ``auto``: slabs for stacks with a slice

@@ -256,7 +256,7 @@ def write_report(path: str | Path, *, title: str, inputs: Mapping[str, Any],
     Path
         ``path``.
     """
-    from heartspline import __version__
+    from heartspline._version import __version__
 
     out = output_folder(path)
     body = {

@@ -73,7 +73,7 @@ def study_checksum(spec: StudySpec) -> str:
     str
         64 hexadecimal digits.
     """
-    from heartspline import __version__
+    from heartspline._version import __version__
 
     h = hashlib.sha256()
     opts = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(spec.options).items()}
