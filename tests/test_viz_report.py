@@ -74,11 +74,11 @@ def report(tmp_path_factory):
     return path, path.read_text(encoding="utf-8"), figs
 
 
-def test_sections_in_order(report):
+def test_sections_in_order_warnings_first(report):
     _, html, _ = report
     c = parse(html)
-    assert c.sections == ["inputs", "parameters", "metrics", "fit-quality", "warnings",
-                          "figures", "viewer"]
+    assert c.sections == ["warnings", "metrics", "fit-quality", "figures", "viewer", "inputs",
+                          "parameters"]
     assert html.startswith("<!DOCTYPE html>") and c.scripts == 0
 
 

@@ -209,9 +209,10 @@ def _warnings(warnings: Iterable[str]) -> str:
     return "<ul class=\"warnings\">" + "".join(f"<li>{_e(w)}</li>" for w in items) + "</ul>"
 
 
-_SECTIONS = (("inputs", "Inputs and their geometry"), ("parameters", "Parameters"),
-             ("metrics", "Metrics"), ("fit-quality", "Fit quality"), ("warnings", "Warnings"),
-             ("figures", "Figures"), ("viewer", "3-D viewer"))
+# Warnings first: a number that may be wrong must be seen before the number itself.
+_SECTIONS = (("warnings", "Warnings"), ("metrics", "Metrics"),
+             ("fit-quality", "Each surface"), ("figures", "Figures"), ("viewer", "3-D viewer"),
+             ("inputs", "Inputs and their geometry"), ("parameters", "Parameters"))
 
 
 def write_report(path: str | Path, *, title: str, inputs: Mapping[str, Any],
