@@ -38,7 +38,6 @@ from heartspline.imaging.edges import (
     sample_rays,
 )
 from heartspline.imaging.extent import align_to_base, apex_vertex, axial_extent
-from heartspline.imaging.labels import label_fraction
 from heartspline.imaging.noise import fill_from_neighbours, find_noise
 from heartspline.imaging.reformat import reformat
 from heartspline.imaging.roi import bounding_box, crop, crop_to_box, select_component
@@ -52,7 +51,7 @@ from heartspline.imaging.threshold import (
 )
 from heartspline.imaging.volume import Volume
 
-__all__ = ["extract", "extract_label_rays", "extract_pair"]
+__all__ = ["extract", "extract_label_rays", "extract_pair", "label_fraction"]
 
 AxisSpec = Literal["auto", "z"] | AxisFrame | tuple[ArrayLike, ArrayLike]
 _COARSE_VOXELS = 4_000_000
@@ -416,6 +415,43 @@ remove_noise, margin_mm
         out[name] = _stack(edges, frame, name, n_slices=n_slices, remove_noise=remove_noise,
                            noise_k=4.0, noise_min_mm=1.0, noise_size=3, meta=meta)
     return out["endo"], out["epi"]
+
+
+def label_fraction(volume: Volume, target: Target,
+                   labels: list[str] | list[int] | None = None) -> np.ndarray:
+    """The structure of ``target`` as a fraction in [0, 1] on the label map's grid.
+
+    Named labels: ``"endo"`` -> endo, ``"epi"`` -> endo + myo, ``"outer"`` -> every
+    label; ``labels=`` overrides (names or values); a float map in [0, 1] is taken as a
+    partial-volume fraction; an unnamed integer map gives ``"outer"`` = every value > 0.
+
+    Returns
+    -------
+    ndarray of float32, shape volume.data.shape
+    """
+    data = np.asarray(volume.data)
+    if labels is not None:
+        values = [volume.labels[v] if isinstance(v, str) and volume.labels else v
+                  for v in labels]
+        if any(isinstance(v, str) for v in values):
+            raise InputError(f"label names {labels} need a label map with names; this one "
+                             "has none: pass label values (ints) instead")
+        return np.isin(data, values).astype(np.float32)
+    if volume.labels:
+        names = {"endo": ["endo"], "epi": ["endo", "myo"],
+                 "outer": sorted(volume.labels)}[target]
+        missing = [v for v in names if v not in volume.labels]
+        if missing:
+            raise InputError(f"target {target!r} needs labels {names} but the map has "
+                             f"{sorted(volume.labels)}; pass labels=[...] explicitly")
+        return np.isin(data, [volume.labels[v] for v in names]).astype(np.float32)
+    if np.issubdtype(data.dtype, np.floating) and data.min() >= 0 and data.max() <= 1:
+        return data.astype(np.float32)                              # a partial-volume mask
+    if target == "outer":
+        return (data > 0).astype(np.float32)
+    raise InputError(f"target {target!r} needs named labels (volume.labels is None) or "
+                     "labels=[values]; or give a fractional mask in [0, 1]")
+
 
 
 def extract_label_rays(label_volume: Volume, target: Target = "endo", *,

@@ -35,10 +35,12 @@ from heartspline._typing import FloatArray
 from heartspline.errors import InputError
 from heartspline.geometry.contours import ContourStack
 from heartspline.geometry.frames import AxisFrame
+from heartspline.imaging.extract import extract_label_rays, label_fraction
 from heartspline.imaging.roi import select_component
 from heartspline.imaging.volume import Volume
 
 __all__ = [
+    "PRESETS",
     "LabelIdentification",
     "check_labels",
     "extract_label_slices",
@@ -50,6 +52,13 @@ __all__ = [
 ]
 
 Target = Literal["outer", "endo", "epi"]
+#: Label conventions of public data sets: name -> {structure: value}.
+PRESETS: dict[str, dict[str, int]] = {
+    # ACDC challenge: 1 RV cavity, 2 LV myocardium, 3 LV cavity
+    "acdc": {"rv": 1, "myo": 2, "endo": 3},
+    # UK Biobank (Bai et al.): 1 LV cavity, 2 LV myocardium, 3 RV cavity
+    "ukbb": {"endo": 1, "myo": 2, "rv": 3},
+}
 #: A slice on which at least this fraction of a label's boundary faces one other label
 #: counts as "enclosed" by it.
 ENCLOSED_FRACTION = 0.9
@@ -254,8 +263,6 @@ def check_labels(volume: Volume, mapping: dict[str, int], given: str = "the mapp
         The anatomy shows another label as the LV cavity, the myocardium or the RV; the
         message says what it shows and which preset (or mapping) matches.
     """
-    from heartspline.imaging.readers.labelmap import PRESETS
-
     found, report = _anatomy(volume)
     if found is None or "outer" in found:
         return {**report, "agrees": None}
@@ -275,42 +282,6 @@ def check_labels(volume: Volume, mapping: dict[str, int], given: str = "the mapp
 
 
 # -- the structure's mask ---------------------------------------------------------------
-def label_fraction(volume: Volume, target: Target,
-                   labels: list[str] | list[int] | None = None) -> np.ndarray:
-    """The structure of ``target`` as a fraction in [0, 1] on the label map's grid.
-
-    Named labels: ``"endo"`` -> endo, ``"epi"`` -> endo + myo, ``"outer"`` -> every
-    label; ``labels=`` overrides (names or values); a float map in [0, 1] is taken as a
-    partial-volume fraction; an unnamed integer map gives ``"outer"`` = every value > 0.
-
-    Returns
-    -------
-    ndarray of float32, shape volume.data.shape
-    """
-    data = np.asarray(volume.data)
-    if labels is not None:
-        values = [volume.labels[v] if isinstance(v, str) and volume.labels else v
-                  for v in labels]
-        if any(isinstance(v, str) for v in values):
-            raise InputError(f"label names {labels} need a label map with names; this one "
-                             "has none: pass label values (ints) instead")
-        return np.isin(data, values).astype(np.float32)
-    if volume.labels:
-        names = {"endo": ["endo"], "epi": ["endo", "myo"],
-                 "outer": sorted(volume.labels)}[target]
-        missing = [v for v in names if v not in volume.labels]
-        if missing:
-            raise InputError(f"target {target!r} needs labels {names} but the map has "
-                             f"{sorted(volume.labels)}; pass labels=[...] explicitly")
-        return np.isin(data, [volume.labels[v] for v in names]).astype(np.float32)
-    if np.issubdtype(data.dtype, np.floating) and data.min() >= 0 and data.max() <= 1:
-        return data.astype(np.float32)                              # a partial-volume mask
-    if target == "outer":
-        return (data > 0).astype(np.float32)
-    raise InputError(f"target {target!r} needs named labels (volume.labels is None) or "
-                     "labels=[values]; or give a fractional mask in [0, 1]")
-
-
 # -- per-slice contours -------------------------------------------------------------------
 def _polygon_area(rc: FloatArray) -> float:
     """Unsigned shoelace area of a closed (row, col) polygon, px^2."""
@@ -563,8 +534,6 @@ noise_min_mm, noise_size
     if method == "slices":
         return extract_label_slices(label_volume, target, labels=labels, n_angles=n_angles,
                                     axis=axis, min_pixels=min_pixels)
-    from heartspline.imaging.extract import extract_label_rays
-
     return extract_label_rays(label_volume, target, labels=labels, n_angles=n_angles,
                               n_slices=n_slices, axis=axis, slice_step_mm=slice_step_mm,
                               end_margin_mm=end_margin_mm, crossing=crossing,

@@ -2,25 +2,33 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from heartspline.errors import InputError, ReaderError
-from heartspline.imaging.labels import MAX_LABEL_VALUES, check_labels, identify_labels
-from heartspline.imaging.readers.nifti import is_integer_nifti
+from heartspline.imaging.labels import (
+    MAX_LABEL_VALUES,
+    PRESETS,
+    check_labels,
+    identify_labels,
+)
+from heartspline.imaging.readers.bitmap import read_bitmap
+from heartspline.imaging.readers.bitmap import sniff as sniff_bitmap
+from heartspline.imaging.readers.dicom import read_dicom
+from heartspline.imaging.readers.dicom import sniff as sniff_dicom
+from heartspline.imaging.readers.nifti import is_integer_nifti, read_nifti
+from heartspline.imaging.readers.nifti import sniff as sniff_nifti
 from heartspline.imaging.volume import Volume
 
 __all__ = ["PRESETS", "few_values", "parse_labels", "read_labelmap", "sniff"]
 
-PRESETS: dict[str, dict[str, int]] = {
-    # ACDC challenge: 1 RV cavity, 2 LV myocardium, 3 LV cavity
-    "acdc": {"rv": 1, "myo": 2, "endo": 3},
-    # UK Biobank (Bai et al.): 1 LV cavity, 2 LV myocardium, 3 RV cavity
-    "ukbb": {"endo": 1, "myo": 2, "rv": 3},
-}
+#: The volume formats a label map can come in, in the order of ``readers.READERS``.
+_INNER: tuple[tuple[Callable[[str | Path], bool], Callable[..., Volume]], ...] = (
+    (sniff_dicom, read_dicom), (sniff_nifti, read_nifti), (sniff_bitmap, read_bitmap))
+
 
 
 def few_values(data: np.ndarray, limit: int = MAX_LABEL_VALUES) -> bool:
@@ -49,8 +57,6 @@ def sniff(path: str | Path) -> bool:
     try:
         if not is_integer_nifti(path):
             return False
-        from heartspline.imaging.readers.nifti import read_nifti
-
         return few_values(read_nifti(path).data)
     except Exception:  # a damaged file: the NIfTI reader reports it
         return False
@@ -136,14 +142,11 @@ def read_labelmap(source: str | Path | Volume,
     if isinstance(source, Volume):
         vol = source
     else:
-        from heartspline.imaging.readers import READERS
-
-        inner = next((k for k, f in READERS.items() if k != "labelmap" and f.sniff(source)),
-                     None)
-        if inner is None:
+        reader = next((read for sniffer, read in _INNER if sniffer(source)), None)
+        if reader is None:
             raise ReaderError(f"{source}: not a volume format heartspline knows; a label map "
                               "must be a NIfTI, DICOM or bitmap volume")
-        vol = READERS[inner].read(source, **opts)
+        vol = reader(source, **opts)
     data = np.asarray(vol.data)
     name = vol.meta.get("source", "volume")
     if not np.issubdtype(data.dtype, np.integer):
