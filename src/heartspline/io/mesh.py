@@ -11,11 +11,20 @@ float32, about 1e-5 mm at 100 mm; OBJ keeps 8 decimals, VTP and VTU float64.
 A closed model's mesh (:meth:`heartspline.models.ModelBase.mesh`) is watertight: the
 apex is one pole vertex, the base ring is closed by a fan around its centroid, and every
 face is oriented outward (positive signed volume).
+
+Meshes from other tools are *read* as surface points (:func:`read_mesh`): STL, OBJ and
+PLY through trimesh, legacy VTK through meshio, and VTK XML PolyData (VTP, which meshio
+does not read) by the small reader here (its ``Points`` array only; ASCII, base64 or
+appended raw data, uncompressed or zlib), so a mesh is fitted like a point cloud.
 """
 
 from __future__ import annotations
 
+import base64
 import os
+import re
+import xml.etree.ElementTree as ET
+import zlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeAlias
@@ -25,10 +34,12 @@ from numpy.typing import ArrayLike
 
 from heartspline._atomic import atomic_open, atomic_path
 from heartspline._typing import FloatArray, IntArray
-from heartspline.errors import InputError
+from heartspline.errors import InputError, ReaderError
+from heartspline.imaging.readers._common import head_bytes
 from heartspline.models import SurfaceModel
 
-__all__ = ["MESH_WRITERS", "Scalars", "as_mesh", "write_mesh"]
+__all__ = ["MESH_READ_SUFFIXES", "MESH_WRITERS", "Scalars", "as_mesh", "read_mesh",
+           "sniff_mesh", "write_mesh"]
 
 #: Per-vertex values: an array of shape (V,), or a function of the vertices
 #: (V, 3) world mm returning one, keyed by the name the array gets in the file.
@@ -221,3 +232,167 @@ def write_mesh(model_or_mesh: SurfaceModel | tuple[ArrayLike, ArrayLike],
     vertices, faces = as_mesh(model_or_mesh, res)
     MESH_WRITERS[fmt](vertices, faces, _point_data(scalars, vertices), target)
     return target
+
+
+# -- reading meshes from other tools ------------------------------------------------------
+MESH_READ_SUFFIXES = (".stl", ".obj", ".ply", ".vtk", ".vtp")
+"""File types :func:`read_mesh` reads (PLY is also read, and sniffed, as a point cloud)."""
+
+_VTK_TYPES = {"Float32": "<f4", "Float64": "<f8", "Int8": "<i1", "UInt8": "<u1",
+              "Int16": "<i2", "UInt16": "<u2", "Int32": "<i4", "UInt32": "<u4",
+              "Int64": "<i8", "UInt64": "<u8"}
+
+
+def _is_binary_stl(p: Path) -> bool:
+    head = head_bytes(p, 84)
+    if len(head) < 84:
+        return False
+    n = int(np.frombuffer(head[80:84], "<u4")[0])
+    return p.stat().st_size == 84 + 50 * n
+
+
+def sniff_mesh(path: str | Path) -> bool:
+    """Tell whether ``path`` is an STL, OBJ, legacy VTK or VTP surface file, by content.
+
+    STL: binary (its size is 84 + 50 x the face count in its header) or text starting
+    ``solid`` with ``facet``; OBJ: a ``.obj`` with ``v`` lines; VTK: the
+    ``# vtk DataFile`` line; VTP: XML declaring ``type="PolyData"``.
+    """
+    p = Path(path)
+    if not p.is_file():
+        return False
+    head = head_bytes(p, 512)
+    suffix = p.suffix.lower()
+    if head.startswith(b"# vtk DataFile"):
+        return True
+    if b"<VTKFile" in head and b'type="PolyData"' in head:
+        return True
+    if suffix == ".stl":
+        return _is_binary_stl(p) or (head.lstrip().startswith(b"solid") and b"facet" in head)
+    if suffix == ".obj":
+        return re.search(rb"(^|\n)v\s", head) is not None
+    return False
+
+
+def _vtk_decode(raw: bytes, dtype: str, header: str, compressed: bool) -> bytes:
+    """Payload bytes of one binary VTK DataArray block (after base64 decoding, if any)."""
+    hsize = 8 if header == "UInt64" else 4
+    hdt = "<u8" if hsize == 8 else "<u4"
+    if not compressed:
+        n = int(np.frombuffer(raw[:hsize], hdt)[0])
+        return raw[hsize:hsize + n]
+    nblocks = int(np.frombuffer(raw[:hsize], hdt)[0])
+    sizes = np.frombuffer(raw[3 * hsize:(3 + nblocks) * hsize], hdt).astype(int)
+    start = (3 + nblocks) * hsize
+    out = []
+    for size in sizes:
+        out.append(zlib.decompress(raw[start:start + size]))
+        start += size
+    return b"".join(out)
+
+
+def _vtp_points(p: Path) -> FloatArray:
+    """The ``Points`` array of a VTK XML PolyData file, shape (N, 3)."""
+    data = p.read_bytes()
+    cut = data.find(b"<AppendedData")
+    appended = b""
+    xml_part = data
+    if cut >= 0:
+        body = data[cut:]
+        start = body.find(b"_")
+        end = body.rfind(b"</AppendedData>")
+        appended = body[start + 1:end if end > 0 else len(body)]
+        encoding = re.search(rb'encoding="(\w+)"', body[:start] if start > 0 else b"")
+        if encoding and encoding.group(1) == b"base64":
+            appended = appended.strip()
+        xml_part = data[:cut] + b"</PolyData></VTKFile>" if b"</PolyData>" not in data[:cut] \
+            else data[:cut] + b"</VTKFile>"
+    root = ET.fromstring(xml_part)
+    header = root.get("header_type", "UInt32")
+    compressed = root.get("compressor") is not None
+    if root.get("byte_order", "LittleEndian") != "LittleEndian":
+        raise ReaderError(f"{p}: big-endian VTP is not supported; re-save it little-endian")
+    arr = root.find(".//Piece/Points/DataArray")
+    if arr is None:
+        raise ReaderError(f"{p}: the VTP file has no Points array; expected a PolyData "
+                          "piece with points")
+    dtype = _VTK_TYPES.get(arr.get("type", ""))
+    if dtype is None:
+        raise ReaderError(f"{p}: unsupported VTP point type {arr.get('type')!r}")
+    fmt = arr.get("format", "ascii")
+    if fmt == "ascii":
+        values = np.array((arr.text or "").split(), dtype=float)
+    elif fmt == "binary":
+        raw = base64.b64decode("".join((arr.text or "").split()))
+        values = np.frombuffer(_vtk_decode(raw, dtype, header, compressed), dtype)
+    elif fmt == "appended":
+        off = int(arr.get("offset", "0"))
+        chunk = appended[off:]
+        if b"encoding=\"base64\"" in data[cut:cut + 200]:
+            chunk = base64.b64decode(chunk)
+        values = np.frombuffer(_vtk_decode(chunk, dtype, header, compressed), dtype)
+    else:
+        raise ReaderError(f"{p}: unknown VTP data format {fmt!r}")
+    n_comp = int(arr.get("NumberOfComponents", "3"))
+    if n_comp != 3 or values.size % 3:
+        raise ReaderError(f"{p}: the VTP Points array has {n_comp} components and "
+                          f"{values.size} values; expected x, y, z per point")
+    return np.asarray(values, dtype=float).reshape(-1, 3)
+
+
+def read_mesh(path: str | Path) -> FloatArray:
+    """Read the vertices of a surface mesh as points.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.stl`` (binary or text), ``.obj``, ``.ply`` (trimesh), ``.vtk`` (legacy, meshio)
+        or ``.vtp`` (VTK XML PolyData).
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        The distinct vertices, world mm (as stored; no unit conversion), in file order
+        of first appearance: STL repeats every vertex per face, and each is kept once.
+
+    Raises
+    ------
+    ReaderError
+        Missing file, unknown type, a file the library cannot parse, no vertices, or
+        vertices with NaN or inf.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ReaderError(f"{p}: no such file; expected a mesh ({', '.join(MESH_READ_SUFFIXES)})")
+    suffix = p.suffix.lower()
+    head = head_bytes(p, 512)
+    try:
+        if suffix == ".vtp" or (b"<VTKFile" in head and b"PolyData" in head):
+            pts = _vtp_points(p)
+        elif suffix == ".vtk" or head.startswith(b"# vtk DataFile"):
+            import meshio
+
+            pts = np.asarray(meshio.read(p, file_format="vtk").points, dtype=float)
+        elif suffix in (".stl", ".obj", ".ply"):
+            import trimesh
+
+            geom = trimesh.load(str(p), file_type=suffix[1:], process=False, force="mesh")
+            pts = np.asarray(getattr(geom, "vertices", np.empty((0, 3))), dtype=float)
+        else:
+            raise ReaderError(f"{p}: unknown mesh type {suffix!r}; expected one of "
+                              f"{', '.join(MESH_READ_SUFFIXES)}")
+    except ReaderError:
+        raise
+    except Exception as exc:  # the mesh libraries raise many types for a damaged file
+        raise ReaderError(f"{p}: not a readable {suffix[1:].upper()} mesh ({exc}); expected "
+                          "a surface mesh written by a mesh tool") from None
+    if pts.ndim != 2 or pts.shape[1] < 3 or len(pts) == 0:
+        raise ReaderError(f"{p}: the mesh has no vertices; expected a surface mesh with "
+                          "at least one triangle")
+    pts = np.ascontiguousarray(pts[:, :3], dtype=float)
+    bad = ~np.all(np.isfinite(pts), axis=1)
+    if bad.any():
+        raise ReaderError(f"{p}: {int(bad.sum())} mesh vertices contain NaN or inf (first "
+                          f"at index {int(np.flatnonzero(bad)[0])}); repair the mesh")
+    _, first = np.unique(pts, axis=0, return_index=True)
+    return np.ascontiguousarray(pts[np.sort(first)])

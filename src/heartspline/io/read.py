@@ -18,6 +18,7 @@ from heartspline.io.contours import (
     sniff_guidepoints,
     sniff_sunnybrook,
 )
+from heartspline.io.mesh import read_mesh, sniff_mesh
 from heartspline.io.pointcloud import read_pointcloud, sniff_pointcloud
 
 __all__ = ["FORMATS", "InputFormat", "read", "sniff"]
@@ -46,6 +47,7 @@ FORMATS: dict[str, InputFormat] = {
     "nifti": _vol("nifti"),
     "bitmap": _vol("bitmap"),
     "contour_csv": InputFormat(read_contour_csv, sniff_contour_csv, "ContourStack"),
+    "mesh": InputFormat(read_mesh, sniff_mesh, "ndarray (N, 3)"),
     "pointcloud": InputFormat(read_pointcloud, sniff_pointcloud, "ndarray (N, 3)"),
 }
 
@@ -78,8 +80,9 @@ def read(path: str | Path, format: str | None = None, **opts: Any) -> Any:
         A DICOM folder or file, a NIfTI file, a folder of bitmaps with an index, a label
         map (an integer NIfTI of few values, labels found from the anatomy; or any volume
         with ``labels=``), a Sunnybrook case folder, a biv-me guide-point file, a
-        contour CSV (x, y, z with slice and/or label columns) or a point-cloud file (CSV
-        with only x, y, z, XYZ, PLY, NPY).
+        contour CSV (x, y, z with slice and/or label columns), a surface mesh (STL, OBJ,
+        VTK, VTP: its vertices) or a point-cloud file (CSV with only x, y, z, XYZ, PLY,
+        NPY).
     format : str, optional
         A key of :data:`FORMATS` to skip sniffing.
     **opts
