@@ -77,7 +77,8 @@ def test_ef_from_two_ct_studies_is_within_half_a_point(lv_pair: tuple[Path, Path
                  "--target", "endo", "--out", str(tmp_path), "--json", "--no-figures"])
     assert code == 0
     metrics = json.loads(capsys.readouterr().out)
-    assert abs(metrics["ejection_fraction_pct"] - truth["ef_percent"]) < 0.5
+    assert abs(metrics["ef_percent"] - truth["ef_percent"]) < 0.5
+    assert metrics["convention"] == "surface"          # rays from an image: the model's own
 
 
 def test_view_writes_the_viewer_of_a_saved_model(tmp_path: Path,
@@ -86,9 +87,11 @@ def test_view_writes_the_viewer_of_a_saved_model(tmp_path: Path,
     out = tmp_path / "fit"
     assert main(["fit", str(ed_dir / "labels.nii.gz"), "--labels", "acdc", "--out", str(out),
                  "--no-figures", "-q"]) == 0
+    before = (out / "model.json").read_bytes()
     assert main(["view", str(out / "model.json"), "--no-open"]) == 0
-    html = (out / "viewer.html").read_text()
+    html = (out / "model_viewer.html").read_text()      # never over a fit's viewer.html
     assert "plotly" in html.lower() and "endo" in html
+    assert (out / "model.json").read_bytes() == before
 
 
 def test_exit_codes_and_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -122,8 +125,10 @@ def test_ef_from_one_cine_contour_case(shared_data: Path, tmp_path: Path,
     assert code == 0
     m = json.loads(capsys.readouterr().out)
     assert sorted(m["phases"]) == [7, 18]
-    assert m["phases"][m["ed_index"]] == 18 and m["phases"][m["es_index"]] == 7
-    # closed models vs the README's disc summation (191.3 / 141.3 ml, EF 26.2 %):
-    # the model ends at the basal contour plane, discs add half a slab (docs/accuracy_sunnybrook)
-    assert 180 < m["edv_ml"] < 191.3 and 130 < m["esv_ml"] < 141.3
-    assert abs(m["ejection_fraction_pct"] - 26.2) < 1.5
+    assert (m["ed_phase"], m["es_phase"]) == (18, 7)
+    # slabs (the default for 10 mm contours) vs the README's disc summation (191.3 / 141.3
+    # ml, EF 26.2 %, 116.7 g): the targets 2 %, 2 %, 1 point, 3 %
+    assert m["convention"] == "slabs"
+    assert abs(m["edv_ml"] / 191.3 - 1) < 0.02 and abs(m["esv_ml"] / 141.3 - 1) < 0.02
+    assert abs(m["ef_percent"] - 26.2) < 1.0
+    assert abs(m["lv_mass_g"] / 116.7 - 1) < 0.03

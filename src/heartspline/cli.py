@@ -243,7 +243,7 @@ class _Progress:
 
 _CLINICAL = ("cardiac_phase", "phase", "edv_ml", "esv_ml", "sv_ml", "ef_percent", "lv_mass_g",
              "lv_mass_es_g", "co_l_per_min", "edvi_ml_m2", "esvi_ml_m2", "svi_ml_m2",
-             "lv_mass_index_g_m2", "lv_mass_index_g_per_kg", "bsa_mosteller_m2",
+             "lv_mass_index_g_per_m2", "lv_mass_index_g_per_kg", "bsa_mosteller_m2",
              "ed_phase", "es_phase", "ed_time_ms", "es_time_ms", "v_endo_ml", "v_epi_ml",
              "myocardial_volume_ml", "edv_discs_ml", "esv_discs_ml", "ef_discs_percent",
              "lv_mass_discs_g", "convention", "convention_reason")

@@ -217,7 +217,7 @@ def body_indices(mass_g: float | None, height_cm: float | None, weight_kg: float
     out["bsa_dubois_m2"] = body_surface_area_m2(height_cm, weight_kg, "dubois")
     if mass_g is not None:
         idx = mass_index(mass_g, weight_kg=weight_kg, bsa_m2=bsa)
-        out["lv_mass_index_g_m2"] = idx["g_per_m2"]
+        out["lv_mass_index_g_per_m2"] = idx["g_per_m2"]
         out["lv_mass_index_g_per_kg"] = idx["g_per_kg"]
     for name, v in (volumes_ml or {}).items():
         out[f"{name}i_ml_m2"] = float(v) / bsa

@@ -1,0 +1,102 @@
+"""Volume conventions: slabs reproduce disc summation, surface is the model's own volume."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import heartspline as hs
+from heartspline.analysis.slabs import (
+    cross_section_areas,
+    default_convention,
+    slab_volume_ml,
+)
+from heartspline.errors import InputError
+from heartspline.geometry import AxisFrame, ContourStack
+from heartspline.study.metrics import surface_metrics
+
+
+def _stack(radius_of_z, heights: np.ndarray, n: int = 64) -> ContourStack:
+    """Circular contours centred on the z axis, one per height (world mm)."""
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    pts = [np.column_stack([radius_of_z(z) * np.cos(t), radius_of_z(z) * np.sin(t),
+                            np.full(n, z)]) for z in heights]
+    return ContourStack(np.concatenate(pts), np.repeat(np.arange(len(heights)), n),
+                        AxisFrame(origin=[0, 0, heights[0]], axis=[0, 0, 1]), label="endo")
+
+
+def test_slabs_on_a_cylinder_are_disc_summation_exactly():
+    h, r = 10.0, 25.0
+    heights = np.arange(8) * h
+    stack = _stack(lambda z: r, heights)
+    model = hs.fit(stack)
+    slabs = slab_volume_ml(model, stack.frame, heights, h)
+    discs = len(heights) * h * np.pi * r**2 / 1000.0      # n h A
+    # the formula is n h A exactly; what remains is the closed model's own error on a flat-
+    # ended cylinder (it rings by 0.4 % between the apex pole and the first contour):
+    # measured -0.025 %
+    assert slabs["volume_ml"] == pytest.approx(discs, rel=1e-3)
+    assert slabs["apex_half_slab_ml"] == pytest.approx(h / 2 * np.pi * r**2 / 1000, rel=1e-3)
+
+
+def test_slabs_on_a_frustum_match_the_integral_plus_half_slabs():
+    h = 8.0
+    heights = np.arange(9) * h
+    radius = lambda z: 10.0 + 0.25 * z                                    # noqa: E731
+    model = hs.fit(_stack(radius, heights))
+    z0, z1 = heights[0], heights[-1]
+    # exact: pi * int (10 + z/4)^2 dz, plus h/2 of each end section
+    integral = np.pi * ((10 + z1 / 4) ** 3 - (10 + z0 / 4) ** 3) * 4 / 3
+    exact = (integral + h / 2 * np.pi * (radius(z0) ** 2 + radius(z1) ** 2)) / 1000
+    got = slab_volume_ml(model, AxisFrame(origin=[0, 0, 0], axis=[0, 0, 1]), heights, h)
+    assert got["volume_ml"] == pytest.approx(exact, rel=5e-4)
+
+
+def test_cross_sections_of_a_fitted_cylinder():
+    heights = np.arange(6) * 10.0
+    stack = _stack(lambda z: 20.0, heights)
+    areas = cross_section_areas(hs.fit(stack), stack.frame, [5.0, 25.0, 45.0])
+    # between the contours the spline rings by up to 0.38 % next to the pole (measured)
+    np.testing.assert_allclose(areas, np.pi * 400.0, rtol=5e-3)
+    assert areas[1] == pytest.approx(np.pi * 400.0, rel=5e-4)
+
+
+def test_a_plane_beyond_the_model_is_an_error():
+    heights = np.arange(6) * 10.0
+    stack = _stack(lambda z: 20.0, heights)
+    with pytest.raises(hs.FitError, match="misses the model"):
+        cross_section_areas(hs.fit(stack), stack.frame, [200.0])
+
+
+@pytest.mark.parametrize(("spacing", "expected"), [(10.0, "slabs"), (3.0, "slabs"),
+                                                    (2.9, "surface"), (None, "surface")])
+def test_default_convention_by_slice_spacing(spacing, expected):
+    assert default_convention(spacing) == expected
+
+
+def test_surface_metrics_give_both_conventions_and_the_disc_figure():
+    h, r = 10.0, 22.0
+    heights = np.arange(7) * h
+    stack = _stack(lambda z: r, heights)
+    model = hs.fit(stack)
+    m = surface_metrics(model, stack, "auto")
+    assert m["convention"] == "slabs" and "10.0 mm" in m["convention_reason"]
+    assert m["volume_ml"] == m["volume_slabs_ml"]
+    polygon = 0.5 * 64 * r**2 * np.sin(2 * np.pi / 64)                   # the 64-gon's area
+    assert m["volume_discs_ml"] == pytest.approx(7 * h * polygon / 1000, rel=1e-9)
+    assert m["volume_slabs_ml"] == pytest.approx(m["volume_discs_ml"], rel=2e-3)
+    assert m["volume_surface_ml"] == pytest.approx(hs.measure(model)["volume_ml"])
+    forced = surface_metrics(model, stack, "surface")
+    assert forced["volume_ml"] == forced["volume_surface_ml"]
+    assert forced["convention_reason"].startswith("asked for")
+
+
+def test_slabs_on_points_without_slices_are_refused():
+    rng = np.random.default_rng(0)
+    u, v = rng.uniform(0, 2 * np.pi, 4000), rng.uniform(0.05, 1.0, 4000)
+    pts = np.column_stack([20 * np.sin(v * np.pi / 2) * np.cos(u),
+                           20 * np.sin(v * np.pi / 2) * np.sin(u), 60 * (1 - np.cos(v))])
+    model = hs.fit_points(pts)
+    with pytest.raises(InputError, match="point set without slices"):
+        surface_metrics(model, pts, "slabs")
+    assert surface_metrics(model, pts, "auto")["convention"] == "surface"

@@ -1,0 +1,148 @@
+"""The study layer on the shared real case: the clinical set, conventions, warnings, safety."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from heartspline.cli import main
+from heartspline.geometry import ContourStack
+from heartspline.study import FitOptions, run_ef, run_fit
+from heartspline.study import run as study_run
+from heartspline.study.metrics import plausibility
+
+ROOT = Path(__file__).resolve().parents[1]
+SB = ROOT / ".." / "shared" / "data" / "sunnybrook-SC-HF-I-1"
+needs_sb = pytest.mark.skipif(not SB.is_dir(), reason="../shared/data/sunnybrook-SC-HF-I-1 is "
+                              "absent (the shared real data sit beside the repository)")
+# ../shared/data/README.md: disc summation of the expert contours
+DISCS = {"edv_ml": 191.3, "esv_ml": 141.3, "ef_percent": 26.2, "lv_mass_g": 116.7}
+QUIET = FitOptions(figures=False)
+
+
+@pytest.fixture(scope="module")
+def sb_fit(tmp_path_factory: pytest.TempPathFactory):
+    if not SB.is_dir():
+        pytest.skip("../shared/data/sunnybrook-SC-HF-I-1 is absent")
+    out = tmp_path_factory.mktemp("sb_fit")
+    return run_fit(SB, out, QUIET), out
+
+
+@needs_sb
+def test_fit_of_expert_contours_states_the_slab_convention_and_matches_the_discs(sb_fit):
+    result, out = sb_fit
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["edv_ml"] == result.metrics["edv_ml"]
+    assert m["surface"] == "endo" and m["cardiac_phase"] == "ED" and m["phase"] == 18
+    assert m["convention"] == "slabs" and "10.0 mm" in m["convention_reason"]
+    # measured: EDV 191.9 (+0.3 %), mass 117.8 g (+0.9 %)
+    assert m["edv_ml"] == pytest.approx(DISCS["edv_ml"], rel=0.02)
+    assert m["lv_mass_g"] == pytest.approx(DISCS["lv_mass_g"], rel=0.03)
+    assert m["volume_discs_ml"] == pytest.approx(DISCS["edv_ml"], abs=0.15)
+    assert m["lv_mass_discs_g"] == pytest.approx(DISCS["lv_mass_g"], abs=0.15)
+    endo, epi = m["surfaces"]["endo"], m["surfaces"]["epi"]
+    assert m["volume_ml"] == endo["volume_ml"] == endo["volume_slabs_ml"]
+    assert m["fit_rms_mm"] == endo["fit_rms_mm"] and m["surface_area_cm2"] == endo[
+        "surface_area_cm2"]
+    assert endo["volume_surface_ml"] < endo["volume_slabs_ml"] < epi["volume_slabs_ml"]
+    for name in ("surface.stl", "surface_endo.stl", "surface_epi.stl", "surface_endo.vtp",
+                 "surface_epi.vtp", "model.json", "labelmap.nii.gz"):
+        assert (out / name).is_file(), name
+
+
+@needs_sb
+def test_ef_from_one_contour_study_gives_the_clinical_set(tmp_path):
+    m = run_ef(SB, None, tmp_path / "ef", FitOptions(height_cm=175, weight_kg=80,
+                                                     heart_rate_bpm=70))
+    assert (m["ed_phase"], m["es_phase"]) == (18, 7)
+    assert m["convention"] == "slabs"
+    # measured: EDV +0.3 %, ESV +0.9 %, EF -0.5 points, mass +0.9 %
+    assert m["edv_ml"] == pytest.approx(DISCS["edv_ml"], rel=0.02)
+    assert m["esv_ml"] == pytest.approx(DISCS["esv_ml"], rel=0.02)
+    assert m["ef_percent"] == pytest.approx(DISCS["ef_percent"], abs=1.0)
+    assert m["lv_mass_g"] == pytest.approx(DISCS["lv_mass_g"], rel=0.03)
+    assert m["sv_ml"] == pytest.approx(m["edv_ml"] - m["esv_ml"])
+    assert m["co_l_per_min"] == pytest.approx(m["sv_ml"] * 70 / 1000)
+    bsa = np.sqrt(175 * 80 / 3600)                                      # Mosteller
+    assert m["edvi_ml_m2"] == pytest.approx(m["edv_ml"] / bsa)
+    assert m["lv_mass_index_g_per_m2"] == pytest.approx(m["lv_mass_g"] / bsa)
+    assert m["ef_discs_percent"] == pytest.approx(DISCS["ef_percent"], abs=0.1)
+    report = (tmp_path / "ef" / "report.html").read_text()
+    figures = os.listdir(tmp_path / "ef" / "figures")
+    assert any(f.startswith("overlays_ed") for f in figures)
+    assert any(f.startswith("overlays_es") for f in figures)
+    assert "edv_ml" in report and "ef_percent" in report
+    assert json.loads((tmp_path / "ef" / "metrics.json").read_text())["edv_ml"] == m["edv_ml"]
+
+
+@needs_sb
+def test_a_failing_optional_step_is_a_warning_and_everything_else_is_written(tmp_path,
+                                                                             monkeypatch):
+    def broken(*_args, **_kwargs):
+        raise ValueError("the model's angle does not increase monotonically")
+
+    monkeypatch.setattr(study_run, "_regional", broken)
+    result = run_fit(SB, tmp_path / "o", QUIET)
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert any(w.startswith("the AHA 17-segment analysis failed") for w in m["warnings"])
+    assert m["warnings"] == result.warnings
+    assert "regional" not in m and m["lv_mass_g"] > 0
+    assert (tmp_path / "o" / "surface_epi.stl").is_file()
+
+
+@needs_sb
+def test_a_folder_of_several_cases_is_refused(tmp_path, capsys):
+    for name in ("patient_a", "patient_b"):
+        (tmp_path / "cohort" / name).mkdir(parents=True)
+        for part in ("images", "contours"):
+            os.symlink(SB / part, tmp_path / "cohort" / name / part)
+    code = main(["fit", str(tmp_path / "cohort"), "--out", str(tmp_path / "o"), "-q"])
+    assert code == 3
+    err = capsys.readouterr().err
+    assert "several cases" in err and "patient_a" in err and "patient_b" in err
+    assert not (tmp_path / "o" / "metrics.json").exists()
+
+
+@needs_sb
+def test_an_output_folder_inside_the_input_is_refused(tmp_path, capsys):
+    study = tmp_path / "study"
+    study.mkdir()
+    for part in ("images", "contours"):
+        os.symlink(SB / part, study / part)
+    assert main(["fit", str(study), "--out", str(study / "images" / "out"), "-q"]) == 2
+    assert "would write over or into the input" in capsys.readouterr().err
+    assert not (SB / "images" / "out").exists()
+
+
+def _rings(radius: float, heights: np.ndarray) -> ContourStack:
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    pts = np.concatenate([np.column_stack([radius * np.cos(t), radius * np.sin(t),
+                                           np.full(40, z)]) for z in heights])
+    return ContourStack(pts, np.repeat(np.arange(len(heights)), 40), label="endo")
+
+
+def test_identical_contours_and_implausible_numbers_are_warned_about():
+    st = _rings(20.0, np.arange(6) * 10.0)
+    notes = plausibility({"lv_mass_g": 5.0, "edv_ml": 900.0, "ef_percent": 95.0}, {},
+                         {"endo": st, "epi": st})
+    text = " ".join(notes)
+    assert "identical" in text
+    for key in ("lv_mass_g", "edv_ml", "ef_percent"):
+        assert f"{key} = " in text
+
+
+def test_a_thin_or_crossed_wall_is_warned_about():
+    import heartspline as hs
+
+    heights = np.arange(6) * 10.0
+    endo = _rings(20.0, heights)
+    models = {"endo": hs.fit(endo), "epi": hs.fit(_rings(21.0, heights))}
+    notes = plausibility({}, models, {"endo": endo, "epi": _rings(21.0, heights)})
+    assert any("thinner than 2 mm" in n for n in notes)
+    crossed = {"endo": models["endo"], "epi": hs.fit(_rings(18.0, heights))}
+    notes = plausibility({}, crossed, {"endo": endo, "epi": _rings(18.0, heights)})
+    assert any("inside the endocardium" in n for n in notes)
