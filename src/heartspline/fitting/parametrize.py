@@ -8,6 +8,15 @@ spaced like arc length keep the spline's knots where the surface is, also across
 flat bottom of the heart, where a parameter proportional to z would crowd all the data
 of the apical cap into a sliver of v.
 
+Each meridian ends at its own rim: with :math:`s(z)` that arc length (0 at the pole,
+1 at the highest datum) and :math:`z_b(\theta)` the height of the highest datum near the
+angle :math:`\theta` (a smooth periodic fit to the highest point of each angular sector),
+:math:`v = s(z) / s(z_b(\theta))`, so the v = 1 ring follows an oblique or saddle-shaped
+base rim instead of a plane of constant height, and no meridian is extrapolated above its
+data. Where every sector's highest datum is at the same height (a stack of slices
+perpendicular to the axis, whose top slice is the rim) or a base plane is given,
+:math:`z_b` is that constant and v is :math:`s(z)` as before.
+
 The apex pole is extrapolated below the lowest slice by the paraboloid
 :math:`r^2 \propto z - z_a` through the two lowest height bins (a rounded cap), never
 further than two radii of the lowest slice; a data set that reaches the apex (a tiny
@@ -32,7 +41,7 @@ TWO_PI = 2.0 * np.pi
 
 @dataclass(frozen=True)
 class MeridianParametrization:
-    """Map local (r, theta, z) to surface parameters (u, v).
+    r"""Map local (r, theta, z) to surface parameters (u, v).
 
     Parameters
     ----------
@@ -44,12 +53,17 @@ class MeridianParametrization:
         v = 0 is an apex pole (closed models) rather than the lowest data ring.
     base_known : bool
         The last knot is a known base plane (beyond the data), not the highest datum.
+    rim : ndarray, shape (2 K + 1,), optional
+        Fourier coefficients ``(c0, a1, b1, ..., aK, bK)`` of the rim height
+        :math:`z_b(\theta) = c_0 + \sum_k a_k \cos k\theta + b_k \sin k\theta`, local
+        mm; ``None``: the rim is the plane ``z = z_base``.
     """
 
     z_knots: FloatArray
     v_knots: FloatArray
     pole: bool = True
     base_known: bool = False
+    rim: FloatArray | None = None
 
     @property
     def z_apex(self) -> float:
@@ -77,9 +91,24 @@ class MeridianParametrization:
         v[cap] = v1 * np.sqrt(np.clip((zz[cap] - za) / (z1 - za), 0.0, 1.0))
         return np.asarray(v)
 
+    def z_rim(self, theta: ArrayLike) -> FloatArray:
+        """Local height of the base rim at angles ``theta`` (rad), mm, shape of ``theta``."""
+        t = np.asarray(theta, float)
+        if self.rim is None:
+            return np.full(t.shape, self.z_base)
+        return _fourier(self.rim, t)
+
     def uv(self, rtz: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(u, v) for cylindrical local points, shape (N, 3) (r, theta, z)."""
-        return rtz[:, 1] / TWO_PI, self.v_of_z(rtz[:, 2])
+        """(u, v) for cylindrical local points, shape (N, 3) (r, theta, z).
+
+        v is the meridian arc length of the point's height over that of its meridian's
+        rim (see the module docstring), in [0, 1].
+        """
+        v = self.v_of_z(rtz[:, 2])
+        if self.rim is not None:
+            top = self.v_of_z(self.z_rim(rtz[:, 1]))
+            v = np.clip(v / np.maximum(top, 1e-12), 0.0, 1.0)
+        return rtz[:, 1] / TWO_PI, v
 
 
 def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
@@ -136,7 +165,54 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     zs, rs = zs[keep], rs[keep]
     seg = np.hypot(np.diff(zs), np.diff(rs))
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    return MeridianParametrization(zs, s / s[-1], pole, z_base is not None)
+    rim = _rim_fit(rtz, zs[0]) if pole and z_base is None else None
+    return MeridianParametrization(zs, s / s[-1], pole, z_base is not None, rim)
+
+
+def _fourier(coef: FloatArray, theta: FloatArray) -> FloatArray:
+    """Evaluate ``c0 + sum_k a_k cos k theta + b_k sin k theta`` at ``theta``."""
+    k = np.arange(1, (len(coef) - 1) // 2 + 1)
+    kt = np.multiply.outer(theta, k)
+    return np.asarray(coef[0] + np.cos(kt) @ coef[1::2] + np.sin(kt) @ coef[2::2])
+
+
+def _rim_fit(rtz: FloatArray, z_apex: float) -> FloatArray | None:
+    """Fourier coefficients of the rim height from the highest datum of each sector.
+
+    The turn is cut into sectors (about 30 points each, 8 to 90 of them); the highest
+    point of every occupied sector, at its own angle, is fitted by least squares with
+    up to 6 harmonics (at most a quarter as many as occupied sectors). ``None`` (a rim
+    perpendicular to the axis, at the highest datum) when all those highest points lie
+    at one height (within 1e-6 of the data's height), or when the fitted rim varies by
+    no more than 4 times the median gap between a sector's highest and second-highest
+    datum: scatter from sampling a rim of one height, not its shape.
+    """
+    theta, z = rtz[:, 1], rtz[:, 2]
+    n_sec = int(np.clip(len(z) // 30, 8, 90))
+    sec = np.minimum((theta / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
+    # the index of the highest point per sector: sort by (sector, z), take each last
+    order = np.lexsort((z, sec))
+    last = np.flatnonzero(np.diff(np.append(sec[order], n_sec)) != 0)
+    top = order[last]
+    zt, tt = z[top], theta[top]
+    height = float(z.max() - z_apex)
+    if np.ptp(zt) <= 1e-6 * height:
+        return None
+    # How far below the rim a sector's highest datum may fall by sampling alone: the
+    # gap to the sector's second-highest datum (median over sectors).
+    second = order[np.maximum(last - 1, 0)]
+    same = sec[second] == sec[top]
+    gap = float(np.median(zt[same] - z[second[same]])) if same.any() else 0.0
+    n_harm = int(min(6, len(top) // 4))
+    k = np.arange(1, n_harm + 1)
+    a = np.column_stack([np.ones_like(tt), *(f(kk * tt) for kk in k for f in (np.cos, np.sin))])
+    coef = np.asarray(np.linalg.lstsq(a, zt, rcond=None)[0])
+    grid = _fourier(coef, np.linspace(0.0, TWO_PI, 721))
+    if np.ptp(grid) <= 4.0 * gap:
+        return None  # the variation is sampling scatter of a rim at one height
+    if grid.min() <= z_apex:
+        return None  # a rim reaching below the pole is no rim: the plane z = z_base
+    return coef
 
 
 def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
