@@ -11,6 +11,8 @@ from heartspline.fitting.paper import fit_paper, interpolate_grid
 from heartspline.fitting.prepare import (
     DEFAULT_SMOOTHING,
     Prepared,
+    check_count,
+    check_graph,
     fit_prepared,
     knots_for,
     prepare,
@@ -44,7 +46,13 @@ def fit_points(points: ArrayLike, model: str = "cylindrical", degree: tuple[int,
     closed : bool
         Periodic in u with an apex pole (default), or the paper's open surface.
     frame : AxisFrame, optional
-        Long axis (apex -> base); default world z through the centroid.
+        Long axis (apex -> base). Pass one for the paper's set-up (e.g. world z,
+        ``AxisFrame()``) or a known axis. Default: a closed model finds the axis of the
+        cup from the points (:mod:`heartspline.fitting.axis`: the principal direction
+        with one closed and one open end, moved onto the line through the ring centres,
+        snapped to a world axis within 2 degrees, apex at the closed end); an open
+        surface uses world z through the centroid. Closed-model data that are not one
+        layer all around the axis are refused (:mod:`heartspline.fitting.graph`).
     smoothing : float, optional
         Second-difference penalty weight; default :data:`DEFAULT_SMOOTHING`.
     z_apex : float, optional
@@ -65,10 +73,22 @@ def fit_points(points: ArrayLike, model: str = "cylindrical", degree: tuple[int,
     -------
     CartesianModel, CylindricalModel or RadialModel
         ``model.info`` records the method, parameters and, after refinement, its history.
+        The base ring (v = 1) follows the data's own rim, oblique or not (see
+        :mod:`heartspline.fitting.parametrize`); a radial model's base is a plane of
+        constant height, so use the cylindrical or Cartesian model for oblique rims.
+
+    Raises
+    ------
+    FitError
+        Too few points for the net, or (closed models) points that are not a
+        single-valued graph about the axis: a fold, two layers, a torus, bodies beside
+        or along the axis.
     """
     prep = prepare(points, model, frame=frame, closed=closed, z_apex=z_apex, z_base=z_base)
     lam = DEFAULT_SMOOTHING if smoothing is None else float(smoothing)
     ku, kv = knots_for(n_ctrl, degree, closed)
+    check_count(prep, ku, kv, degree, lam)
+    check_graph(prep, np.asarray(points, float))
     fitted = fit_prepared(prep, ku, kv, degree, lam)
     if target_rms_mm is not None:
         fitted = refine(prep, np.asarray(points, float), fitted, target_rms_mm,
@@ -121,5 +141,7 @@ def fit(stack: ContourStack, model: str = "cylindrical", degree: tuple[int, int]
     prep = prepare(grid.reshape(-1, 3), model, frame=stack.frame, closed=closed, **ends)
     ku, kv = knots_for(n_ctrl, degree, closed)
     lam = DEFAULT_SMOOTHING if smoothing is None else float(smoothing)
+    check_count(prep, ku, kv, degree, lam)
+    check_graph(prep, grid.reshape(-1, 3))
     return fit_prepared(prep, ku, kv, degree, lam, grid_shape=grid.shape[:2],
                         info={"label": stack.label})

@@ -18,7 +18,9 @@ from numpy.typing import ArrayLike
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError, InputError
 from heartspline.fitting._threads import single_threaded_blas
+from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
+from heartspline.fitting.graph import check_single_valued
 from heartspline.fitting.lsq import fit_grid, fit_scattered
 from heartspline.fitting.parametrize import MeridianParametrization, meridian_parametrization
 from heartspline.geometry.cylindrical import to_cylindrical
@@ -26,8 +28,8 @@ from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
 from heartspline.spline.knots import clamped_uniform, n_basis, periodic_uniform
 
-__all__ = ["DEFAULT_SMOOTHING", "Prepared", "default_frame", "fit_prepared", "knots_for",
-           "prepare"]
+__all__ = ["DEFAULT_SMOOTHING", "Prepared", "check_count", "check_graph", "default_frame",
+           "fit_prepared", "knots_for", "prepare"]
 
 DEFAULT_SMOOTHING = 1e-6
 """Default second-difference weight for scattered data: small enough not to bias a
@@ -37,7 +39,10 @@ gap between the lowest slice and the apex pole."""
 
 @dataclass(frozen=True)
 class Prepared:
-    """Data made ready for fitting: local points, parameters and channel values."""
+    """Data made ready for fitting: local points, parameters and channel values.
+
+    ``axis_found`` says the frame was found from the points (no frame was given).
+    """
 
     kind: str
     closed: bool
@@ -48,6 +53,7 @@ class Prepared:
     values: FloatArray
     pole: tuple[Any, ...]
     n_points: int
+    axis_found: bool = False
 
 
 def _check_points(points: ArrayLike) -> FloatArray:
@@ -87,7 +93,9 @@ def prepare(points: ArrayLike, model: str = "cylindrical", *, frame: AxisFrame |
     model : str
         ``"cartesian"``, ``"cylindrical"`` or ``"radial"``.
     frame : AxisFrame, optional
-        Long axis; default: world z through the centroid.
+        Long axis. Default: for a closed model, found from the points
+        (:func:`heartspline.fitting.axis.find_axis`); for the paper's open surface,
+        world z through the centroid (the paper's set-up).
     closed : bool
         Closed model (periodic in u, apex pole) or the paper's open surface.
     z_apex, z_base : float, optional
@@ -96,13 +104,15 @@ def prepare(points: ArrayLike, model: str = "cylindrical", *, frame: AxisFrame |
     if model not in MODEL_KINDS:
         raise InputError(f"unknown model {model!r}; expected one of {MODEL_KINDS}")
     p = _check_points(points)
-    frame = frame or default_frame(p)
+    found = frame is None and closed
+    if frame is None:
+        frame = find_axis(p) if closed else default_frame(p)
     local = frame.to_local(p)
     rtz = to_cylindrical(local)
     param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
                                      z_base=z_base if closed else None)
     u, v, values, pole = data_channels(model, local, rtz, param, closed)
-    return Prepared(model, closed, frame, param, u, v, values, pole, len(p))
+    return Prepared(model, closed, frame, param, u, v, values, pole, len(p), found)
 
 
 def knots_for(n_ctrl: tuple[int, int], degree: tuple[int, int], closed: bool
@@ -131,6 +141,48 @@ def knots_for(n_ctrl: tuple[int, int], degree: tuple[int, int], closed: bool
     return ku, clamped_uniform(nv, q)
 
 
+def check_count(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
+                degree: tuple[int, int], smoothing: float) -> None:
+    """Raise :class:`FitError` when an unpenalised fit has fewer points than unknowns."""
+    n_unknown = n_basis(knots_u, int(degree[0]), prep.closed) * n_basis(knots_v,
+                                                                         int(degree[1]))
+    if prep.n_points < n_unknown and smoothing == 0:
+        raise FitError(f"{prep.n_points} points cannot determine {n_unknown} control points "
+                       "per coordinate; use fewer control points or smoothing > 0")
+
+
+def check_graph(prep: Prepared, points: FloatArray) -> dict[str, float]:
+    """Refuse closed-model data that are not one layer all around the axis.
+
+    Every criterion applies to an axis found from the points. Around an axis the caller
+    gave (the paper's set-up, a contour stack's slice normal) only the layer and neck
+    criteria apply: contours that do not enclose that axis at every level are still
+    fitted, as the cylindrical model's theta channel allows.
+
+    Parameters
+    ----------
+    prep : Prepared
+        The prepared data (its frame and parametrisation are used).
+    points : ndarray, shape (N, 3)
+        The same points, world mm.
+
+    Returns
+    -------
+    dict
+        The measures of :func:`heartspline.fitting.graph.graph_measures` (empty for an
+        open surface, which is not checked).
+
+    Raises
+    ------
+    FitError
+        See :func:`heartspline.fitting.graph.check_single_valued`.
+    """
+    if not prep.closed:
+        return {}
+    rtz = to_cylindrical(prep.frame.to_local(points))
+    return check_single_valued(rtz, *prep.param.uv(rtz), around=prep.axis_found)
+
+
 def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
                  degree: tuple[int, int], smoothing: float,
                  grid_shape: tuple[int, int] | None = None,
@@ -142,10 +194,7 @@ def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
     (:func:`~heartspline.fitting.lsq.fit_grid`, smoothing along v only).
     """
     deg = (int(degree[0]), int(degree[1]))
-    n_unknown = n_basis(knots_u, deg[0], prep.closed) * n_basis(knots_v, deg[1])
-    if prep.n_points < n_unknown and smoothing == 0:
-        raise FitError(f"{prep.n_points} points cannot determine {n_unknown} control points "
-                       "per coordinate; use fewer control points or smoothing > 0")
+    check_count(prep, knots_u, knots_v, deg, smoothing)
     with single_threaded_blas():
         net = _solve(prep, knots_u, knots_v, deg, smoothing, grid_shape)
     meta = {"method": "lsq", "smoothing": smoothing, "n_points": prep.n_points,
