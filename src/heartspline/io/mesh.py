@@ -291,6 +291,22 @@ def _vtk_decode(raw: bytes, dtype: str, header: str, compressed: bool) -> bytes:
     return b"".join(out)
 
 
+def _vtk_base64(text: bytes, header: str, compressed: bool) -> bytes:
+    """Raw block bytes from base64 text; VTK may encode the header apart from the data."""
+    hsize = 8 if header == "UInt64" else 4
+    hdt = "<u8" if hsize == 8 else "<u4"
+
+    def b64len(n: int) -> int:
+        return 4 * ((n + 2) // 3)
+
+    first = base64.b64decode(text[:b64len(hsize)])[:hsize]
+    n_head = hsize * (3 + int(np.frombuffer(first, hdt)[0])) if compressed else hsize
+    cut = b64len(n_head)
+    if text[:cut].endswith(b"="):  # padded: the header was encoded on its own
+        return base64.b64decode(text[:cut])[:n_head] + base64.b64decode(text[cut:])
+    return base64.b64decode(text)
+
+
 def _vtp_points(p: Path) -> FloatArray:
     """The ``Points`` array of a VTK XML PolyData file, shape (N, 3)."""
     data = p.read_bytes()
@@ -323,13 +339,13 @@ def _vtp_points(p: Path) -> FloatArray:
     if fmt == "ascii":
         values = np.array((arr.text or "").split(), dtype=float)
     elif fmt == "binary":
-        raw = base64.b64decode("".join((arr.text or "").split()))
+        raw = _vtk_base64("".join((arr.text or "").split()).encode(), header, compressed)
         values = np.frombuffer(_vtk_decode(raw, dtype, header, compressed), dtype)
     elif fmt == "appended":
         off = int(arr.get("offset", "0"))
         chunk = appended[off:]
         if b"encoding=\"base64\"" in data[cut:cut + 200]:
-            chunk = base64.b64decode(chunk)
+            chunk = _vtk_base64(chunk, header, compressed)
         values = np.frombuffer(_vtk_decode(chunk, dtype, header, compressed), dtype)
     else:
         raise ReaderError(f"{p}: unknown VTP data format {fmt!r}")
