@@ -271,6 +271,54 @@ class GuidePoints:
         """MITRAL_VALVE points, shape (k, 3) mm."""
         return self.of_type("MITRAL_VALVE")
 
+    def long_axis(self) -> AxisFrame:
+        """Frame from the APEX_POINT towards the centroid of the MITRAL_VALVE points.
+
+        Returns
+        -------
+        AxisFrame
+            Origin at the apex point (world mm), axis apex -> mitral valve. Fitting in
+            it (``fit_points(points, frame=gp.long_axis())``) puts the model's axis on
+            the anatomical long axis; the height of the valve plane along it is
+            ``(gp.mitral_valve - frame.origin) @ frame.axis`` (mm).
+
+        Raises
+        ------
+        ReaderError
+            The file has no APEX_POINT or no MITRAL_VALVE points.
+        """
+        return AxisFrame.from_apex_base(self.apex, self.mitral_valve.mean(axis=0))
+
+    def lv_points(self, surface: str = "endo", views: tuple[str, ...] = ("SAX",)
+                  ) -> FloatArray:
+        """The points of one LV surface, shape (n, 3) world mm.
+
+        ``"endo"``: ``{view}_LV_ENDOCARDIAL``. ``"epi"``: ``{view}_LV_EPICARDIAL`` together
+        with ``{view}_RV_SEPTUM``: biv-me draws the LV epicardium only on the free wall
+        (its SAX contours leave the septum open, a gap of 75-140 degrees) and the septum
+        as the RV's, which is the LV epicardium there.
+
+        Parameters
+        ----------
+        surface : {"endo", "epi"}
+        views : tuple of str
+            Contour views to include: ``"SAX"``, ``"LAX"``.
+
+        Raises
+        ------
+        ReaderError
+            An unknown surface, or none of the types present.
+        """
+        names = {"endo": ("LV_ENDOCARDIAL",), "epi": ("LV_EPICARDIAL", "RV_SEPTUM")}
+        if surface not in names:
+            raise ReaderError(f"unknown LV surface {surface!r}; expected 'endo' or 'epi'")
+        wanted = {f"{view}_{name}" for view in views for name in names[surface]}
+        sel = np.isin(self.contour_type, sorted(wanted))
+        if not sel.any():
+            raise ReaderError(f"no {' / '.join(sorted(wanted))} points; this file has "
+                              f"{self.types}")
+        return np.asarray(self.points[sel])
+
     def stack(self, contour_type: str = "SAX_LV_ENDOCARDIAL", label: str | None = None
               ) -> ContourStack:
         """Points of one contour type as a ContourStack, one slice per ``slice_id``.
