@@ -101,3 +101,14 @@ def test_axis_from_points_is_snapped_to_world_z_and_sensed_apex_to_base() -> Non
     assert frame.axis.tolist() == [0.0, 0.0, -1.0]
     apex = np.asarray(mesh.truth["apex_mm"])
     assert np.linalg.norm(np.cross(apex - frame.origin, frame.axis)) < 1.0  # mm
+
+
+def test_a_radial_model_refuses_an_oblique_rim_it_cannot_follow() -> None:
+    from heartspline.errors import FitError
+
+    mesh = lv_mesh(tilt_deg=20.0, axis=AXES["x"], centre=CENTRE)
+    with pytest.raises(FitError, match=r"radial model's base is a plane .* varies by 1\d\.\d mm"):
+        hs.fit_points(mesh.vertices, "radial")
+    flat = lv_mesh(tilt_deg=0.0, axis=AXES["x"], centre=CENTRE)
+    model = hs.fit_points(flat.vertices, "radial")
+    assert abs(hs.measure(model)["volume_ml"] / flat.truth["volume_ml"] - 1) < 1e-3
