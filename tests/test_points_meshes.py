@@ -103,12 +103,13 @@ def test_axis_from_points_is_snapped_to_world_z_and_sensed_apex_to_base() -> Non
     assert np.linalg.norm(np.cross(apex - frame.origin, frame.axis)) < 1.0  # mm
 
 
-def test_a_radial_model_refuses_an_oblique_rim_it_cannot_follow() -> None:
-    from heartspline.errors import FitError
 
-    mesh = lv_mesh(tilt_deg=20.0, axis=AXES["x"], centre=CENTRE)
-    with pytest.raises(FitError, match=r"radial model's base is a plane .* varies by 1\d\.\d mm"):
-        hs.fit_points(mesh.vertices, "radial")
+def test_a_radial_model_keeps_its_flat_base_so_it_needs_a_perpendicular_rim() -> None:
+    # z = z_a + H v^2: the radial model's base is a plane of constant height, so it
+    # cannot follow an oblique rim (documented; use cylindrical or cartesian)
     flat = lv_mesh(tilt_deg=0.0, axis=AXES["x"], centre=CENTRE)
     model = hs.fit_points(flat.vertices, "radial")
     assert abs(hs.measure(model)["volume_ml"] / flat.truth["volume_ml"] - 1) < 1e-3
+    tilted = lv_mesh(tilt_deg=20.0, axis=AXES["x"], centre=CENTRE)
+    over = hs.measure(hs.fit_points(tilted.vertices, "radial"))["volume_ml"]
+    assert over / tilted.truth["volume_ml"] - 1 > 0.05  # runs on above the low side

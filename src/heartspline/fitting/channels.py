@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from heartspline._typing import FloatArray
-from heartspline.errors import FitError, InputError
+from heartspline.errors import InputError
 from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.fitting.parametrize import MeridianParametrization
 from heartspline.geometry.frames import AxisFrame
@@ -64,12 +64,6 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
     if kind == "radial":
         if not closed:
             raise InputError("a radial model is always closed; use closed=True")
-        if param.rim is not None:
-            ring = param.z_rim(np.linspace(0.0, TWO_PI, 360, endpoint=False))
-            raise FitError(f"a radial model's base is a plane perpendicular to the axis, but "
-                           f"this rim is oblique (its height varies by {np.ptp(ring):.1f} mm "
-                           "around the axis): the surface would run on above its low side; "
-                           "use model='cylindrical' or 'cartesian', which follow the rim")
         h = param.z_base - param.z_apex
         s = np.sqrt(np.clip((rtz[:, 2] - param.z_apex) / h, 0.0, 1.0))
         return u, s, rtz[:, :1], ((0.0, "free"),)
