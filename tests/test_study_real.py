@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -98,8 +99,8 @@ def test_a_failing_optional_step_is_a_warning_and_everything_else_is_written(tmp
 def test_a_folder_of_several_cases_is_refused(tmp_path, capsys):
     for name in ("patient_a", "patient_b"):
         (tmp_path / "cohort" / name).mkdir(parents=True)
-        for part in ("images", "contours"):
-            os.symlink(SB / part, tmp_path / "cohort" / name / part)
+        shutil.copytree(SB / "contours", tmp_path / "cohort" / name / "contours")
+        os.symlink(SB / "images", tmp_path / "cohort" / name / "images")
     code = main(["fit", str(tmp_path / "cohort"), "--out", str(tmp_path / "o"), "-q"])
     assert code == 3
     err = capsys.readouterr().err
@@ -109,13 +110,15 @@ def test_a_folder_of_several_cases_is_refused(tmp_path, capsys):
 
 @needs_sb
 def test_an_output_folder_inside_the_input_is_refused(tmp_path, capsys):
-    study = tmp_path / "study"
-    study.mkdir()
-    for part in ("images", "contours"):
-        os.symlink(SB / part, study / part)
-    assert main(["fit", str(study), "--out", str(study / "images" / "out"), "-q"]) == 2
-    assert "would write over or into the input" in capsys.readouterr().err
-    assert not (SB / "images" / "out").exists()
+    study = tmp_path / "study"                   # a copy: the shared data are never at risk
+    shutil.copytree(SB / "contours", study / "contours")
+    os.symlink(SB / "images", study / "images")
+    before = sorted(p.name for p in (study / "contours").iterdir())
+    for out in (study / "contours" / "out", study, study / "images" / "out"):
+        assert main(["fit", str(study), "--out", str(out), "-q"]) == 2
+        assert "would write over or into the input" in capsys.readouterr().err
+        assert not out.exists() or out == study
+    assert sorted(p.name for p in (study / "contours").iterdir()) == before
 
 
 def _rings(radius: float, heights: np.ndarray) -> ContourStack:

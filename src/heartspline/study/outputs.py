@@ -58,16 +58,17 @@ def prepare_out(out_dir: str | Path, inputs: Iterable[str | Path] = ()) -> Path:
         The folder cannot be created or written.
     """
     out = Path(out_dir)
-    real_out = Path(os.path.realpath(out))
     for item in inputs:
-        real_in = Path(os.path.realpath(item))
-        top = real_in.relative_to(real_out).parts[0] if _inside(real_in, real_out) \
-            and real_in != real_out else None
-        if _inside(real_out, real_in) or (top is not None and (
-                top in OUTPUT_NAMES or top.startswith("surface_"))):
-            raise UsageError(f"--out {out} would write over or into the input {item} "
-                             f"(resolved: {real_out} and {real_in}); inputs are never "
-                             "modified: choose an output folder outside the input")
+        # as written and with every symlink resolved: a folder reached through a link
+        # into the input is inside it either way
+        for o, i in ((Path(os.path.abspath(out)), Path(os.path.abspath(item))),
+                     (Path(os.path.realpath(out)), Path(os.path.realpath(item)))):
+            top = i.relative_to(o).parts[0] if _inside(i, o) and i != o else None
+            if _inside(o, i) or (top is not None and (
+                    top in OUTPUT_NAMES or top.startswith("surface_"))):
+                raise UsageError(f"--out {out} would write over or into the input {item} "
+                                 f"({o} and {i}); inputs are never modified: choose an "
+                                 "output folder outside the input")
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = tempfile.NamedTemporaryFile(dir=out, prefix=".probe.", delete=True)
@@ -113,10 +114,10 @@ def write_surfaces(models: Mapping[str, ModelBase], headline: str, out: Path,
     from heartspline.io.model_json import save_models
 
     files = {"model": save_models(dict(models), out / "model.json")}
-    names = {headline: "surface", **({n: f"surface_{n}" for n in models}
-                                     if len(models) > 1 else {})}
+    stems = [(headline, "surface")] + ([(n, f"surface_{n}") for n in models]
+                                       if len(models) > 1 else [])
     progress("writing meshes (STL, VTP) and the CAD surfaces (IGES)")
-    for name, stem in names.items():
+    for name, stem in stems:
         for ext in ("stl", "vtp"):
             files[f"{stem}.{ext}"] = write_mesh(models[name], out / f"{stem}.{ext}",
                                                 res=mesh_res)
