@@ -121,10 +121,10 @@ def cross_sections(model: ModelBase, frame: AxisFrame, heights_mm: ArrayLike, *,
     return out
 
 
-def cross_section_areas(model: ModelBase, frame: AxisFrame, heights_mm: ArrayLike
-                        ) -> FloatArray:
+def cross_section_areas(model: ModelBase, frame: AxisFrame, heights_mm: ArrayLike, *,
+                        tolerance_mm: float = 0.05) -> FloatArray:
     """Areas (mm^2, shape (k,)) of :func:`cross_sections` by the shoelace formula."""
-    xy = cross_sections(model, frame, heights_mm)
+    xy = cross_sections(model, frame, heights_mm, tolerance_mm=tolerance_mm)
     x, y = xy[..., 0], xy[..., 1]
     return np.asarray(0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1)
                                           - np.roll(x, -1, axis=1) * y, axis=1)))
@@ -143,7 +143,11 @@ def slab_volume_ml(model: ModelBase, frame: AxisFrame, heights_mm: ArrayLike,
     heights_mm : array_like, shape (n,)
         Heights of the stack's contours along ``frame.axis``, mm (any order).
     spacing_mm : float
-        Slice spacing h, mm: each end contour adds a prism h / 2 deep.
+        Slice spacing h, mm: each end contour adds a prism h / 2 deep. Where an end
+        plane lies beyond the model's rim on some meridians (contours that are not quite
+        perpendicular to the axis, as from separately planned slices: the rim follows the
+        contour, not the mean plane), the section is taken where the model is whole and
+        the prism reaches over the gap (at most h / 2 of it is allowed).
 
     Returns
     -------
@@ -157,6 +161,15 @@ def slab_volume_ml(model: ModelBase, frame: AxisFrame, heights_mm: ArrayLike,
         raise InputError("slab volume needs at least one contour height; got none")
     if not np.isfinite(spacing_mm) or spacing_mm <= 0:
         raise InputError(f"slice spacing must be a positive number of mm; got {spacing_mm!r}")
+    rim = frame.to_local(model.evaluate_grid(np.arange(_N_U) / _N_U, [0.0, 1.0]))[..., 2]
+    whole_lo, whole_hi = float(rim[:, 0].max()), float(rim[:, 1].min())
+    first, last = max(h[0], whole_lo), min(h[-1], whole_hi)
+    half_h = 0.5 * float(spacing_mm)
+    if first - h[0] > half_h or h[-1] - last > half_h or last <= first:
+        raise FitError(f"the model does not reach its outermost contours (contours "
+                       f"{h[0]:.1f}..{h[-1]:.1f} mm, model whole over {whole_lo:.1f}.."
+                       f"{whole_hi:.1f} mm along the axis); the slab volume is undefined")
+    h = np.concatenate([[first], h[(h > first) & (h < last)], [last]])
     nodes, weights = np.polynomial.legendre.leggauss(_N_GAUSS)
     lo, hi = h[:-1], h[1:]
     z = (0.5 * (hi - lo)[:, None] * nodes[None] + 0.5 * (hi + lo)[:, None]).ravel()
@@ -164,7 +177,8 @@ def slab_volume_ml(model: ModelBase, frame: AxisFrame, heights_mm: ArrayLike,
     areas = cross_section_areas(model, frame, np.concatenate([h[[0, -1]], z]))
     a_apex, a_base, inner = float(areas[0]), float(areas[1]), areas[2:]
     between = float(inner @ w) / 1000.0
-    half = 0.5 * float(spacing_mm) / 1000.0
-    return {"volume_ml": between + half * (a_apex + a_base), "between_ml": between,
-            "apex_half_slab_ml": half * a_apex, "base_half_slab_ml": half * a_base,
+    apex = (half_h + first - float(np.min(heights_mm))) * a_apex / 1000.0
+    base = (half_h + float(np.max(heights_mm)) - last) * a_base / 1000.0
+    return {"volume_ml": between + apex + base, "between_ml": between,
+            "apex_half_slab_ml": apex, "base_half_slab_ml": base,
             "apex_area_mm2": a_apex, "base_area_mm2": a_base}

@@ -28,7 +28,8 @@ from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
-__all__ = ["PLAUSIBLE", "body_indices", "find_truth", "plausibility", "slice_layout", "summary",
+__all__ = ["PLAUSIBLE", "body_indices", "find_truth", "plausibility", "ray_sampled",
+           "slice_layout", "summary",
            "surface_metrics", "truth_by_metric", "truth_errors", "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
@@ -81,7 +82,7 @@ def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
             "areas_mm2": np.asarray(areas, dtype=float), "n_slices": len(heights)}
 
 
-def _ray_sampled(stack: ContourStack) -> bool:
+def ray_sampled(stack: ContourStack) -> bool:
     """Edges found along rays at resampled heights (not one contour per native slice)."""
     return "n_angles" in stack.meta and stack.meta.get("method") != "slices"
 
@@ -121,7 +122,7 @@ def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, conventio
     out["volume_surface_ml"] = out["volume_ml"]
     layout = slice_layout(data)
     spacing = None if layout is None else layout["spacing_mm"]
-    rays = isinstance(data, ContourStack) and _ray_sampled(data)
+    rays = isinstance(data, ContourStack) and ray_sampled(data)
     chosen = ("surface" if rays else default_convention(spacing)) if convention == "auto" \
         else convention
     if layout is None:

@@ -60,19 +60,46 @@ class StudyResult:
     warnings: list[str] = field(default_factory=list)
 
 
-def fit_stacks(stacks: Stacks, options: FitOptions, progress: Progress = _quiet
+_POINTS_PER_CONTROL = 2  # fewer points than this per control value: the net is reduced
+
+
+def _net_for(n_points: int, options: FitOptions) -> tuple[int, int]:
+    """The control net asked for, or the largest of its shape that the data determine.
+
+    A sparse study (a few guide-point slices, say) cannot determine a 16 x 12 net; the
+    net keeps its aspect and shrinks until there are at least two points per control
+    value (never below the degree + 2).
+    """
+    nu, nv = options.n_ctrl
+    floor_u, floor_v = options.degree[0] + 2, options.degree[1] + 2
+    while nu * nv * _POINTS_PER_CONTROL > n_points and (nu > floor_u or nv > floor_v):
+        nu, nv = max(floor_u, nu - 2), max(floor_v, nv - 1)
+    return nu, nv
+
+
+def fit_stacks(stacks: Stacks, options: FitOptions, progress: Progress = _quiet,
+               notes: list[str] | None = None
                ) -> tuple[dict[str, ModelBase], dict[str, dict[str, Any]]]:
-    """Fit one model per structure and measure it (:func:`~.metrics.surface_metrics`)."""
+    """Fit one model per structure and measure it (:func:`~.metrics.surface_metrics`).
+
+    A control net too large for the points is reduced, with a note in ``notes``.
+    """
     models: dict[str, ModelBase] = {}
     per: dict[str, dict[str, Any]] = {}
     for name, stack in stacks.items():
         progress(f"fitting the {name} surface ({options.model} B-spline)")
         kw: dict[str, Any] = {"smoothing": options.fit_smoothing,
                               "target_rms_mm": options.target_rms_mm}
+        points = stack.points if isinstance(stack, ContourStack) else stack
+        net = _net_for(len(points), options)
+        if net != tuple(options.n_ctrl) and notes is not None:
+            notes.append(f"the {name} surface has {len(points)} points, too few for a "
+                         f"{options.n_ctrl[0]} x {options.n_ctrl[1]} control net; fitted with "
+                         f"{net[0]} x {net[1]}")
         if isinstance(stack, ContourStack):
-            model = fit(stack, options.model, options.degree, options.n_ctrl, **kw)
+            model = fit(stack, options.model, options.degree, net, **kw)
         else:
-            model = fit_points(stack, options.model, options.degree, options.n_ctrl, **kw)
+            model = fit_points(stack, options.model, options.degree, net, **kw)
         models[name] = model
         progress(f"measuring the {name} surface")
         per[name] = M.surface_metrics(model, stack, options.convention)
@@ -126,11 +153,11 @@ def _analyse(data: Any, src: Path, options: FitOptions, progress: Progress,
         raise InputError(f"{src} holds no surface of the kind asked for (target="
                          f"{options.target!r}); try --target auto, or --labels to name the "
                          "structures of a label map")
-    models, per = fit_stacks(stacks, options, progress)
+    notes = list(caught)
+    models, per = fit_stacks(stacks, options, progress, notes)
     metrics = M.summary(per, options.density_g_per_ml, geometry, options.height_cm,
                         options.weight_kg)
     metrics["input"] = {"path": str(src), "format": options.format or "auto", **geometry}
-    notes = list(caught)
     volume: Volume | None = data.volume if isinstance(data, SunnybrookCase) else (
         data if isinstance(data, Volume) else None)
     phase = geometry.get("phase")
