@@ -46,7 +46,7 @@ from heartspline.errors import FitError, InputError
 from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
 
-__all__ = ["SLAB_SPACING_MM", "Convention", "cross_section_areas", "cross_sections",
+__all__ = ["SLAB_SPACING_MM", "cross_section_areas", "cross_sections",
            "default_convention", "slab_volume_ml"]
 
 Convention = Literal["slabs", "surface"]
