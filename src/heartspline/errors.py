@@ -30,8 +30,10 @@ class InputError(HeartsplineError, ValueError):
 
 
 class UsageError(HeartsplineError, ValueError):
-    """The command or its options ask for something that must not be done (an output
-    folder that would overwrite an input, an option out of range)."""
+    """The command or its options ask for something that must not be done.
+
+    An output folder that would overwrite an input, an option out of range.
+    """
 
 
 class ReaderError(InputError):

@@ -163,7 +163,8 @@ def lv_mesh(semi_axes: tuple[float, float, float] = (25.0, 22.0, 45.0), *,
     if n[2] * c - d <= 0:
         raise InputError(f"a base plane tilted {tilt_deg} degrees at cut_mm={cut_mm} passes "
                          "above the ellipsoid's top pole; lower the tilt or the cut")
-    frame = AxisFrame(origin=centre, axis=axis, reference=reference)
+    frame = AxisFrame(origin=np.asarray(centre, dtype=float), axis=np.asarray(axis, dtype=float),
+                      reference=None if reference is None else np.asarray(reference, dtype=float))
     phi = 2.0 * np.pi * np.arange(n_around) / n_around
     psi_rim = _rim_angle(a, b, c, n, d, phi)
     frac = np.arange(1, n_along + 1) / n_along

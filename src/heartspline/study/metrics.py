@@ -76,7 +76,7 @@ def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
         spacing = float(np.median(np.diff(np.sort(heights))))
     areas = stack.meta.get("slice_areas_mm2")
     if areas is None or len(areas) != len(heights):
-        areas = [_area(_ordered_polygon(stack.slice_points(j), axis), axis)
+        areas = [_area(_ordered_polygon(stack.slice_points(int(j)), axis), axis)
                  for j in np.flatnonzero(keep)]
     return {"heights_mm": heights, "spacing_mm": float(spacing),
             "areas_mm2": np.asarray(areas, dtype=float), "n_slices": len(heights)}
@@ -131,13 +131,13 @@ def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, conventio
                              "input is a point set without slices; use --convention surface")
         reason = "points without slices: the model's own closed volume"
     else:
-        assert isinstance(data, ContourStack)
-        slabs = slab_volume_ml(model, data.frame, layout["heights_mm"], spacing or 0.0)
+        assert isinstance(data, ContourStack) and spacing is not None
+        slabs = slab_volume_ml(model, data.frame, layout["heights_mm"], spacing)
         out.update({"volume_slabs_ml": slabs["volume_ml"],
                     "volume_between_contours_ml": slabs["between_ml"],
                     "apex_half_slab_ml": slabs["apex_half_slab_ml"],
                     "base_half_slab_ml": slabs["base_half_slab_ml"],
-                    "volume_discs_ml": float(layout["areas_mm2"].sum()) * float(spacing) / 1e3,
+                    "volume_discs_ml": float(layout["areas_mm2"].sum()) * spacing / 1e3,
                     "n_slices": layout["n_slices"], "slice_spacing_mm": spacing})
         if convention != "auto":
             reason = "asked for (--convention)"
