@@ -22,7 +22,8 @@ MODULES = [
     "heartspline.viz.paper_figures", "heartspline.viz.fit_figures",
     "heartspline.viz.clinical_figures", "heartspline.viz.viewer", "heartspline.viz.report",
     "heartspline.study", "heartspline.study.options", "heartspline.study.inputs",
-    "heartspline.study.metrics", "heartspline.study.compare", "heartspline.study.batch",
+    "heartspline.study.metrics", "heartspline.study.truth", "heartspline.study.compare",
+    "heartspline.study.batch",
     "heartspline.errors",
 ]
 

@@ -22,7 +22,9 @@ from heartspline.study.batch import (
     run_batch,
     study_checksum,
 )
-from heartspline.study.batch.runner import _batch_lock, _lost_row, _table
+from heartspline.study.batch.cluster import batch_lock
+from heartspline.study.batch.runner import _lost_row
+from heartspline.study.batch.tables import table
 from heartspline.study.options import FitOptions
 
 
@@ -103,7 +105,7 @@ def test_a_second_batch_cannot_write_into_the_same_folder(tmp_path: Path) -> Non
     manifest = _write(tmp_path, "id,input\nx,a.nii.gz\n")
     out = tmp_path / "out"
     out.mkdir()
-    with _batch_lock(out), pytest.raises(OutputError, match="another heartspline batch is "
+    with batch_lock(out), pytest.raises(OutputError, match="another heartspline batch is "
                                                               "writing into"):
         run_batch(manifest, out, workers=1, quiet=True)
     assert not (out / "results.csv").exists()
@@ -174,7 +176,7 @@ def test_table_types_survive_parquet(tmp_path: Path) -> None:
              "volume_ml": 1.5, "n_points": 10, "model": "cylindrical", "mixed": 1},
             {**dict.fromkeys(LEAD_COLUMNS), "id": "b", "status": "failed", "reused": True,
              "error_class": "FitError", "error_message": "too few", "mixed": "x"}]
-    frame = _table(rows)
+    frame = table(rows)
     assert list(frame.columns[:len(LEAD_COLUMNS)]) == list(LEAD_COLUMNS)
     assert list(frame.columns[len(LEAD_COLUMNS):]) == ["mixed", "model", "n_points",
                                                        "volume_ml"]

@@ -9,8 +9,9 @@ method; :mod:`~heartspline.study.batch` maps a study over a manifest on Dask.
 """
 
 from heartspline.study.commands import run_phantom, run_view
+from heartspline.study.ef import run_ef
 from heartspline.study.options import FitOptions
-from heartspline.study.run import StudyResult, fit_stacks, run_demo, run_ef, run_fit
+from heartspline.study.run import StudyResult, fit_stacks, run_demo, run_fit
 
 __all__ = ["FitOptions", "StudyResult", "fit_stacks", "run_demo", "run_ef", "run_fit",
            "run_phantom", "run_view"]

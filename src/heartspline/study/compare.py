@@ -27,7 +27,7 @@ from heartspline.imaging import Volume, extract
 from heartspline.imaging.roi import crop_to_box
 from heartspline.imaging.smoothing import smooth
 from heartspline.imaging.threshold import segment
-from heartspline.study.metrics import find_truth
+from heartspline.study.truth import find_truth
 
 __all__ = ["BSPLINE_SUFFIX", "compare_all"]
 

@@ -1,18 +1,17 @@
 """The numbers of one study: each surface measured, the clinical set, and what to doubt.
 
+(A phantom's exact truth is compared in :mod:`~heartspline.study.truth`.)
+
 :func:`surface_metrics` measures one fitted surface (its own closed volume, the slab
 volume of a short-axis stack, the disc-summation figure of its contours, the fit
 residuals); :func:`summary` names the clinical quantities (EDV or ESV by the phase, LV
 mass, indexed values) under one key each and states the volume convention;
-:func:`plausibility` lists the warnings a reader must see before trusting a number;
-:func:`truth_errors` compares with a phantom's exact truth.
+:func:`plausibility` lists the warnings a reader must see before trusting a number.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,9 +27,9 @@ from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
-__all__ = ["PLAUSIBLE", "body_indices", "find_truth", "plausibility", "ray_sampled",
+__all__ = ["PLAUSIBLE", "body_indices", "plausibility", "ray_sampled",
            "slice_layout", "summary",
-           "surface_metrics", "truth_by_metric", "truth_errors", "voxel_volumes_ml"]
+           "surface_metrics", "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
 PLAUSIBLE = {"lv_mass_g": (30.0, 400.0), "edv_ml": (20.0, 600.0), "ef_percent": (5.0, 90.0)}
@@ -303,71 +302,4 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
             listing = "; ".join(f"{d.get('height_mm', float('nan')):.1f} mm ({d.get('reason')})"
                                 if isinstance(d, Mapping) else str(d) for d in dropped)
             out.append(f"{len(dropped)} slice(s) of the {name} surface were left out: {listing}")
-    return out
-
-
-# -- truth (phantoms) --------------------------------------------------------------------
-def find_truth(source: Any) -> dict[str, Any] | None:
-    """The ``truth.json`` written beside an image by ``heartspline phantom``, if any.
-
-    Looks in the folder ``source`` names (a DICOM or bitmap folder) and in the folder
-    holding it (a NIfTI file); for a Volume, ``source`` is its ``meta["source"]``.
-    Returns ``None`` when neither holds a readable ``truth.json`` with a ``surfaces``
-    mapping.
-    """
-    meta = getattr(source, "meta", None)
-    src = meta.get("source") if isinstance(meta, dict) else source
-    if not src:
-        return None
-    path = Path(str(src))
-    for candidate in (path / "truth.json", path.parent / "truth.json"):
-        if candidate.is_file():
-            try:
-                truth = json.loads(candidate.read_text())
-            except (OSError, ValueError):
-                return None
-            return truth if isinstance(truth, dict) and isinstance(
-                truth.get("surfaces", {}), dict) else None
-    return None
-
-
-def _positive(value: Any) -> float | None:
-    return float(value) if isinstance(value, int | float) and value > 0 else None
-
-
-def truth_errors(metrics: Mapping[str, Any], truth: Mapping[str, Any]) -> dict[str, Any]:
-    """Relative errors of each surface's volume and area against a phantom's truth."""
-    out: dict[str, Any] = {}
-    for name, vals in metrics["surfaces"].items():
-        t = truth.get("surfaces", {}).get(name)
-        if not isinstance(t, Mapping) or _positive(t.get("volume_ml")) is None:
-            continue
-        area = _positive(t.get("lateral_area_cm2"))
-        out[name] = {
-            "volume_ml": t["volume_ml"],
-            "volume_error_pct": 100 * (vals["volume_ml"] / t["volume_ml"] - 1),
-            "lateral_area_cm2": area,
-            "area_error_pct": (100 * (vals["surface_area_cm2"] / area - 1) if area else None),
-        }
-    mass = _positive(truth.get("lv_mass_g"))
-    if "lv_mass_g" in metrics and mass is not None:
-        out["lv_mass_g"] = mass
-        out["lv_mass_error_pct"] = 100 * (metrics["lv_mass_g"] / mass - 1)
-    return out
-
-
-def truth_by_metric(metrics: Mapping[str, Any], truth: Mapping[str, Any]) -> dict[str, float]:
-    """A phantom's exact values under the names of the top-level metrics they check."""
-    surfaces = truth.get("surfaces", {})
-    out: dict[str, float] = {}
-    main = surfaces.get(metrics.get("surface", ""), {})
-    if "volume_ml" in main:
-        out["volume_ml"] = main["volume_ml"]
-    if "lateral_area_cm2" in main and metrics.get("surface") in ("outer", "epi"):
-        out["surface_area_cm2"] = main["lateral_area_cm2"]
-    for name, key in (("endo", "v_endo_ml"), ("epi", "v_epi_ml")):
-        if name in surfaces and key in metrics:
-            out[key] = surfaces[name]["volume_ml"]
-    if "lv_mass_g" in truth and "lv_mass_g" in metrics:
-        out["lv_mass_g"] = truth["lv_mass_g"]
     return out

@@ -135,8 +135,8 @@ def write_fit_views(result: Any, out: Path, options: Any, geometry: Mapping[str,
                     truth: Mapping[str, Any] | None, volume: Volume | None,
                     progress: Progress) -> None:
     """Figures, ``viewer.html`` and ``report.html`` of one fit study (into ``out``)."""
-    from heartspline.study.metrics import truth_by_metric
     from heartspline.study.options import options_dict
+    from heartspline.study.truth import truth_by_metric
     from heartspline.viz.report import write_report
     from heartspline.viz.viewer import write_viewer
 

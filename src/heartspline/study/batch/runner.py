@@ -29,47 +29,22 @@ import time
 import traceback
 import uuid
 import warnings
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from heartspline.errors import DependencyError, HeartsplineError, InputError, OutputError
+from heartspline.errors import OutputError
+from heartspline.study.batch.cluster import batch_lock, check_workers_see, client
 from heartspline.study.batch.manifest import StudySpec, read_manifest
 from heartspline.study.batch.reuse import finished_row, study_checksum, write_result
+from heartspline.study.batch.tables import LEAD_COLUMNS, flatten_metrics, write_tables
 from heartspline.study.options import FitOptions
 
-__all__ = ["ALLOWED_FAILURES", "LEAD_COLUMNS", "flatten_metrics", "run_batch", "run_study"]
+__all__ = ["run_batch", "run_study"]
 
-#: Times a study may take its worker down with it before it is recorded as failed
-#: (``distributed.scheduler.allowed-failures`` of the local cluster).
-ALLOWED_FAILURES = 2
-#: The first columns of the results tables, then every scalar metric in sorted order.
-LEAD_COLUMNS = ("id", "command", "status", "reused", "error_class", "error_message",
-                "duration_s", "checksum", "batch", "input", "ed_input", "es_input")
 
 Progress = Callable[[str], None]
-
-
-def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Every scalar of a nested metrics dict, keyed by its dotted path.
-
-    Nested dicts give ``"surfaces.outer.volume_ml"``; lists (control points, volume
-    curves, the affine) are left out: they stay in the study's ``metrics.json``.
-
-    >>> flatten_metrics({"volume_ml": 1.5, "truth": {"outer": {"error": 0.1}}, "deg": [3, 3]})
-    {'volume_ml': 1.5, 'truth.outer.error': 0.1}
-    """
-    out: dict[str, Any] = {}
-    for key, value in metrics.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(flatten_metrics(value, f"{name}."))
-        elif value is None or isinstance(value, str | int | float | bool):
-            out[name] = value
-        elif hasattr(value, "item") and getattr(value, "ndim", 1) == 0:
-            out[name] = value.item()
-    return out
 
 
 # -- one study, on a worker -------------------------------------------------------------
@@ -102,7 +77,7 @@ def _base_row(spec: StudySpec, batch: str | None) -> dict[str, Any]:
 
 def _execute(spec: StudySpec, out: Path, progress: Progress) -> tuple[dict[str, Any], list[str]]:
     """Run the study's command into ``out``; its metrics and warnings."""
-    from heartspline.study.run import run_ef, run_fit
+    from heartspline.study import run_ef, run_fit
 
     if spec.command == "fit":
         result = run_fit(spec.inputs["input"], out, spec.options, progress)
@@ -197,46 +172,6 @@ def _lost_row(spec: StudySpec, exc: BaseException, studies: Path,
 
 
 # -- the batch, on the client -----------------------------------------------------------
-def _table(rows: Iterable[dict[str, Any]]) -> Any:
-    """The results as a DataFrame: lead columns, then metrics sorted.
-
-    Each column gets one type for parquet: nullable integers or booleans where every
-    value is one, floats where all are numbers, text otherwise (a failed row leaves its
-    metrics empty).
-    """
-    import pandas as pd
-
-    rows = list(rows)
-    names = sorted({k for r in rows for k in r} - set(LEAD_COLUMNS))
-    columns: dict[str, Any] = {}
-    for name in [*LEAD_COLUMNS, *names]:
-        values = [r.get(name) for r in rows]
-        present = [v for v in values if v is not None and v == v]
-        kinds = {type(v) for v in present}
-        if not kinds or kinds <= {str}:
-            columns[name] = pd.Series(values, dtype=object)
-        elif kinds <= {bool}:
-            columns[name] = pd.Series(values, dtype="boolean")
-        elif kinds <= {int}:
-            columns[name] = pd.Series(values, dtype="Int64")
-        elif kinds <= {int, float}:
-            columns[name] = pd.Series([float("nan") if v is None else v for v in values],
-                                      dtype=float)
-        else:
-            columns[name] = pd.Series([v if v is None else str(v) for v in values], dtype=object)
-    return pd.DataFrame(columns)
-
-
-def _write_tables(out: Path, rows: Iterable[dict[str, Any]]) -> None:
-    from heartspline._atomic import atomic_path
-
-    frame = _table(rows)
-    with atomic_path(out / "results.csv") as tmp:
-        frame.to_csv(tmp, index=False)
-    with atomic_path(out / "results.parquet") as tmp:
-        frame.to_parquet(tmp, index=False)
-
-
 def _clean_stale(out: Path, studies: Path) -> None:
     """Remove what dead attempts left behind: temporary study folders and tables."""
     for p in [*studies.glob(".*.tmp-*"), *studies.glob(".*.old-*"), *out.glob(".results.tmp-*")]:
@@ -244,74 +179,6 @@ def _clean_stale(out: Path, studies: Path) -> None:
             shutil.rmtree(p, ignore_errors=True)
         else:
             p.unlink(missing_ok=True)
-
-
-@contextlib.contextmanager
-def _batch_lock(out: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``out`` so two batches never write the same folder."""
-    import fcntl
-
-    with open(out / ".heartspline-batch.lock", "w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise OutputError(f"another heartspline batch is writing into {out}; wait for it "
-                              "to end or choose another --out folder") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-@contextlib.contextmanager
-def _client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
-    """A distributed Client: on the scheduler at ``scheduler``, or on a new LocalCluster."""
-    try:
-        import dask
-        from distributed import Client, LocalCluster
-    except ImportError as exc:
-        raise DependencyError("the batch runner needs dask.distributed, pandas and pyarrow; "
-                              "install them with pip install 'heartspline[batch]'") from exc
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError(f"cannot reach the Dask scheduler at {scheduler}: {exc}; start one "
-                             "with 'dask scheduler' or check the address") from exc
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    n = (os.cpu_count() or 1) if workers is None else workers
-    if n < 1:
-        raise InputError(f"workers must be at least 1; got {workers}")
-    try:
-        with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-    except RuntimeError as exc:
-        raise HeartsplineError(
-            f"the {n} local Dask workers failed to start ({exc}); a script that calls "
-            "run_batch must do so under 'if __name__ == \"__main__\":' (the workers are "
-            "new processes that import it), and the machine needs free memory") from exc
-    try:
-        client = Client(cluster)
-        try:
-            yield client
-        finally:
-            client.close()
-    finally:
-        cluster.close()
-
-
-def _check_workers_see(client: Any, out: Path) -> None:
-    """Fail early when a worker does not see the output folder (no shared file system)."""
-    blind = [w for w, ok in client.run(os.path.isdir, str(out)).items() if not ok]
-    if blind:
-        raise OutputError(f"workers {blind} do not see the output folder {out}; the inputs and "
-                          "--out must be on a file system shared by the client and every "
-                          "worker, at the same path")
 
 
 class _Report:
@@ -395,15 +262,15 @@ def run_batch(manifest: str | Path, out_dir: str | Path, *, scheduler: str | Non
     rows = {s.id: _base_row(s, None) for s in specs}
     report = _Report(progress, quiet, len(specs))
     try:
-        with _batch_lock(out), _client(scheduler, workers) as client:
+        with batch_lock(out), client(scheduler, workers) as connection:
             _clean_stale(out, studies)
             if scheduler:
-                _check_workers_see(client, out)
-            n = len(client.scheduler_info()["workers"])
+                check_workers_see(connection, out)
+            n = len(connection.scheduler_info()["workers"])
             cluster = scheduler or f"local, {n} worker{'s' * (n != 1)}"
             from distributed import as_completed
 
-            futures = {client.submit(run_study, s, str(studies), batch, pure=False,
+            futures = {connection.submit(run_study, s, str(studies), batch, pure=False,
                                      key=f"heartspline-{s.id}-{uuid.uuid4().hex[:8]}"): s
                        for s in specs}
             for future in as_completed(list(futures)):
@@ -414,7 +281,7 @@ def run_batch(manifest: str | Path, out_dir: str | Path, *, scheduler: str | Non
                     row = _lost_row(spec, exc, studies, batch)
                 del future
                 rows[spec.id] = row
-                _write_tables(out, rows.values())
+                write_tables(out, rows.values())
                 report(row)
             _clean_stale(out, studies)
     finally:

@@ -1,0 +1,178 @@
+"""The clinical set of one patient: EDV, ESV, SV, EF, LV mass, indexed values, one report.
+
+:func:`run_ef` takes an ED and an ES study, or one cine or contour study (every phase with
+data: ED is the largest cavity, ES the smallest), fits every structure at both phases
+with :mod:`~heartspline.study.run`, and writes ``ed/``, ``es/``, ``metrics.json`` and one
+``report.html`` with the volume curve and the overlays at ED and ES.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from heartspline._atomic import write_json
+from heartspline.errors import InputError
+from heartspline.imaging import Volume
+from heartspline.study import metrics as M
+from heartspline.study.inputs import cine_phases, stacks_from_input, trigger_time
+from heartspline.study.options import FitOptions, validate
+from heartspline.study.outputs import optional_step, prepare_out
+from heartspline.study.run import (
+    Analysis,
+    StudyResult,
+    analyse,
+    fit_stacks,
+    read_study,
+    write_study,
+)
+
+__all__ = ["run_ef"]
+
+Progress = Callable[[str], None]
+
+
+def _quiet(_: str) -> None:
+    """A progress callback that says nothing."""
+
+
+def _ef_options(data: Any, options: FitOptions) -> FitOptions:
+    """An intensity image gives its blood pool for EF; labels and contours give all."""
+    if isinstance(data, Volume) and not data.labels and options.target in ("auto", "outer"):
+        return replace(options, target="endo")
+    return options
+
+
+def _cavity_volume(an: Analysis, src: Any, notes: list[str] | None = None) -> float:
+    """The blood pool's volume of one analysed phase (ml), or an error naming what was found.
+
+    A label map holding a single structure (an end-systolic map with the cavity only,
+    say) gives that structure as the cavity, with a note.
+    """
+    per = an.result.metrics["surfaces"]
+    if "endo" in per:
+        return float(per["endo"]["volume_ml"])
+    if set(per) == {"outer"} and an.geometry.get("kind") == "label map":
+        if notes is not None:
+            notes.append(f"{src}: the label map holds one structure; it is taken as the LV "
+                         "cavity (name it with --labels endo=VALUE to say so)")
+        return float(per["outer"]["volume_ml"])
+    raise InputError(f"{src}: no blood pool (endocardium) was found, so EDV/ESV cannot be "
+                     f"measured; found {sorted(per)}; give contours or labels of the LV "
+                     "cavity, or --target endo for an image")
+
+
+def _phase_block(an: Analysis) -> dict[str, Any]:
+    m = an.result.metrics
+    keys = ("phase", "cardiac_phase", "volume_ml", "volume_discs_ml", "v_endo_ml", "v_epi_ml",
+            "lv_mass_g", "lv_mass_discs_g", "convention", "convention_reason")
+    return {**{k: m[k] for k in keys if k in m}, "surfaces": m["surfaces"],
+            **({"voxel_count_ml": m["voxel_count_ml"]} if "voxel_count_ml" in m else {})}
+
+
+def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Path,
+           options: FitOptions | None = None, progress: Progress = _quiet) -> dict[str, Any]:
+    """The clinical set from an ED and an ES study, or from one cine or contour study.
+
+    With two inputs each is fitted (every structure it holds) into ``out/ed`` and
+    ``out/es``. With one cine input (a 4-D image or label map, or contours over several
+    phases) the cavity is fitted at every phase with data, ED is the largest and ES the
+    smallest volume, and both are then fitted in full. Writes ``metrics.json`` with
+    ``edv_ml``, ``esv_ml``, ``sv_ml``, ``ef_percent``, ``lv_mass_g`` (ED) and
+    ``lv_mass_es_g`` when the myocardium is there, ``co_l_per_min`` with a heart rate,
+    indexed values with height and weight, the phase numbers and trigger times, the
+    volume convention and the disc-summation figures; and ``report.html``.
+    """
+    from heartspline.analysis.clinical import cardiac_output_l_per_min, volume_curve_summary
+    from heartspline.study.present import write_ef_views
+
+    options = validate(options or FitOptions())
+    sources = [Path(ed_input)] + ([] if es_input is None else [Path(es_input)])
+    out = prepare_out(out_dir, sources)
+    notes: list[str] = []
+    if es_input is not None:
+        analysed = {}
+        for label, src in zip(("ED", "ES"), sources, strict=True):
+            data, caught = read_study(src, options, progress)
+            progress(f"fitting the {label} study")
+            analysed[label] = analyse(data, src, _ef_options(data, options), progress, caught)
+            notes += [f"{label}: {w}" for w in analysed[label].result.warnings]
+        volumes = [_cavity_volume(analysed[k], sources[i], notes)
+                   for i, k in enumerate(("ED", "ES"))]
+        phases: list[int] = [0, 1]
+        times: list[float] = [float("nan"), float("nan")]
+    else:
+        data, caught = read_study(sources[0], options, progress)
+        notes += caught
+        phases = cine_phases(data)
+        cavity = replace(_ef_options(data, options), target="endo", figures=False)
+        volumes, times = [], []
+        for t in phases:
+            progress(f"fitting the cavity at phase {t}")
+            stacks, geometry = stacks_from_input(data, replace(cavity, phase=t))
+            _, per = fit_stacks(stacks, cavity)
+            volumes.append(_cavity_volume(Analysis(StudyResult({"surfaces": per}, {}, stacks),
+                                                    geometry, None, None), sources[0]))
+            times.append(trigger_time(data, t))
+        curve = volume_curve_summary(np.asarray(volumes))
+        analysed = {}
+        for label, index in (("ED", curve["ed_index"]), ("ES", curve["es_index"])):
+            progress(f"fitting every surface at {label} (phase {phases[index]})")
+            analysed[label] = analyse(data, sources[0], replace(
+                _ef_options(data, options), phase=phases[index]), progress, [])
+            notes += [f"{label}: {w}" for w in analysed[label].result.warnings]
+    t_known = None if any(np.isnan(times)) else np.asarray(times)
+    summary = volume_curve_summary(np.asarray(volumes), t_known)
+    ed, es = analysed["ED"].result.metrics, analysed["ES"].result.metrics
+    metrics: dict[str, Any] = {"edv_ml": _cavity_volume(analysed["ED"], sources[0]),
+                               "esv_ml": _cavity_volume(analysed["ES"], sources[-1])}
+    metrics["sv_ml"] = metrics["edv_ml"] - metrics["esv_ml"]
+    metrics["ef_percent"] = 100.0 * metrics["sv_ml"] / metrics["edv_ml"]
+    if "lv_mass_g" in ed:
+        metrics["lv_mass_g"] = ed["lv_mass_g"]
+    if "lv_mass_g" in es:
+        metrics["lv_mass_es_g"] = es["lv_mass_g"]
+    if options.heart_rate_bpm is not None:
+        metrics["heart_rate_bpm"] = options.heart_rate_bpm
+        metrics["co_l_per_min"] = cardiac_output_l_per_min(metrics["sv_ml"],
+                                                           options.heart_rate_bpm)
+    metrics.update(M.body_indices(metrics.get("lv_mass_g"), options.height_cm,
+                                  options.weight_kg, {"edv": metrics["edv_ml"],
+                                                      "esv": metrics["esv_ml"],
+                                                      "sv": metrics["sv_ml"]}))
+    d_ed, d_es = ed.get("volume_discs_ml"), es.get("volume_discs_ml")
+    if d_ed is not None and d_es is not None:
+        metrics.update({"edv_discs_ml": d_ed, "esv_discs_ml": d_es,
+                        "ef_discs_percent": 100.0 * (d_ed - d_es) / d_ed})
+    if "lv_mass_discs_g" in ed:
+        metrics["lv_mass_discs_g"] = ed["lv_mass_discs_g"]
+    metrics.update({
+        "convention": ed["convention"], "convention_reason": ed["convention_reason"],
+        "ed_phase": phases[summary["ed_index"]] if es_input is None else None,
+        "es_phase": phases[summary["es_index"]] if es_input is None else None,
+        "ed_time_ms": summary.get("ed_time_ms"), "es_time_ms": summary.get("es_time_ms"),
+        "phases": phases, "volumes_ml": volumes,
+        "trigger_times_ms": None if t_known is None else t_known.tolist(),
+        "inputs": {"ed_input": str(sources[0]), "es_input": str(sources[-1])},
+        "ed": _phase_block(analysed["ED"]), "es": _phase_block(analysed["ES"])})
+    if es_input is not None and volumes[1] > volumes[0]:
+        notes.append(f"the ES input's cavity ({volumes[1]:.1f} ml) is larger than the ED "
+                     f"input's ({volumes[0]:.1f} ml): are the inputs swapped?")
+    notes += M.plausibility({k: metrics[k] for k in ("edv_ml", "ef_percent", "lv_mass_g")
+                             if k in metrics}, {}, {})
+    for label, sub in (("ed", "ED"), ("es", "ES")):
+        write_study(analysed[sub], prepare_out(out / label), replace(options, figures=False),
+               progress)
+    if options.figures:
+        with optional_step("the ef report", notes):
+            write_ef_views(out, metrics, {k: (
+                {n: m for n, m in a.result.models.items() if n in a.result.stacks},
+                a.result.stacks, a.volume) for k, a in analysed.items()}, options, notes,
+                progress)
+    metrics["warnings"] = notes
+    write_json(out / "metrics.json", metrics)
+    return metrics
