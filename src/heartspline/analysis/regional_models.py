@@ -219,7 +219,15 @@ def segment_volumes_ml(model: ModelBase, *, theta_rv_insertion: float = 0.0,
     bv_fine = np.unique((bv[:-1, None] + np.diff(bv)[:, None] * fine[None, :]).ravel())
     bv_all = np.unique(np.concatenate([bv_fine, _height_borders(model, z_apex, z_base, rings)]))
     xv, wv = gauss_nodes(bv_all, n_gauss)
-    cuts = _crossings(model, xv, _border_angles(theta_rv_insertion))          # (R, B)
+    borders = _border_angles(theta_rv_insertion)
+    # Rows inside the apical cap belong to segment 17 whatever their angle: they need no
+    # sector cuts (evenly spaced ones only refine the quadrature), so a cap whose rings do
+    # not wind once around the axis (a sparse stack's pole region) cuts nothing wrong.
+    v_cap = _height_borders(model, z_apex, z_base, np.array([f]))[0] if f > 0.0 else 0.0
+    above = xv > v_cap
+    cuts = np.broadcast_to((np.arange(len(borders)) + 0.5) / len(borders),
+                           (len(xv), len(borders))).copy()                     # (R, B)
+    cuts[above] = _crossings(model, xv[above], borders)
     br = np.sort(np.concatenate([np.broadcast_to(bu, (len(xv), len(bu))), cuts], axis=1),
                  axis=1)                                                      # (R, K)
     xg, wg = np.polynomial.legendre.leggauss(n_gauss)
