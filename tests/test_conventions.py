@@ -56,9 +56,10 @@ def test_cross_sections_of_a_fitted_cylinder():
     heights = np.arange(6) * 10.0
     stack = _stack(lambda z: 20.0, heights)
     areas = cross_section_areas(hs.fit(stack), stack.frame, [5.0, 25.0, 45.0])
-    # between the contours the spline rings by up to 0.38 % next to the pole (measured)
-    np.testing.assert_allclose(areas, np.pi * 400.0, rtol=5e-3)
-    assert areas[1] == pytest.approx(np.pi * 400.0, rel=5e-4)
+    # between the apical contours the spline, closing a flat-ended cylinder 5 mm below its
+    # last contour, rings by 2.4 % (measured); higher up by 0.24 %
+    assert areas[0] == pytest.approx(np.pi * 400.0, rel=0.03)
+    np.testing.assert_allclose(areas[1:], np.pi * 400.0, rtol=3e-3)
 
 
 def test_a_plane_beyond_the_model_is_an_error():
@@ -84,7 +85,8 @@ def test_surface_metrics_give_both_conventions_and_the_disc_figure():
     assert m["volume_ml"] == m["volume_slabs_ml"]
     polygon = 0.5 * 64 * r**2 * np.sin(2 * np.pi / 64)                   # the 64-gon's area
     assert m["volume_discs_ml"] == pytest.approx(7 * h * polygon / 1000, rel=1e-9)
-    assert m["volume_slabs_ml"] == pytest.approx(m["volume_discs_ml"], rel=2e-3)
+    # the same ringing of a closed flat-ended cylinder: measured +0.23 %
+    assert m["volume_slabs_ml"] == pytest.approx(m["volume_discs_ml"], rel=5e-3)
     assert m["volume_surface_ml"] == pytest.approx(hs.measure(model)["volume_ml"])
     forced = surface_metrics(model, stack, "surface")
     assert forced["volume_ml"] == forced["volume_surface_ml"]

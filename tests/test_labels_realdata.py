@@ -100,10 +100,17 @@ def test_every_slice_counts_and_slabs_match_the_voxels(case, written, conv) -> N
 def test_fitted_edv_matches_the_voxel_count(written) -> None:
     """The defect: the ray method dropped the basal slice (EDV 19-23 % low)."""
     path, lab = written[(ED, "acdc")]
+    from heartspline.analysis.slabs import slab_volume_ml
+
     endo = extract_label_structures(hs.read(path))["endo"]
+    assert endo.n_slices == 9
     voxel_ml = float(np.count_nonzero(lab.data == 3) * np.prod(lab.spacing) / 1000.0)
-    edv = hs.measure(hs.fit(endo))["volume_ml"]
-    assert edv == pytest.approx(voxel_ml, rel=0.01)          # measured 195.6 vs 195.8 ml
+    model = hs.fit(endo)
+    # voxel counting is the slab convention: every slice a slab one spacing thick
+    edv = slab_volume_ml(model, endo.frame, endo.slice_heights(), endo.slice_spacing())
+    assert edv["volume_ml"] == pytest.approx(voxel_ml, rel=0.01)   # measured 196.2 vs 195.8
+    # the model's own volume ends at the basal contour plane: a half slab less
+    assert hs.measure(model)["volume_ml"] < voxel_ml - 0.5 * edv["base_half_slab_ml"]
 
 
 def test_es_map_is_one_structure_unless_a_preset_names_it(written) -> None:

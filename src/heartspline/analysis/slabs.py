@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError, InputError
+from heartspline.geometry.contours import SPARSE_SPACING_MM
 from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
 
@@ -52,7 +53,7 @@ __all__ = ["SLAB_SPACING_MM", "cross_section_areas", "cross_sections",
 Convention = Literal["slabs", "surface"]
 
 #: Stacks with a slice spacing at or above this (mm) use ``"slabs"`` by default.
-SLAB_SPACING_MM = 3.0
+SLAB_SPACING_MM = SPARSE_SPACING_MM
 
 _N_U = 512          # meridians: the polygon's area error is ~ (2 pi / n)^2 / 6 ~ 1e-5
 _N_V = 1024         # samples per meridian for the plane cut (linear interpolation)

@@ -111,7 +111,9 @@ def fit(stack: ContourStack, model: str = "cylindrical", degree: tuple[int, int]
         n x m matrix) is solved separably. Where
         ``stack.meta["extent"]`` holds the apex and base heights found in the image
         (:func:`heartspline.imaging.extent.axial_extent`), the pole and the base ring
-        are placed there.
+        are placed there; a sparse short-axis stack without one closes at
+        :meth:`~heartspline.geometry.ContourStack.sparse_ends` (its basal plane, the
+        apex half a slice spacing beyond the apical contour).
     model, degree, n_ctrl, closed, smoothing, target_rms_mm, max_ctrl, debias
         As in :func:`fit_points`.
     method : {"lsq", "interpolate", "paper"}
@@ -133,6 +135,9 @@ def fit(stack: ContourStack, model: str = "cylindrical", degree: tuple[int, int]
         raise InputError(f"unknown method {method!r}; expected 'lsq', 'interpolate' or 'paper'")
     ext = stack.meta.get("extent", {})
     ends = {"z_apex": ext.get("z_apex_mm"), "z_base": ext.get("z_base_mm")}
+    sparse = stack.sparse_ends() if not ext else None
+    if sparse is not None:
+        ends = {"z_apex": sparse[0], "z_base": sparse[1]}
     if stack.grid is None or target_rms_mm is not None or debias:
         return fit_points(stack.points, model, degree, n_ctrl, closed=closed, frame=stack.frame,
                           smoothing=smoothing, target_rms_mm=target_rms_mm, max_ctrl=max_ctrl,

@@ -12,7 +12,11 @@ from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError
 from heartspline.geometry.frames import AxisFrame
 
-__all__ = ["ContourStack"]
+__all__ = ["SPARSE_SPACING_MM", "ContourStack"]
+
+#: Native slices at least this far apart (mm) make a *sparse* stack: short-axis MRI,
+#: whose contours stand for slabs (``docs/conventions.md``).
+SPARSE_SPACING_MM = 3.0
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,48 @@ class ContourStack:
     def slice_points(self, j: int) -> FloatArray:
         """Points of slice ``j``, shape (n_j, 3), world mm."""
         return self.points[self.slice_index == j]
+
+    @property
+    def native_slices(self) -> bool:
+        """Whether each slice is one contour on an image slice.
+
+        True for expert contours, guide points and label maps contoured per slice; False
+        for edges sampled by rays at chosen heights (``meta["n_angles"]``).
+        """
+        return "n_angles" not in self.meta or self.meta.get("method") == "slices"
+
+    def slice_heights(self) -> FloatArray:
+        """Mean height of each slice's points along ``frame.axis``, mm, shape (m,)."""
+        z = self.frame.to_local(self.points)[:, 2]
+        counts = np.bincount(self.slice_index, minlength=self.n_slices)
+        sums = np.bincount(self.slice_index, weights=z, minlength=self.n_slices)
+        return np.asarray(sums / np.maximum(counts, 1))
+
+    def slice_spacing(self) -> float | None:
+        """Spacing of the slices, mm (None for fewer than two slices).
+
+        ``meta["slice_spacing_mm"]`` when recorded, else the median step between the
+        slice heights.
+        """
+        if self.meta.get("slice_spacing_mm") is not None:
+            return float(self.meta["slice_spacing_mm"])
+        if self.n_slices < 2:
+            return None
+        return float(np.median(np.diff(np.sort(self.slice_heights()))))
+
+    def sparse_ends(self) -> tuple[float, float] | None:
+        """Where a model of a sparse stack closes: ``(z_apex, z_base)`` along the axis, mm.
+
+        For native slices at least :data:`SPARSE_SPACING_MM` apart: the base ring on the
+        basal contour's plane (the surface ends where the data end) and the apex pole
+        half a spacing beyond the apical contour (the end of its slab: a bounded cap
+        rather than a free extrapolation that folds near the pole). None otherwise.
+        """
+        spacing = self.slice_spacing()
+        if not self.native_slices or spacing is None or spacing < SPARSE_SPACING_MM:
+            return None
+        h = np.sort(self.slice_heights())
+        return float(h[0] - 0.5 * spacing), float(h[-1])
 
     @classmethod
     def from_grid(cls, grid: ArrayLike, frame: AxisFrame | None = None, label: str = "outer",

@@ -356,9 +356,10 @@ def extract_label_slices(label_volume: Volume, target: Target = "endo", *,
         selection), ``components_removed_ml`` (outside the largest 3-D component),
         ``dropped_slices`` (``{"height_mm", "reason"}``), ``dropped_pieces``
         (``{"height_mm", "pixels", "area_mm2"}`` of smaller pieces on kept slices),
-        ``holes_filled_mm2`` per slice, ``empty_slices_mm`` (gaps inside the extent),
-        ``extent`` (``z_apex_mm``/``z_base_mm``: half a spacing beyond the end slices,
-        the slabs' ends), ``frame``, and the label identification when the volume has one.
+        ``holes_filled_mm2`` per slice, ``empty_slices_mm`` (gaps between contoured
+        slices), ``frame``, and the label identification when the volume has one. A fit
+        closes the stack by the rule of every sparse stack
+        (:meth:`~heartspline.geometry.ContourStack.sparse_ends`).
 
     Raises
     ------
@@ -468,9 +469,6 @@ def extract_label_slices(label_volume: Volume, target: Target = "endo", *,
         "dropped_pieces": pieces, "n_dropped_rays": 0,
         "holes_filled_mm2": [recs[i]["holes"] for i in order],
         "empty_slices_mm": empty,
-        "extent": {"z_apex_mm": float(heights[0] - 0.5 * step),
-                   "z_base_mm": float(heights[-1] + 0.5 * step),
-                   "from": "slabs: half a slice spacing beyond the end contours"},
         "contour": "marching squares at 0.5 of the filled pixel mask (area = pixels - 0.5)",
         "frame": frame.to_dict(),
     }

@@ -10,21 +10,19 @@ structure, with a JSON-ready description of the input; :func:`cine_phases` and
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
 
 from heartspline._typing import FloatArray
-from heartspline.analysis.slabs import SLAB_SPACING_MM
 from heartspline.errors import HeartsplineError, InputError, ReaderError
 from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
 from heartspline.study.options import FitOptions
 
-__all__ = ["Stacks", "cardiac_phase", "cine_phases", "close_sparse_stack", "read_input",
-           "stacks_from_input", "trigger_time"]
+__all__ = ["Stacks", "cardiac_phase", "cine_phases", "read_input", "stacks_from_input",
+           "trigger_time"]
 
 Stacks = dict[str, ContourStack | FloatArray]
 Progress = Callable[[str], None]
@@ -143,9 +141,6 @@ def stacks_from_input(data: Any, options: FitOptions, progress: Progress = _quie
                       ) -> tuple[Stacks, dict[str, Any]]:
     """Surface points per structure from whatever :func:`read_input` returned.
 
-    Sparse short-axis stacks (one contour per native slice, 3 mm or more apart) are
-    closed by one rule whatever their source (:func:`close_sparse_stack`).
-
     Returns
     -------
     stacks : dict
@@ -153,35 +148,6 @@ def stacks_from_input(data: Any, options: FitOptions, progress: Progress = _quie
     geometry : dict
         JSON-ready description of the input (kind, shape, spacing, phase...).
     """
-    stacks, geometry = _stacks(data, options, progress)
-    return {k: close_sparse_stack(s) if isinstance(s, ContourStack) else s
-            for k, s in stacks.items()}, geometry
-
-
-def close_sparse_stack(stack: ContourStack) -> ContourStack:
-    """Where the model of a sparse short-axis stack closes: the basal plane, h/2 below.
-
-    A stack of contours on native slices h >= 3 mm apart gets ``meta["extent"]``: the
-    base ring on the basal contour's plane (the surface ends where the data end) and
-    the apex pole half a spacing beyond the apical contour — the end of the apical
-    contour's slab, a bounded cap instead of a free extrapolation (which, 20 mm long on
-    a 10 mm stack, folds near the pole). Ray-sampled stacks and dense stacks are
-    returned unchanged.
-    """
-    from heartspline.study.metrics import ray_sampled, slice_layout
-
-    layout = slice_layout(stack)
-    if layout is None or ray_sampled(stack) or layout["spacing_mm"] < SLAB_SPACING_MM:
-        return stack
-    heights = np.sort(layout["heights_mm"])
-    extent = {**stack.meta.get("extent", {}),
-              "z_apex_mm": float(heights[0] - 0.5 * layout["spacing_mm"]),
-              "z_base_mm": float(heights[-1]), "rule": "sparse stack: basal plane, h/2 apex"}
-    return replace(stack, meta={**stack.meta, "extent": extent})
-
-
-def _stacks(data: Any, options: FitOptions, progress: Progress
-            ) -> tuple[Stacks, dict[str, Any]]:
     from heartspline.io.contours import GuidePoints, SunnybrookCase
 
     target = options.target

@@ -27,8 +27,7 @@ from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
-__all__ = ["PLAUSIBLE", "body_indices", "plausibility", "ray_sampled",
-           "slice_layout", "summary",
+__all__ = ["PLAUSIBLE", "body_indices", "plausibility", "slice_layout", "summary",
            "surface_metrics", "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
@@ -54,36 +53,23 @@ def _area(polygon: FloatArray, normal: FloatArray) -> float:
 
 
 def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
-    """Heights, spacing and contour areas of a short-axis stack (None for point sets).
+    """Heights, spacing and contour areas of a stack of slices (None for point sets).
 
-    Heights are the mean height of each slice's points along ``stack.frame.axis``; the
-    spacing is the stack's recorded slice spacing, else the median step between
-    heights; areas are the recorded contour areas, else each slice's points ordered by
-    angle about their centroid, by the shoelace formula.
+    Heights and spacing are the stack's own (:meth:`ContourStack.slice_heights`,
+    :meth:`ContourStack.slice_spacing`); areas are the recorded contour areas, else each
+    slice's points ordered by angle about their centroid, by the shoelace formula.
     """
     if not isinstance(stack, ContourStack) or stack.n_slices < 2:
         return None
     axis = stack.frame.axis
-    z = stack.frame.to_local(stack.points)[:, 2]
-    counts = np.bincount(stack.slice_index, minlength=stack.n_slices)
-    heights = np.bincount(stack.slice_index, weights=z, minlength=stack.n_slices) / np.maximum(
-        counts, 1)
-    keep = counts >= 3
-    heights = heights[keep]
-    spacing = stack.meta.get("slice_spacing_mm")
-    if spacing is None:
-        spacing = float(np.median(np.diff(np.sort(heights))))
+    keep = np.bincount(stack.slice_index, minlength=stack.n_slices) >= 3
+    heights = stack.slice_heights()[keep]
     areas = stack.meta.get("slice_areas_mm2")
     if areas is None or len(areas) != len(heights):
         areas = [_area(_ordered_polygon(stack.slice_points(int(j)), axis), axis)
                  for j in np.flatnonzero(keep)]
-    return {"heights_mm": heights, "spacing_mm": float(spacing),
+    return {"heights_mm": heights, "spacing_mm": stack.slice_spacing(),
             "areas_mm2": np.asarray(areas, dtype=float), "n_slices": len(heights)}
-
-
-def ray_sampled(stack: ContourStack) -> bool:
-    """Edges found along rays at resampled heights (not one contour per native slice)."""
-    return "n_angles" in stack.meta and stack.meta.get("method") != "slices"
 
 
 def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, convention: str
@@ -121,7 +107,7 @@ def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, conventio
     out["volume_surface_ml"] = out["volume_ml"]
     layout = slice_layout(data)
     spacing = None if layout is None else layout["spacing_mm"]
-    rays = isinstance(data, ContourStack) and ray_sampled(data)
+    rays = isinstance(data, ContourStack) and not data.native_slices
     chosen = ("surface" if rays else default_convention(spacing)) if convention == "auto" \
         else convention
     if layout is None:
