@@ -5,9 +5,13 @@ They sit in the study layer so that the command line talks to one layer only.
 
 from __future__ import annotations
 
+import html
+import os
 from pathlib import Path
 
 from heartspline.errors import UsageError
+from heartspline.study.lock import folder_lock
+from heartspline.study.outputs import prepare_out
 
 __all__ = ["run_phantom", "run_view"]
 
@@ -33,16 +37,41 @@ def run_phantom(kind: str, out_dir: str | Path, *, level: int = 1, noise_hu: flo
     return write_phantom(ph, out_dir, formats=formats)
 
 
+def _ours(path: Path, title: str) -> bool:
+    """Whether ``path`` is a viewer that ``view`` wrote for the same model file."""
+    from heartspline.viz.viewer import DIV_ID
+
+    if path.is_symlink() or not path.is_file():
+        return False
+    text = path.read_text(encoding="utf-8", errors="replace")
+    return f'id="{DIV_ID}"' in text and f"<title>{html.escape(title)}</title>" in text
+
+
 def run_view(model_path: str | Path, out_dir: str | Path | None = None) -> Path:
     """Write the interactive viewer of a ``model.json`` as ``<stem>_viewer.html``.
 
-    Beside the model file, or in ``out_dir``; never over a viewer that a fit wrote.
+    Beside the model file, or in ``out_dir`` (created), with the folder's lock held
+    (:func:`~heartspline.study.lock.folder_lock`). The file replaces only a viewer that
+    ``view`` wrote for the same model file, never a viewer a fit wrote or a user's file.
+
+    Raises
+    ------
+    UsageError
+        ``<stem>_viewer.html`` exists and is not such a viewer, or is a link (exit code 2).
+    OutputError
+        The folder is in use by another writer, or cannot be written.
     """
     from heartspline.io.model_json import load_models
     from heartspline.viz.viewer import write_viewer
 
     src = Path(model_path)
     models = load_models(src)
-    folder = Path(out_dir) if out_dir is not None else src.parent
-    return write_viewer(folder / f"{src.stem}_viewer.html", models,
-                        title=f"heartspline: {src.name}")
+    folder = prepare_out(out_dir if out_dir is not None else src.parent)
+    target, title = folder / f"{src.stem}_viewer.html", f"heartspline: {src.name}"
+    with folder_lock(folder, "view"):
+        if os.path.lexists(target) and not _ours(target, title):
+            raise UsageError(f"{target} exists and was not written by 'heartspline view "
+                             f"{src.name}' (it is a link, another viewer or a user's file); "
+                             "view never replaces it: move it away or give --out another "
+                             "folder")
+        return write_viewer(target, models, title=title)

@@ -19,9 +19,10 @@ from heartspline._atomic import write_json
 from heartspline.errors import InputError
 from heartspline.imaging import Volume
 from heartspline.study import metrics as M
+from heartspline.study.folder import output_run
 from heartspline.study.inputs import cine_phases, stacks_from_input, trigger_time
 from heartspline.study.options import FitOptions, validate
-from heartspline.study.outputs import optional_step, prepare_out
+from heartspline.study.outputs import optional_step
 from heartspline.study.run import (
     Analysis,
     StudyResult,
@@ -85,16 +86,24 @@ def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Pat
     ``edv_ml``, ``esv_ml``, ``sv_ml``, ``ef_percent``, ``lv_mass_g`` (ED) and
     ``lv_mass_es_g`` when the myocardium is there, ``co_l_per_min`` with a heart rate,
     indexed values with height and weight, the phase numbers and trigger times, the
-    volume convention and the disc-summation figures; and ``report.html``.
+    volume convention and the disc-summation figures; ``report.html``; and ``run.json``
+    last. The folder is locked for the run and its files appear together when all are
+    written (:func:`~heartspline.study.folder.output_run`).
     """
+    options = validate(options or FitOptions())
+    sources = [Path(ed_input)] + ([] if es_input is None else [Path(es_input)])
+    with output_run(out_dir, sources, "ef") as stage:
+        return _ef_into(sources, es_input is not None, stage, options, progress)
+
+
+def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
+             progress: Progress) -> dict[str, Any]:
+    """Measure the clinical set and write every file of an ``ef`` run into ``out``."""
     from heartspline.analysis.clinical import cardiac_output_l_per_min, volume_curve_summary
     from heartspline.study.present import write_ef_views
 
-    options = validate(options or FitOptions())
-    sources = [Path(ed_input)] + ([] if es_input is None else [Path(es_input)])
-    out = prepare_out(out_dir, sources)
     notes: list[str] = []
-    if es_input is not None:
+    if two:
         analysed = {}
         for label, src in zip(("ED", "ES"), sources, strict=True):
             data, caught = read_study(src, options, progress)
@@ -152,21 +161,21 @@ def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Pat
         metrics["lv_mass_discs_g"] = ed["lv_mass_discs_g"]
     metrics.update({
         "convention": ed["convention"], "convention_reason": ed["convention_reason"],
-        "ed_phase": phases[summary["ed_index"]] if es_input is None else None,
-        "es_phase": phases[summary["es_index"]] if es_input is None else None,
+        "ed_phase": phases[summary["ed_index"]] if not two else None,
+        "es_phase": phases[summary["es_index"]] if not two else None,
         "ed_time_ms": summary.get("ed_time_ms"), "es_time_ms": summary.get("es_time_ms"),
         "phases": phases, "volumes_ml": volumes,
         "trigger_times_ms": None if t_known is None else t_known.tolist(),
         "inputs": {"ed_input": str(sources[0]), "es_input": str(sources[-1])},
         "ed": _phase_block(analysed["ED"]), "es": _phase_block(analysed["ES"])})
-    if es_input is not None and volumes[1] > volumes[0]:
+    if two and volumes[1] > volumes[0]:
         notes.append(f"the ES input's cavity ({volumes[1]:.1f} ml) is larger than the ED "
                      f"input's ({volumes[0]:.1f} ml): are the inputs swapped?")
     notes += M.plausibility({k: metrics[k] for k in ("edv_ml", "ef_percent", "lv_mass_g")
                              if k in metrics}, {}, {})
     for label, sub in (("ed", "ED"), ("es", "ES")):
-        write_study(analysed[sub], prepare_out(out / label), replace(options, figures=False),
-               progress)
+        (out / label).mkdir()
+        write_study(analysed[sub], out / label, replace(options, figures=False), progress)
     if options.figures:
         with optional_step("the ef report", notes):
             write_ef_views(out, metrics, {k: (

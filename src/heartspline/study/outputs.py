@@ -1,12 +1,13 @@
-"""The output folder of one study: made safe, then filled with its files, metrics last.
+"""The output folder of one study: made safe, then filled with its files.
 
-:func:`prepare_out` creates the folder and refuses one that would overwrite an input;
-:func:`write_surfaces` writes the models, one mesh and one IGES surface per structure,
-and the label map on the input grid; :func:`optional_step` turns the failure of a step
-that adds to a result (AHA segments, figures, IGES, the label map) into a warning, so
-that everything else is still written. Every file is written under a temporary name and
-renamed into place (:mod:`heartspline._atomic`); ``metrics.json`` comes last, so a folder
-with metrics is a finished study.
+:func:`prepare_out` creates the folder and refuses one that would overwrite an input
+(:func:`refuse_overlap`, stricter, for a batch's folder); :func:`write_surfaces` writes the
+models, one mesh and one IGES surface per structure, and the label map on the input grid;
+:func:`optional_step` turns the failure of a step that adds to a result (AHA segments,
+figures, IGES, the label map) into a warning, so that everything else is still written.
+Every file is written under a temporary name and renamed into place
+(:mod:`heartspline._atomic`), into the private stage folder of the run
+(:mod:`~heartspline.study.folder`), which moves them into place when all are written.
 """
 
 from __future__ import annotations
@@ -24,18 +25,38 @@ from heartspline.errors import HeartsplineError, OutputError, UsageError
 from heartspline.imaging import Volume
 from heartspline.models import ModelBase
 
-__all__ = ["OUTPUT_NAMES", "optional_step", "prepare_out", "write_labelmap_like",
-           "write_surfaces"]
+__all__ = ["OUTPUT_NAMES", "optional_step", "prepare_out", "refuse_overlap",
+           "write_labelmap_like", "write_surfaces"]
 
 #: Names a study writes at the top of its folder (per-surface files add ``_<name>``).
 OUTPUT_NAMES = ("model.json", "metrics.json", "surface.stl", "surface.vtp", "surface.igs",
-                "labelmap.nii.gz", "viewer.html", "report.html", "figures")
+                "labelmap.nii.gz", "viewer.html", "report.html", "figures", "run.json")
 
 Progress = Callable[[str], None]
 
 
 def _inside(path: Path, folder: Path) -> bool:
     return path == folder or folder in path.parents
+
+
+def refuse_overlap(out: str | Path, item: str | Path, what: str) -> None:
+    """Refuse an output folder that is ``item``, lies inside it or holds it.
+
+    Compared as written and with every symlink resolved. For the batch, whose folder
+    (``studies/<id>`` replaced whole, the tables rewritten) must hold no input at all.
+
+    Raises
+    ------
+    UsageError
+        Naming both paths (exit code 2).
+    """
+    for o, i in ((Path(os.path.abspath(out)), Path(os.path.abspath(item))),
+                 (Path(os.path.realpath(out)), Path(os.path.realpath(item)))):
+        if _inside(o, i) or _inside(i, o):
+            where = "is or lies inside" if _inside(o, i) else "holds"
+            raise UsageError(f"--out {out} {where} {what} {item} ({o} and {i}); inputs are "
+                             "never modified: choose an output folder outside every input "
+                             "and the manifest")
 
 
 def prepare_out(out_dir: str | Path, inputs: Iterable[str | Path] = ()) -> Path:

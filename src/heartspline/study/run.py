@@ -25,14 +25,10 @@ from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
 from heartspline.models import ModelBase
 from heartspline.study import metrics as M
+from heartspline.study.folder import output_run
 from heartspline.study.inputs import Stacks, read_input, stacks_from_input
 from heartspline.study.options import FitOptions, validate
-from heartspline.study.outputs import (
-    optional_step,
-    prepare_out,
-    write_labelmap_like,
-    write_surfaces,
-)
+from heartspline.study.outputs import optional_step, write_labelmap_like, write_surfaces
 from heartspline.study.truth import find_truth, truth_errors
 
 __all__ = ["Analysis", "StudyResult", "analyse", "fit_stacks", "read_study", "run_demo", "run_fit",
@@ -210,41 +206,58 @@ def read_study(src: Path, options: FitOptions, progress: Progress) -> tuple[Any,
     return data, [" ".join(str(w.message).split()) for w in caught]
 
 
-def run_fit(input_path: str | Path, out_dir: str | Path, options: FitOptions | None = None,
-            progress: Progress = _quiet) -> StudyResult:
-    """Fit one study: read ``input_path``, model its surfaces, write everything to ``out_dir``.
-
-    Writes ``model.json``, ``metrics.json`` (last), ``surface.stl``/``.vtp``/``.igs`` (the
-    headline surface) and ``surface_<name>.*`` for each of several surfaces,
-    ``labelmap.nii.gz`` for image inputs, and with figures ``figures/``, ``viewer.html``
-    and ``report.html``. ``metrics["warnings"]`` lists every warning.
-    """
-    options = validate(options or FitOptions())
-    src = Path(input_path)
-    out = prepare_out(out_dir, [src])
+def _fit_into(src: Path, stage: Path, options: FitOptions,
+              progress: Progress) -> StudyResult:
+    """Read, analyse and write one study into the stage folder of its run."""
     data, caught = read_study(src, options, progress)
     with pywarnings.catch_warnings(record=True) as more:
         pywarnings.simplefilter("always")
         an = analyse(data, src, options, progress, caught)
     an.result.warnings[len(caught):len(caught)] = [" ".join(str(w.message).split())
                                                    for w in more]
-    write_study(an, out, options, progress)
+    write_study(an, stage, options, progress)
     return an.result
+
+
+def _moved(result: StudyResult, stage: Path, out: Path) -> StudyResult:
+    """The result with its files named where the commit moved them."""
+    result.files = {k: out / p.relative_to(stage) for k, p in result.files.items()}
+    return result
+
+
+def run_fit(input_path: str | Path, out_dir: str | Path, options: FitOptions | None = None,
+            progress: Progress = _quiet) -> StudyResult:
+    """Fit one study: read ``input_path``, model its surfaces, write everything to ``out_dir``.
+
+    Writes ``model.json``, ``metrics.json``, ``surface.stl``/``.vtp``/``.igs`` (the
+    headline surface) and ``surface_<name>.*`` for each of several surfaces,
+    ``labelmap.nii.gz`` for image inputs, with figures ``figures/``, ``viewer.html`` and
+    ``report.html``, and ``run.json`` (every file with its sha256) last.
+    ``metrics["warnings"]`` lists every warning. The folder is locked for the run and its
+    files appear together when all are written (:func:`~heartspline.study.folder.output_run`).
+    """
+    options = validate(options or FitOptions())
+    src = Path(input_path)
+    with output_run(out_dir, [src], "fit") as stage:
+        result = _fit_into(src, stage, options, progress)
+    return _moved(result, stage, Path(out_dir))
 
 
 def run_demo(out_dir: str | Path, progress: Progress = _quiet) -> StudyResult:
     """The built-in study: the paper's artificial heart phantom, end to end.
 
     Generates the level-1 artificial heart as CT bitmap slices with an index file and
-    ``truth.json`` (like the paper's data) in ``out_dir/input``, fits the cylindrical
-    model (and the Cartesian one for comparison), and writes the report beside it; the
-    metrics carry the errors against the exact truth.
+    ``truth.json`` (like the paper's data) in ``out_dir/input`` (kept for the next run),
+    fits the cylindrical model (and the Cartesian one for comparison), and writes the
+    report beside it; the metrics carry the errors against the exact truth.
     """
     from heartspline.phantom import artificial_heart, write_phantom
 
-    out = prepare_out(out_dir)
-    data_dir = out / "input"
-    if not (data_dir / "truth.json").is_file():
-        progress("generating the artificial heart phantom (level 1)")
-        write_phantom(artificial_heart(1), data_dir, formats=("bitmap",))
-    return run_fit(data_dir / "bitmaps", out, FitOptions(compare=("cartesian",)), progress)
+    data_dir = Path(out_dir) / "input"
+    with output_run(out_dir, (), "demo") as stage:
+        if not (data_dir / "truth.json").is_file():
+            progress("generating the artificial heart phantom (level 1)")
+            write_phantom(artificial_heart(1), data_dir, formats=("bitmap",))
+        result = _fit_into(data_dir / "bitmaps", stage,
+                           validate(FitOptions(compare=("cartesian",))), progress)
+    return _moved(result, stage, Path(out_dir))
