@@ -302,8 +302,11 @@ def report(contours: dict[str, Any], images: dict[str, Any], seconds: float,
         "",
         "Disc summation: sum of polygon areas x 10 mm (the README's reference). Models: "
         "`hs.fit(case.stack(phase, kind), model=...)` with the defaults (degree 3 x 3, 16 x 12 "
-        "control points, apex pole extrapolated below the lowest contour, base ring in the "
-        "basal contour plane); volumes by the divergence theorem (`model_volume_ml`).",
+        "control points, the apex pole half a slice spacing below the lowest contour and the "
+        "base ring in the basal contour plane: the closing rule of every sparse stack, "
+        "`docs/conventions.md`); volumes by the divergence theorem (`model_volume_ml`), the "
+        "`surface` convention. The `slabs` convention, the default of `heartspline fit/ef` "
+        "on these contours, is in `docs/accuracy_real.md`.",
         "",
         "| quantity | discs (README) | discs (here) | cylindrical | cartesian |",
         "|---|---|---|---|---|",
@@ -323,7 +326,8 @@ def report(contours: dict[str, Any], images: dict[str, Any], seconds: float,
               "Discs count every contour as a 10 mm prism centred on its plane, so they equal "
               "the trapezoid rule between the first and last contour plus half a slab "
               "(5 mm x end area) beyond each end. The model instead (a) closes the apex with a "
-              "rounded cap below the lowest contour, down to the extrapolated pole, (b) ends in "
+              "rounded cap below the lowest contour, down to its pole half a slice below, (b) "
+              "ends in "
               "the basal contour plane (nothing above it), (c) passes near, not through, the "
               "polygons (least squares with smoothing), and (d) is a smooth cubic between the "
               "10 mm slices where the trapezoid rule is linear. Each term below is measured "
