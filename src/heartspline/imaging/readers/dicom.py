@@ -21,7 +21,14 @@ import numpy as np
 from heartspline._typing import FloatArray
 from heartspline.errors import DependencyError, ReaderError
 from heartspline.imaging.budget import check_budget
-from heartspline.imaging.readers._common import check_even_steps, head_bytes, plain_files
+from heartspline.imaging.readers._common import (
+    MAX_COORDINATE_MM,
+    check_even_steps,
+    check_spacing,
+    field_numbers,
+    head_bytes,
+    plain_files,
+)
 from heartspline.imaging.volume import Volume
 
 __all__ = ["SeriesInfo", "list_series", "read_dicom", "sniff"]
@@ -29,6 +36,14 @@ __all__ = ["SeriesInfo", "list_series", "read_dicom", "sniff"]
 _POSITION_TOL_MM = 0.01  # images closer than this along the normal share a position
 _ORIENT_TOL = 1e-4
 _MAX_SNIFF_FILES = 16
+_UNIT_TOL = 1e-2  # ImageOrientationPatient rows: unit length and orthogonal within this
+
+
+class _FieldError(ReaderError):
+    """A DICOM image whose tag holds a value that cannot be used: the study is refused.
+
+    (A file that is not a DICOM image, or lacks a tag, is skipped with a warning instead.)
+    """
 
 
 @dataclass(frozen=True)
@@ -113,25 +128,60 @@ def _quiet_vr() -> Iterator[None]:
         yield
 
 
+def _tag(path: Path, ds: Any, tag: str, count: int | None = None, lo: float = -np.inf,
+         hi: float = np.inf, integer: bool = False) -> list[float]:
+    """The numbers of one tag, checked (:func:`field_numbers`); a bad value is fatal."""
+    try:
+        value = ds.get(tag)
+    except (ValueError, TypeError, OverflowError) as exc:  # pydicom refuses to convert it
+        raise _FieldError(f"{path}: {tag} cannot be read as numbers ({exc})") from None
+    try:
+        return field_numbers(value, str(path), tag, count, lo, hi, integer)
+    except ReaderError as exc:
+        raise _FieldError(str(exc)) from None
+
+
+def _optional(path: Path, ds: Any, tag: str, lo: float = -np.inf) -> float | None:
+    """An optional single number: ``None`` when absent or empty, else checked."""
+    try:
+        value = ds.get(tag)
+    except (ValueError, TypeError, OverflowError):
+        value = "?"
+    if value in (None, ""):
+        return None
+    return _tag(path, ds, tag, lo=lo)[0]
+
+
 def _header(path: Path, ds: Any) -> _Header:
     missing = [t for t in ("SeriesInstanceUID", "ImagePositionPatient",
                            "ImageOrientationPatient", "PixelSpacing", "Rows", "Columns")
                if t not in ds]
     if missing:
         raise ReaderError(f"lacks {', '.join(missing)}")
-    tt = ds.get("TriggerTime")
-    th = ds.get("SliceThickness")
+    ipp = _tag(path, ds, "ImagePositionPatient", 3, -MAX_COORDINATE_MM, MAX_COORDINATE_MM)
+    iop = np.asarray(_tag(path, ds, "ImageOrientationPatient", 6, -1.0 - _UNIT_TOL,
+                          1.0 + _UNIT_TOL))
+    norms = np.linalg.norm(iop.reshape(2, 3), axis=1)
+    if np.any(np.abs(norms - 1) > _UNIT_TOL) or abs(float(iop[:3] @ iop[3:])) > _UNIT_TOL:
+        raise _FieldError(f"{path}: ImageOrientationPatient is {iop.tolist()}; expected two "
+                          "orthogonal unit vectors (row and column directions)")
+    spacing = _tag(path, ds, "PixelSpacing", 2)
+    if not all(v > 0 for v in spacing):
+        raise _FieldError(f"{path}: PixelSpacing is {spacing}; expected 2 positive sizes in mm")
+    try:
+        check_spacing(spacing, str(path), "PixelSpacing")
+    except ReaderError as exc:
+        raise _FieldError(str(exc)) from None
+    rows, cols = (int(_tag(path, ds, t, lo=1, integer=True)[0]) for t in ("Rows", "Columns"))
     num = ds.get("SeriesNumber")
     return _Header(
         path=path, uid=str(ds.SeriesInstanceUID),
         number=None if num in (None, "") else int(num),
         description=str(ds.get("SeriesDescription", "")), modality=str(ds.get("Modality", "")),
-        rows=int(ds.Rows), cols=int(ds.Columns),
-        ipp=np.asarray([float(v) for v in ds.ImagePositionPatient]),
-        iop=np.asarray([float(v) for v in ds.ImageOrientationPatient]),
-        pixel_spacing=(float(ds.PixelSpacing[0]), float(ds.PixelSpacing[1])),
-        thickness=None if th in (None, "") else float(th),
-        trigger_time=None if tt in (None, "") else float(tt),
+        rows=rows, cols=cols, ipp=np.asarray(ipp), iop=iop,
+        pixel_spacing=(spacing[0], spacing[1]),
+        thickness=_optional(path, ds, "SliceThickness", lo=0.0),
+        trigger_time=_optional(path, ds, "TriggerTime"),
         instance=int(ds.get("InstanceNumber") or 0),
         patient=str(ds.get("PatientID", "") or ds.get("PatientName", "") or ""))
 
@@ -148,6 +198,8 @@ def _scan(root: Path) -> dict[str, list[_Header]]:
         try:
             with _quiet_vr():
                 h = _header(f, pydicom.dcmread(str(f), stop_before_pixels=True))
+        except _FieldError:
+            raise  # an image of the series with a value that cannot be used
         except (pydicom.errors.InvalidDicomError, ReaderError, ValueError, KeyError,
                 OSError, EOFError, TypeError) as exc:
             skipped.append(f"{f.name} ({exc})")
@@ -298,6 +350,8 @@ def _grid(hs: list[_Header], root: Path) -> tuple[list[list[_Header]], FloatArra
             raise ReaderError(f"{root}: slice positions do not lie on a line (slice "
                               f"{int(off.argmax())} is {off.max():.2f} mm off); cannot build "
                               "one affine for this stack")
+        check_spacing([float(np.linalg.norm(step))], str(root),
+                      "the slice step (ImagePositionPatient along the normal)")
     else:
         step = normal * (ref.thickness or 1.0)
     affine = np.eye(4)
@@ -320,8 +374,10 @@ def _pixels(h: _Header) -> np.ndarray:
             "pydicom names (pylibjpeg, gdcm)") from exc
     if raw.shape != (h.rows, h.cols):
         raise ReaderError(f"pixel data has shape {raw.shape}, expected ({h.rows}, {h.cols})")
-    slope = float(ds.get("RescaleSlope", 1.0) or 1.0)
-    intercept = float(ds.get("RescaleIntercept", 0.0) or 0.0)
+    slope = _optional(h.path, ds, "RescaleSlope")
+    intercept = _optional(h.path, ds, "RescaleIntercept")
+    slope = 1.0 if not slope else slope  # 0 or absent: stored values are the values
+    intercept = intercept or 0.0
     return (raw.astype(np.float32) * np.float32(slope) + np.float32(intercept))
 
 
@@ -378,6 +434,8 @@ def read_dicom(path: str | Path, *, series: str | int | None = None,
             for h in row:
                 try:
                     out.append(_pixels(h))
+                except _FieldError:
+                    raise
                 except (ReaderError, ValueError, AttributeError, EOFError, OSError) as exc:
                     bad.append((h, str(exc)))
             slices.append(out)

@@ -3,20 +3,23 @@
 from __future__ import annotations
 
 import gzip
+import io
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from heartspline.errors import DependencyError, ReaderError
+from heartspline.errors import DependencyError, InputError, ReaderError
 from heartspline.imaging.budget import check_budget
-from heartspline.imaging.readers._common import head_bytes
+from heartspline.imaging.readers._common import check_spacing, head_bytes
 from heartspline.imaging.volume import Volume
 
 __all__ = ["is_integer_nifti", "read_nifti", "sniff"]
 
 _TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3}
+_HEADER_BYTES = 348  # NIfTI-1; the data start at vox_offset >= 352
 
 
 def _magic(path: Path) -> bytes:
@@ -57,15 +60,34 @@ def _load(path: Path) -> Any:
         if path.name.lower().endswith((".nii", ".nii.gz")):
             return nib.load(str(path))
         # sniffed by content under another name: nibabel picks its loader by suffix
-        raw = path.read_bytes()
-        if raw[:2] == b"\x1f\x8b":
-            raw = gzip.decompress(raw)
-        return nib.Nifti1Image.from_bytes(raw)
+        return nib.Nifti1Image.from_bytes(_declared_bytes(path, nib.Nifti1Header))
+    except InputError:
+        raise
     except Exception as exc:  # nibabel raises many types for a damaged file
         raise ReaderError(f"{path}: not a readable NIfTI image ({exc}); expected a .nii or "
                           ".nii.gz file with a valid header") from exc
     finally:
         quiet.setLevel(level)
+
+
+def _declared_bytes(path: Path, header_class: Any) -> bytes:
+    """The header and the image data it declares, never more (gzip inflated as it streams).
+
+    A gzip file under a name without ``.nii.gz`` is read by content; inflating it whole
+    first would let a small file claim gigabytes, so the header is read first, the
+    declared size is checked against the memory budget, and only that many bytes are
+    inflated.
+    """
+    opener: Any = gzip.open if head_bytes(path, 2) == b"\x1f\x8b" else open
+    with opener(path, "rb") as fh:
+        head = fh.read(_HEADER_BYTES)
+        hdr = header_class.from_fileobj(io.BytesIO(head), check=False)
+        shape = [max(int(d), 1) for d in hdr.get_data_shape()]
+        offset = max(int(hdr["vox_offset"]), _HEADER_BYTES + 4)
+        n_bytes = offset + math.prod(shape) * hdr.get_data_dtype().itemsize
+        check_budget((n_bytes,), np.uint8, f"{path}: NIfTI file (header and the data it "
+                     "declares)")
+        return bytes(head + fh.read(n_bytes - _HEADER_BYTES))
 
 
 def _raw_header(path: Path, header: Any) -> Any:
@@ -76,6 +98,17 @@ def _raw_header(path: Path, header: Any) -> Any:
             return type(header).from_fileobj(fh, check=False)
     except Exception as exc:  # the same bytes nibabel has just read; damaged after all
         raise ReaderError(f"{path}: the NIfTI header cannot be read ({exc})") from exc
+
+
+def _check_geometry(p: Path, img: Any) -> None:
+    """Refuse a non-finite affine and voxel sizes outside 0.05 .. 50 mm."""
+    affine = np.asarray(img.affine, dtype=float)
+    if not np.all(np.isfinite(affine)):
+        raise ReaderError(f"{p}: the header's affine (sform or qform) holds NaN or inf: "
+                          f"{affine.round(4).tolist()}; expected a finite voxel-to-world map; "
+                          "fix the header's srow_x/y/z or quatern fields")
+    check_spacing(np.linalg.norm(affine[:3, :3], axis=0), str(p),
+                  "the header's affine (pixdim / sform)")
 
 
 def is_integer_nifti(path: str | Path) -> bool:
@@ -132,6 +165,13 @@ def read_nifti(path: str | Path) -> Volume:
                           f"{zooms.tolist()} mm and no sform; expected positive sizes, found "
                           "a zero voxel spacing (or a negative / non-finite one); fix the "
                           "header (e.g. nibabel's header.set_zooms) with the true spacing")
+    _check_geometry(p, img)
+    stored = hdr.get_data_dtype()
+    if stored.kind == "c" or stored.fields is not None:
+        kind = "complex" if stored.kind == "c" else "RGB"
+        raise ReaderError(f"{p}: NIfTI datatype is {stored} ({kind} values); expected "
+                          "real scalar voxels (integers or floats); save "
+                          "the magnitude (or one channel) as a real image")
     slope, inter = hdr.get_slope_inter()
     unscaled = slope in (None, 1.0) and inter in (None, 0.0)
     integer = unscaled and np.issubdtype(hdr.get_data_dtype(), np.integer)
@@ -155,6 +195,10 @@ def read_nifti(path: str | Path) -> Volume:
     if data.ndim == 4:
         t_unit = hdr.get_xyzt_units()[1]
         dt = float(hdr["pixdim"][4]) * _TIME_TO_MS.get(t_unit, 1.0)
+        if not (math.isfinite(dt) and dt >= 0):
+            raise ReaderError(f"{p}: the header gives the time step pixdim[4] = "
+                              f"{float(hdr['pixdim'][4])!r}; expected a finite step >= 0 "
+                              "(0: not recorded)")
         times = np.arange(data.shape[0], dtype=np.float64) * dt
     meta = {"source": str(p), "reader": "nifti", "world_frame": "RAS",
             "description": hdr["descrip"].tobytes().rstrip(b"\x00").decode("latin-1")}
