@@ -168,7 +168,8 @@ def field_numbers(value: Any, where: str, field: str, count: int | Sequence[int]
         except (TypeError, ValueError):
             ok, x = False, math.nan
         if not ok or not math.isfinite(x):
-            raise ReaderError(f"{where}: {field} is {shown}; expected {what}, each finite")
+            finite = what.replace("numbers", "finite numbers") if counts else "a finite number"
+            raise ReaderError(f"{where}: {field} is {shown}; expected {finite}")
         if integer and x != round(x):
             raise ReaderError(f"{where}: {field} is {shown}; expected whole numbers")
         if not lo <= x <= hi:

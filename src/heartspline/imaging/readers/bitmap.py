@@ -22,7 +22,10 @@ import numpy as np
 from heartspline.errors import DependencyError, ReaderError
 from heartspline.imaging.budget import check_budget
 from heartspline.imaging.readers._common import (
+    MAX_COORDINATE_MM,
     check_even_steps,
+    check_spacing,
+    field_numbers,
     head_bytes,
     natural_key,
     plain_files,
@@ -102,15 +105,41 @@ def _imread(path: Path) -> np.ndarray:
     return img.astype(np.float32)
 
 
-def _header_size(path: Path) -> tuple[int, int] | None:
-    """(height, width) of an image from its header, without decoding; None if unknown."""
+def _header_shape(path: Path) -> tuple[int, ...] | None:
+    """Shape of an image from its header, without decoding; None if unknown."""
     try:
         import imageio.v3 as iio
 
-        shape = iio.improps(path).shape
+        with warnings.catch_warnings():  # Pillow's decompression-bomb warning: judged below
+            warnings.simplefilter("ignore")
+            shape = iio.improps(path).shape
     except Exception:  # an unreadable image is reported by _imread with its reason
         return None
-    return (int(shape[0]), int(shape[1])) if len(shape) >= 2 else None
+    return tuple(int(v) for v in shape) if len(shape) >= 2 else None
+
+
+def _check_slice_headers(folder: Path, names: list[str]) -> None:
+    """Every slice's size from its header, checked before any slice is decoded.
+
+    The slices must agree, and the stack (float32, and its stacked copy) plus the
+    decoding of one slice (float64 per channel for the grey conversion) must fit the
+    memory budget; a slice whose header cannot be read is reported when it is decoded.
+    """
+    shapes = {n: sh for n in names if (sh := _header_shape(folder / n)) is not None}
+    if not shapes:
+        return
+    sizes = [sh[:2] for sh in shapes.values()]
+    common = max(set(sizes), key=sizes.count)
+    odd = next((k for k, n in enumerate(names) if n in shapes and shapes[n][:2] != common),
+               None)
+    if odd is not None:
+        h, w = shapes[names[odd]][:2]
+        raise ReaderError(f"{folder}: slice {odd} ({names[odd]}) is {w}x{h} but the others are "
+                          f"{common[1]}x{common[0]}; every slice of a stack needs the same size")
+    channels = max(sh[2] if len(sh) > 2 else 1 for sh in shapes.values())
+    check_budget((len(names), *common), np.float32,
+                 f"{folder}: bitmap stack ({len(names)} slices, sizes from their headers)",
+                 copies=round(2 + 2 * channels / len(names), 2))
 
 
 def _read_index_csv(path: Path) -> tuple[list[str], np.ndarray, float | None]:
@@ -131,6 +160,10 @@ def _read_index_csv(path: Path) -> tuple[list[str], np.ndarray, float | None]:
         z = np.array([float(r["z_mm"]) for r in rows])
     except ValueError as exc:
         raise ReaderError(f"{path}: z_mm must be numbers ({exc})") from None
+    if not np.all(np.isfinite(z)) or np.abs(z).max() > MAX_COORDINATE_MM:
+        k = int(np.flatnonzero(~(np.abs(z) <= MAX_COORDINATE_MM))[0])
+        raise ReaderError(f"{path}: z_mm of row {k + 1} is {z[k]!r}; expected finite slice "
+                          f"positions within {MAX_COORDINATE_MM:g} mm")
     pixel = None
     if "pixel_mm" in cols:
         try:
@@ -154,16 +187,49 @@ def _read_list(path: Path) -> list[str]:
 
 
 def _geometry(folder: Path) -> dict[str, Any]:
+    """geometry.json, every value checked for type, shape, finiteness and range."""
     p = folder / "geometry.json"
     if not p.is_file():
         return {}
     try:
         g = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, RecursionError, json.JSONDecodeError) as exc:
         raise ReaderError(f"{p}: not valid JSON ({exc})") from None
     if not isinstance(g, dict):
-        raise ReaderError(f"{p}: expected a JSON object with dx_mm, dy_mm, origin_mm")
-    return g
+        raise ReaderError(f"{p}: holds {type(g).__name__} {str(g)[:40]!r}; expected a JSON "
+                          "object with dx_mm, dy_mm, origin_mm")
+    where, out = str(p), dict(g)
+    for key in ("dx_mm", "dy_mm", "slice_spacing_mm"):
+        if key in g:
+            out[key] = field_numbers(g[key], where, key, lo=0.0)[0]
+            check_spacing([out[key]], where, key)
+    if "origin_mm" in g:
+        out["origin_mm"] = field_numbers(g["origin_mm"], where, "origin_mm", (2, 3),
+                                         -MAX_COORDINATE_MM, MAX_COORDINATE_MM)
+    if "window_hu" in g:
+        lo, hi = field_numbers(g["window_hu"], where, "window_hu", 2, -1e6, 1e6)
+        if not lo < hi:
+            raise ReaderError(f"{p}: window_hu is {g['window_hu']!r}; expected [lo, hi] with "
+                              "lo < hi (HU of the darkest and brightest stored value)")
+        out["window_hu"] = [lo, hi]
+    if "bits" in g:
+        out["bits"] = int(field_numbers(g["bits"], where, "bits", lo=1, hi=32,
+                                        integer=True)[0])
+    if "affine" in g:
+        rows = g["affine"]
+        if not isinstance(rows, list) or len(rows) != 4:
+            raise ReaderError(f"{p}: affine is {str(rows)[:60]!r}; expected a 4x4 matrix "
+                              "(a list of 4 rows of 4 numbers)")
+        aff = np.asarray([field_numbers(r, where, f"affine row {i}", 4)
+                          for i, r in enumerate(rows)])
+        if not np.allclose(aff[3], [0, 0, 0, 1]):
+            raise ReaderError(f"{p}: affine's last row is {aff[3].tolist()}; expected "
+                              "[0, 0, 0, 1]")
+        check_spacing(np.linalg.norm(aff[:3, :3], axis=0), where, "affine")
+        out["affine"] = aff
+    if "frame" in g and not isinstance(g["frame"], str):
+        raise ReaderError(f"{p}: frame is {g['frame']!r}; expected a name such as 'image'")
+    return out
 
 
 def _pixel_size(pixel_mm: float | tuple[float, float] | None, index_pixel: float | None,
@@ -182,6 +248,7 @@ def _pixel_size(pixel_mm: float | tuple[float, float] | None, index_pixel: float
                           "index.csv or dx_mm/dy_mm to geometry.json")
     if not (dy > 0 and dx > 0 and np.isfinite(dy) and np.isfinite(dx)):
         raise ReaderError(f"{folder}: pixel size must be positive; got dy={dy}, dx={dx} mm")
+    check_spacing([dy, dx], str(folder), "the pixel size")
     return dy, dx
 
 
@@ -212,10 +279,10 @@ def read_bitmap(path: str | Path, *, slice_spacing_mm: float | None = None,
     ReaderError
         A file named in the index is missing; slices of different sizes; duplicate,
         non-monotonic, zero or uneven z spacing (beyond 1e-3 relative); no pixel size or
-        slice spacing.
+        slice spacing; a geometry.json value of the wrong type, count or range.
     InputError
-        The stack (slices x the first image's size, from its header) would exceed the
-        memory budget (:mod:`heartspline.imaging.budget`).
+        The stack would exceed the memory budget (:mod:`heartspline.imaging.budget`):
+        every slice's size is read from its header and checked before any is decoded.
     """
     p = Path(path)
     folder = p.parent if p.is_file() else p
@@ -252,17 +319,14 @@ def read_bitmap(path: str | Path, *, slice_spacing_mm: float | None = None,
         if not float(step) > 0:
             raise ReaderError(f"{folder}: slice spacing must be positive; got {step} mm "
                               "(zero spacing)")
+        check_spacing([float(step)], str(folder), "the slice spacing")
         z = np.arange(len(names)) * float(step)
     if len(names) > 1:
         dz = check_even_steps(z, f"{folder}: z_mm in {source}", rtol=1e-3)
     else:
         dz = float(geom.get("slice_spacing_mm") or slice_spacing_mm or 1.0)
     dy, dx = _pixel_size(pixel_mm, index_pixel, geom, folder)
-    h_w = _header_size(folder / names[0])
-    if h_w is not None:  # every slice as float32 and their stacked copy, from the header
-        check_budget((len(names), *h_w), np.float32,
-                     f"{folder}: bitmap stack ({len(names)} slices of {names[0]}'s size)",
-                     copies=2)
+    _check_slice_headers(folder, names)
     slices = [_imread(folder / n) for n in names]
     shapes = [s.shape for s in slices]
     common = max(set(shapes), key=shapes.count)
@@ -274,21 +338,21 @@ def read_bitmap(path: str | Path, *, slice_spacing_mm: float | None = None,
     data = np.stack(slices)
     window = geom.get("window_hu")
     if window is not None:
-        lo, hi = (float(v) for v in window)
-        full = float(2 ** int(geom.get("bits", 16)) - 1)
+        lo, hi = window
+        full = float(2 ** geom.get("bits", 16) - 1)
         data = (np.float32(lo) + data * np.float32((hi - lo) / full)).astype(np.float32)
     if "affine" in geom:
-        affine = np.asarray(geom["affine"], dtype=float)
+        affine = geom["affine"]
         step_aff = float(np.linalg.norm(affine[:3, 2]))
-        if affine.shape != (4, 4) or abs(step_aff - abs(dz)) > 1e-3 * abs(dz):
+        if abs(step_aff - abs(dz)) > 1e-3 * abs(dz):
             raise ReaderError(f"{folder}: geometry.json affine (slice step {step_aff:.4g} mm) "
                               f"disagrees with the index (step {abs(dz):.4g} mm)")
     else:
-        origin = [float(v) for v in geom.get("origin_mm", [0.0, 0.0])][:2]
+        origin = geom.get("origin_mm", [0.0, 0.0])[:2]
         affine = np.diag([dx, dy, dz, 1.0])
         affine[:3, 3] = [origin[0], origin[1], float(z[0])]
     meta: dict[str, Any] = {"source": str(p), "reader": "bitmap", "files": list(names),
                             "world_frame": str(geom.get("frame", "image")), "order": source}
     if window is not None:
-        meta["window_hu"] = [float(v) for v in window]
+        meta["window_hu"] = list(window)
     return Volume(data=data, affine=affine, meta=meta)
