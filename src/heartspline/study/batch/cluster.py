@@ -1,43 +1,93 @@
-"""Where a batch runs: a Dask client on a scheduler or a local cluster, and the folder lock.
+"""Where a batch runs: a Dask client on a scheduler or a local cluster; its output folder.
 
 :func:`client` connects to ``--scheduler`` or starts a :class:`distributed.LocalCluster`
 (one thread per worker, a study may take its worker down :data:`ALLOWED_FAILURES` times);
-:func:`check_workers_see` fails early without a shared file system; :func:`batch_lock`
-keeps two batches out of one output folder.
+:func:`check_workers_see` fails early without a shared file system; :func:`check_out`
+refuses an output folder that holds an input, the manifest, a link or a user's file where
+the batch writes; :func:`batch_lock` keeps every other writer (a batch, ``fit``, ``ef``,
+``view``) out of the output folder while the batch runs.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from heartspline.errors import DependencyError, HeartsplineError, InputError, OutputError
+from heartspline.errors import (
+    DependencyError,
+    HeartsplineError,
+    InputError,
+    OutputError,
+    UsageError,
+)
+from heartspline.study.batch.manifest import StudySpec
+from heartspline.study.lock import folder_lock
+from heartspline.study.outputs import refuse_overlap
 
-__all__ = ["ALLOWED_FAILURES", "batch_lock", "check_workers_see", "client"]
+__all__ = ["ALLOWED_FAILURES", "TABLES", "batch_lock", "check_out", "check_workers_see",
+           "client", "is_study_folder"]
+
+#: The results tables a batch writes at the top of its folder.
+TABLES = ("results.csv", "results.parquet")
 
 #: Times a study may take its worker down with it before it is recorded as failed
 #: (``distributed.scheduler.allowed-failures`` of the local cluster).
 ALLOWED_FAILURES = 2
 
 
+def is_study_folder(folder: Path) -> bool:
+    """Whether ``folder`` is a study folder a batch committed: no link, has result.json."""
+    return not folder.is_symlink() and folder.is_dir() and (folder / "result.json").is_file()
+
+
+def check_out(out: Path, manifest: str | Path, specs: Iterable[StudySpec]) -> None:
+    """Refuse an output folder where the batch would touch a user's file; before any work.
+
+    The folder may not be, lie inside or hold the manifest or any study's input (a study's
+    folder ``studies/<id>`` is replaced whole, the tables are rewritten). ``studies`` may
+    not be a link or a file, an existing ``studies/<id>`` must be a study folder a batch
+    wrote, and an existing ``results.csv`` a batch's table.
+
+    Raises
+    ------
+    UsageError
+        Naming the paths (exit code 2).
+    """
+    refuse_overlap(out, manifest, "the manifest")
+    specs = list(specs)
+    for spec in specs:
+        for role, path in spec.inputs.items():
+            refuse_overlap(out, path, f"the {role} of study {spec.id}")
+    studies = out / "studies"
+    found: list[str] = []
+    if studies.is_symlink() or (studies.exists() and not studies.is_dir()):
+        found.append(f"{studies} is a link or a file")
+    else:
+        found += [str(studies / s.id) for s in specs
+                  if os.path.lexists(studies / s.id) and not is_study_folder(studies / s.id)]
+    for name in TABLES:
+        table = out / name
+        if table.is_symlink() or (table.exists() and not table.is_file()):
+            found.append(f"{table} is a link or a folder")
+    csv = out / TABLES[0]
+    if csv.is_file() and not csv.is_symlink():
+        with open(csv, encoding="utf-8", errors="replace") as fh:
+            if not fh.readline().startswith("id,command,status,"):
+                found.append(f"{csv} is not a batch's results table")
+    if found:
+        raise UsageError(f"the batch would replace what it did not write in {out}: "
+                         f"{'; '.join(found)}; heartspline never replaces a user's file or "
+                         "writes through a link: move them away or choose another --out folder")
+
+
 @contextlib.contextmanager
 def batch_lock(out: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``out`` so two batches never write the same folder."""
-    import fcntl
-
-    with open(out / ".heartspline-batch.lock", "w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise OutputError(f"another heartspline batch is writing into {out}; wait for it "
-                              "to end or choose another --out folder") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+    """Hold the output folder's lock (:func:`~heartspline.study.lock.folder_lock`)."""
+    with folder_lock(out, "batch"):
+        yield
 
 
 @contextlib.contextmanager

@@ -35,9 +35,21 @@ from pathlib import Path
 from typing import Any
 
 from heartspline.errors import OutputError
-from heartspline.study.batch.cluster import batch_lock, check_workers_see, client
+from heartspline.study.batch.cluster import (
+    batch_lock,
+    check_out,
+    check_workers_see,
+    client,
+    is_study_folder,
+)
 from heartspline.study.batch.manifest import StudySpec, read_manifest
-from heartspline.study.batch.reuse import finished_row, study_checksum, write_result
+from heartspline.study.batch.reuse import (
+    finished_row,
+    outside_reads,
+    recording_reads,
+    study_checksum,
+    write_result,
+)
 from heartspline.study.batch.tables import LEAD_COLUMNS, flatten_metrics, write_tables
 from heartspline.study.options import FitOptions
 
@@ -48,7 +60,6 @@ Progress = Callable[[str], None]
 
 
 # -- one study, on a worker -------------------------------------------------------------
-# -- one study, on a worker -------------------------------------------------------------
 def _new_tmp(studies: Path, study_id: str) -> Path:
     """A new private folder for one attempt at a study (permissions from the umask)."""
     tmp = studies / f".{study_id}.tmp-{uuid.uuid4().hex[:12]}"
@@ -56,9 +67,18 @@ def _new_tmp(studies: Path, study_id: str) -> Path:
     return tmp
 
 
-def _commit(tmp: Path, final: Path, row: dict[str, Any]) -> None:
-    """Write ``result.json`` into ``tmp`` and move the folder to ``final`` (replacing it)."""
-    write_result(tmp, row)
+def _commit(tmp: Path, final: Path, row: dict[str, Any], reads: dict[str, str]) -> None:
+    """Write ``result.json`` into ``tmp`` and move the folder to ``final`` (replacing it).
+
+    Only a study folder a batch wrote is replaced; anything else at ``final`` (a link, a
+    user's folder) is left alone and the attempt dropped with an :class:`OutputError`.
+    """
+    if os.path.lexists(final) and not is_study_folder(final):
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise OutputError(f"{final} is not a study folder that a batch wrote (a link, or no "
+                          "result.json); it was left alone and this study not saved: move it "
+                          "away and run the batch again")
+    write_result(tmp, row, reads)
     if final.exists():
         old = final.with_name(f".{final.name}.old-{uuid.uuid4().hex[:8]}")
         os.replace(final, old)
@@ -116,6 +136,7 @@ def run_study(spec: StudySpec, studies_dir: str | Path, batch: str = "") -> dict
     row = _base_row(spec, batch)
     reused: dict[str, Any] | None = None
     notes: list[str] = []
+    opened: set[str] = set()
     tmp = _new_tmp(studies, spec.id)
     with open(tmp / "log.txt", "w", encoding="utf-8") as log:
 
@@ -133,7 +154,8 @@ def run_study(spec: StudySpec, studies_dir: str | Path, batch: str = "") -> dict
             if reused is None:
                 progress(f"checksum {row['checksum']}")
                 with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log), \
-                        warnings.catch_warnings(record=True) as caught:
+                        warnings.catch_warnings(record=True) as caught, \
+                        recording_reads() as opened:
                     warnings.simplefilter("always")
                     metrics, notes = _execute(spec, tmp, progress)
                 row.update({**flatten_metrics(metrics), **row, "status": "ok"})
@@ -148,7 +170,7 @@ def run_study(spec: StudySpec, studies_dir: str | Path, batch: str = "") -> dict
     if reused is not None:
         shutil.rmtree(tmp, ignore_errors=True)
         return {**reused, "reused": reused.get("batch") != batch}
-    _commit(tmp, final, row)
+    _commit(tmp, final, row, outside_reads(opened, spec, tmp) if row["status"] == "ok" else {})
     return row
 
 
@@ -167,7 +189,7 @@ def _lost_row(spec: StudySpec, exc: BaseException, studies: Path,
     tmp = _new_tmp(studies, spec.id)
     (tmp / "log.txt").write_text(f"study {spec.id}: no attempt finished\n{message}\n"
                                  + "".join(traceback.format_exception(exc)))
-    _commit(tmp, studies / spec.id, row)
+    _commit(tmp, studies / spec.id, row, {})
     return row
 
 
@@ -245,13 +267,17 @@ def run_batch(manifest: str | Path, out_dir: str | Path, *, scheduler: str | Non
     InputError
         The manifest has problems (all listed; nothing run), or the scheduler cannot be
         reached.
+    UsageError
+        The output folder is, holds or lies inside an input or the manifest, or holds a
+        link or a user's file where the batch writes (:func:`check_out`); nothing run.
     OutputError
-        The output folder cannot be written, another batch holds it, or a worker does not
-        see it.
+        The output folder cannot be written, another writer holds its lock ("in use by
+        PID ... on HOST"), or a worker does not see it.
     """
     start = time.perf_counter()
     specs = read_manifest(manifest, options)
     out = Path(os.path.abspath(out_dir))
+    check_out(out, manifest, specs)
     studies = out / "studies"
     try:
         studies.mkdir(parents=True, exist_ok=True)
