@@ -118,7 +118,8 @@ def memory_budget(size: str | int | float | None) -> Iterator[int]:
         _OVERRIDE.reset(token)
 
 
-def check_budget(shape: Sequence[int], dtype: DTypeLike, what: str, copies: float = 1.0) -> int:
+def check_budget(shape: Sequence[int], dtype: DTypeLike, what: str, copies: float = 1.0,
+                 found: str = "the header gives") -> int:
     """Refuse to build an array that would exceed the memory budget.
 
     Call it with the size read from a header, before reading any data.
@@ -134,6 +135,9 @@ def check_budget(shape: Sequence[int], dtype: DTypeLike, what: str, copies: floa
     copies : float
         How many arrays of that size the step holds at its peak (e.g. 2 for a decode
         followed by a transpose copy).
+    found : str
+        Where the shape comes from, for the message (``"the file holds at least"`` for a
+        text file counted as it streams; ``"the options ask for"``).
 
     Returns
     -------
@@ -155,7 +159,7 @@ def check_budget(shape: Sequence[int], dtype: DTypeLike, what: str, copies: floa
     budget = budget_bytes()
     if needed > budget:
         raise InputError(
-            f"{what}: the header gives {' x '.join(map(str, dims))} = {voxels:,} values, which "
+            f"{what}: {found} {' x '.join(map(str, dims))} = {voxels:,} values, which "
             f"need {format_bytes(needed)} ({np.dtype(dtype).name}"
             + (f", {copies:g} copies" if copies != 1 else "")
             + f") but the memory budget is {format_bytes(budget)}; crop or downsample the "

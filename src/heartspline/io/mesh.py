@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike
 from heartspline._atomic import atomic_open, atomic_path
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError, ReaderError
-from heartspline.imaging.readers._common import head_bytes
+from heartspline.imaging.readers._common import check_coordinates, head_bytes
 from heartspline.models import SurfaceModel
 
 __all__ = ["MESH_READ_SUFFIXES", "MESH_WRITERS", "Scalars", "as_mesh", "read_mesh",
@@ -375,7 +375,7 @@ def read_mesh(path: str | Path) -> FloatArray:
     ------
     ReaderError
         Missing file, unknown type, a file the library cannot parse, no vertices, or
-        vertices with NaN or inf.
+        vertices with NaN or inf, or beyond 10 m from the origin.
     """
     p = Path(path)
     if not p.is_file():
@@ -410,5 +410,6 @@ def read_mesh(path: str | Path) -> FloatArray:
     if bad.any():
         raise ReaderError(f"{p}: {int(bad.sum())} mesh vertices contain NaN or inf (first "
                           f"at index {int(np.flatnonzero(bad)[0])}); repair the mesh")
+    check_coordinates(pts, str(p), "mesh vertex")
     _, first = np.unique(pts, axis=0, return_index=True)
     return np.ascontiguousarray(pts[np.sort(first)])

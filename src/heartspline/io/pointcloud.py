@@ -10,11 +10,13 @@ import numpy as np
 from heartspline._typing import FloatArray
 from heartspline.errors import DependencyError, ReaderError
 from heartspline.imaging.budget import check_budget
-from heartspline.imaging.readers._common import head_bytes
+from heartspline.imaging.readers._common import check_coordinates, head_bytes
 
 __all__ = ["POINTCLOUD_SUFFIXES", "read_pointcloud", "sniff_pointcloud"]
 
 POINTCLOUD_SUFFIXES = (".csv", ".xyz", ".txt", ".pts", ".ply", ".npy")
+_CHUNK_LINES = 65536  # text lines parsed at once; the budget is checked after each chunk
+_SNIFF_LINES = 64
 
 
 def sniff_pointcloud(path: str | Path) -> bool:
@@ -28,37 +30,71 @@ def sniff_pointcloud(path: str | Path) -> bool:
     if p.suffix.lower() not in (".csv", ".xyz", ".txt", ".pts"):
         return False
     try:
-        _read_text(p)
+        _read_text(p, max_lines=_SNIFF_LINES)
     except ReaderError:
         return False
     return True
 
 
-def _read_text(p: Path) -> FloatArray:
-    """(N, k) numbers from CSV or whitespace text, choosing x, y, z by header names."""
-    text = p.read_text(encoding="utf-8-sig", errors="replace")
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise ReaderError(f"{p}: the point cloud is empty; expected one 'x y z' point per line")
-    delim = "," if "," in lines[0] else None
-    first = next(csv.reader([lines[0]])) if delim else lines[0].split()
-    first = [c.strip() for c in first]
-    try:
-        [float(c) for c in first]
-        header = None
-    except ValueError:
-        header = [c.lower() for c in first]
-        lines = lines[1:]
+def _parse(lines: list[str], delim: str | None, p: Path) -> FloatArray:
     try:
         rows = [[float(c) for c in (ln.split(",") if delim else ln.split())] for ln in lines]
     except ValueError as exc:
         raise ReaderError(f"{p}: every line after the header must hold numbers ({exc})") from None
-    if not rows:
-        raise ReaderError(f"{p}: the point cloud is empty (a header but no points)")
-    if len({len(r) for r in rows}) != 1:
+    if len({len(r) for r in rows}) > 1:
         raise ReaderError(f"{p}: lines have different numbers of values; expected x, y, z on "
                           "every line")
-    arr = np.asarray(rows, dtype=float)
+    return np.asarray(rows, dtype=float)
+
+
+def _read_text(p: Path, max_lines: int | None = None) -> FloatArray:
+    """(N, k) numbers from CSV or whitespace text, choosing x, y, z by header names.
+
+    The file is parsed as it streams, :data:`_CHUNK_LINES` lines at a time, and the
+    points read so far (float64, and their concatenated copy) are checked against the
+    memory budget after each chunk, so a huge file is refused before it fills memory.
+    ``max_lines``: stop after that many lines (sniffing).
+    """
+    chunks: list[FloatArray] = []
+    n_rows = 0
+    header: list[str] | None = None
+    delim: str | None = None
+    with open(p, encoding="utf-8-sig", errors="replace") as fh:
+        lines = (ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#"))
+        first = next(lines, None)
+        if first is None:
+            raise ReaderError(f"{p}: the point cloud is empty; expected one 'x y z' point per "
+                              "line")
+        delim = "," if "," in first else None
+        cells = [c.strip() for c in (next(csv.reader([first])) if delim else first.split())]
+        try:
+            [float(c) for c in cells]
+            pending = [first]
+        except ValueError:
+            header = [c.lower() for c in cells]
+            pending = []
+        for k, ln in enumerate(lines, start=2):
+            pending.append(ln)
+            if max_lines is not None and k >= max_lines:
+                break
+            if len(pending) == _CHUNK_LINES:
+                chunks.append(_parse(pending, delim, p))
+                pending = []
+                n_rows += len(chunks[-1])
+                if chunks[-1].shape[1] != chunks[0].shape[1]:
+                    raise ReaderError(f"{p}: lines have different numbers of values; expected "
+                                      "x, y, z on every line")
+                check_budget((n_rows, chunks[0].shape[1]), np.float64,
+                             f"{p}: text point cloud", copies=2,
+                             found="the file holds at least")
+        if pending:
+            chunks.append(_parse(pending, delim, p))
+    if not chunks or not sum(len(c) for c in chunks):
+        raise ReaderError(f"{p}: the point cloud is empty (a header but no points)")
+    if len({c.shape[1] for c in chunks}) != 1:
+        raise ReaderError(f"{p}: lines have different numbers of values; expected x, y, z on "
+                          "every line")
+    arr = np.concatenate(chunks) if len(chunks) > 1 else chunks[0]
     if header is not None:
         if {"x", "y", "z"} <= set(header):
             return arr[:, [header.index("x"), header.index("y"), header.index("z")]]
@@ -82,6 +118,19 @@ def _npy_shape(p: Path) -> tuple[int, ...]:
     return tuple(int(s) for s in shape)
 
 
+def _ply_vertices(p: Path) -> int:
+    """The vertex count a PLY header declares (0 if it declares none or is unreadable)."""
+    with open(p, "rb") as fh:
+        for _ in range(256):  # a PLY header is a few lines; stop at end_header
+            raw = fh.readline(1024)
+            line = raw.split()
+            if not raw or line[:1] == [b"end_header"]:
+                break
+            if line[:2] == [b"element", b"vertex"] and len(line) == 3 and line[2].isdigit():
+                return int(line[2])
+    return 0
+
+
 def read_pointcloud(path: str | Path) -> FloatArray:
     """Read surface points.
 
@@ -101,7 +150,10 @@ def read_pointcloud(path: str | Path) -> FloatArray:
     Raises
     ------
     ReaderError
-        Unknown suffix, wrong shape, NaN/inf, or no points.
+        Unknown suffix, wrong shape, NaN/inf, a coordinate beyond 10 m, or no points.
+    InputError
+        More points than the memory budget holds (text files: counted as they stream;
+        ``.npy``: from the header).
     """
     p = Path(path)
     if not p.is_file():
@@ -113,6 +165,7 @@ def read_pointcloud(path: str | Path) -> FloatArray:
             import trimesh
         except ImportError as exc:  # pragma: no cover - trimesh is a core dependency
             raise DependencyError("reading PLY needs trimesh: pip install trimesh") from exc
+        check_budget((_ply_vertices(p), 3), np.float64, f"{p}: PLY vertices", copies=3)
         try:
             geom = trimesh.load(str(p), file_type="ply", process=False)
         except Exception as exc:  # trimesh raises many types for a damaged file
@@ -139,8 +192,5 @@ def read_pointcloud(path: str | Path) -> FloatArray:
         raise ReaderError(f"{p}: points must have shape (N, 3); got {pts.shape}")
     if len(pts) == 0:
         raise ReaderError(f"{p}: the point cloud is empty; expected at least one point")
-    bad = ~np.all(np.isfinite(pts), axis=1)
-    if bad.any():
-        raise ReaderError(f"{p}: {int(bad.sum())} point(s) contain NaN or inf (first at row "
-                          f"{int(np.flatnonzero(bad)[0])}); remove them")
+    check_coordinates(pts, str(p))
     return np.ascontiguousarray(pts)
