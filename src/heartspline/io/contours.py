@@ -21,6 +21,7 @@ from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import ReaderError
 from heartspline.geometry import AxisFrame, ContourStack
 from heartspline.imaging.readers import read_dicom
+from heartspline.imaging.readers._common import check_coordinates
 from heartspline.imaging.volume import Volume
 
 __all__ = [
@@ -37,6 +38,8 @@ __all__ = [
 _SB_NAME = re.compile(r"^(?P<image>.+)-(?P<kind>[io])contour-manual\.txt$")
 _SB_KIND = {"i": "endo", "o": "epi"}
 _GP_COLUMNS = ("x", "y", "z", "contour type", "frameid", "weight", "time frame")
+_MAX_SLICES = 4096        # one contour per image slice: a stack of 0.05 mm slices is 200 mm
+_PLANE_TOL_MM = 2.0       # the points of one slice lie in one plane within this
 
 
 # -- shared ------------------------------------------------------------------------------
@@ -215,8 +218,9 @@ def read_sunnybrook(root: str | Path) -> SunnybrookCase:
             raise ReaderError(f"{f}: expected at least 3 finite 'x y' pairs; got shape "
                               f"{xy.shape}")
         idx = np.column_stack([np.full(len(xy), z, dtype=float), xy[:, 1], xy[:, 0]])
-        contours.setdefault((t, _SB_KIND[m["kind"]]), []).append(
-            (z, volume.index_to_world(idx)))
+        world = volume.index_to_world(idx)
+        check_coordinates(world, str(f), "contour point")
+        contours.setdefault((t, _SB_KIND[m["kind"]]), []).append((z, world))
     for v in contours.values():
         v.sort(key=lambda e: e[0])
     return SunnybrookCase(volume=volume, contours=contours, images=images)
@@ -396,6 +400,7 @@ def read_guidepoints(path: str | Path) -> GuidePoints:
                           f"{len(header)} tab-separated values per row") from None
     if not np.all(np.isfinite(pts)):
         raise ReaderError(f"{p}: guide points contain NaN or inf")
+    check_coordinates(pts, str(p), "guide point")
     types = np.array([r[3].strip() for r in rows])
     num = re.search(r"(\d+)\D*$", p.stem)
     return GuidePoints(points=pts, contour_type=types, slice_id=sid, weight=w,
@@ -436,6 +441,14 @@ def read_contour_csv(path: str | Path, label: str | None = None) -> ContourStack
         Slices renumbered 0 .. m-1 in increasing ``slice`` (or ``z``); the axis runs from
         the first slice's centroid to the last's (so slice values should grow apex ->
         base), or +z for a single slice.
+
+    Raises
+    ------
+    ReaderError
+        Missing columns, a cell that is not a number, NaN/inf or a coordinate beyond
+        10 m, a missing or NaN slice number, more than 4096 slices, a slice whose points
+        are not in one plane (within 2 mm), or a slice that is not star-shaped about
+        the long axis.
     """
     p = Path(path)
     cols = _csv_columns(p)
@@ -463,20 +476,60 @@ def read_contour_csv(path: str | Path, label: str | None = None) -> ContourStack
                else pts[:, 2].round(6))
     except ValueError as exc:
         raise ReaderError(f"{p}: x, y, z and slice must be numbers ({exc})") from None
-    if not np.all(np.isfinite(pts)):
-        raise ReaderError(f"{p}: contour points contain NaN or inf; remove those rows")
+    check_coordinates(pts, str(p), "contour point")
+    bad = np.flatnonzero(~np.isfinite(key))
+    if bad.size:
+        raise ReaderError(f"{p}: slice of row {int(bad[0]) + 2} is {rows[int(bad[0])]['slice']!r}; "
+                          f"expected a finite slice number ({bad.size} row(s) have none)")
     values, idx = np.unique(key, return_inverse=True)
-    centres = np.asarray([pts[idx == j].mean(axis=0) for j in range(len(values))])
+    if len(values) > _MAX_SLICES:
+        raise ReaderError(f"{p}: {len(values):,} distinct slices; expected at most "
+                          f"{_MAX_SLICES} (one contour per image slice); check the slice column "
+                          "(or, without one, that points of a slice share one z)")
+    groups = _groups(idx, len(values))
+    counts = np.bincount(idx, minlength=len(values))[:, None]
+    centres = np.column_stack([np.bincount(idx, weights=pts[:, c], minlength=len(values))
+                               for c in range(3)]) / counts
     axis = centres[-1] - centres[0] if len(values) > 1 else np.array([0.0, 0.0, 1.0])
     if np.linalg.norm(axis) == 0:
         axis = np.array([0.0, 0.0, 1.0])
+    _check_planar(pts, groups, values, p)
     frame = AxisFrame(origin=centres[0], axis=axis)
-    _check_star_shaped(frame.to_local(pts), idx, values, p)
+    _check_star_shaped(frame.to_local(pts), groups, values, p)
     return ContourStack(points=pts, slice_index=idx.astype(np.intp), frame=frame,
                         label=label or "outer", meta={"source": str(p), "reader": "contour_csv"})
 
 
-def _check_star_shaped(local: FloatArray, idx: IntArray, values: FloatArray, p: Path) -> None:
+def _groups(idx: IntArray, m: int) -> list[IntArray]:
+    """Row numbers of each slice, in file order: one sort, linear in the rows after it."""
+    order = np.argsort(idx, kind="stable")
+    bounds = np.searchsorted(idx[order], np.arange(m + 1))
+    return [order[bounds[j]:bounds[j + 1]] for j in range(m)]
+
+
+def _check_planar(pts: FloatArray, groups: list[IntArray], values: FloatArray, p: Path) -> None:
+    """Refuse a slice whose points do not lie in one plane (within 2 mm).
+
+    One slice id given to points spread along the axis (a whole surface under one
+    number) is not a contour; fitted as one it gives a meaningless model.
+    """
+    for j, rows in enumerate(groups):
+        if len(rows) < 3:
+            continue
+        q = pts[rows] - pts[rows].mean(axis=0)
+        normal = np.linalg.svd(q, full_matrices=False)[2][-1]
+        off = float(np.abs(q @ normal).max())
+        if off > _PLANE_TOL_MM:
+            raise ReaderError(
+                f"{p}: the {len(rows)} points of slice {values[j]:g} do not lie in one plane: "
+                f"they are up to {off:.3g} mm off their best plane (z from "
+                f"{pts[rows, 2].min():.4g} to {pts[rows, 2].max():.4g} mm); expected one "
+                f"planar contour per slice (within {_PLANE_TOL_MM:g} mm); give each image "
+                "slice its own slice number")
+
+
+def _check_star_shaped(local: FloatArray, groups: list[IntArray], values: FloatArray,
+                       p: Path) -> None:
     """Refuse slices whose polygon is not star-shaped about the long axis.
 
     The cylindrical models need one radius per angle about the axis. A slice whose
@@ -485,8 +538,8 @@ def _check_star_shaped(local: FloatArray, idx: IntArray, values: FloatArray, p: 
     angle order must not zigzag (a C-shape or two blobs give several radii per angle).
     Points in no particular order are not judged.
     """
-    for j, value in enumerate(values):
-        q = local[idx == j, :2]
+    for value, rows in zip(values, groups, strict=True):
+        q = local[rows, :2]
         if len(q) < 3:
             continue
         centre = q.mean(axis=0)
