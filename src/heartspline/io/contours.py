@@ -143,7 +143,8 @@ def sniff_sunnybrook(path: str | Path) -> bool:
 
 
 def _sunnybrook_files(root: Path) -> Iterator[Path]:
-    return (f for f in root.rglob("*contour-manual.txt") if _SB_NAME.match(f.name))
+    return (f for f in root.rglob("*contour-manual.txt")
+            if _SB_NAME.match(f.name) and f.is_file())  # never a FIFO: it blocks
 
 
 def _check_one_case(files: list[Path], root: Path) -> None:

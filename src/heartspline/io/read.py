@@ -96,11 +96,15 @@ def read(path: str | Path, format: str | None = None, **opts: Any) -> Any:
     Raises
     ------
     ReaderError
-        The path does not exist, or no format accepts it (the message lists those tried).
+        The path does not exist, is not a regular file or folder (a FIFO, a device), or
+        no format accepts it (the message lists those tried).
     """
     p = Path(path)
     if not p.exists():
         raise ReaderError(f"{p}: no such file or folder")
+    if not (p.is_file() or p.is_dir()):  # a FIFO would block the reader forever
+        raise ReaderError(f"{p}: is not a regular file or folder (a FIFO, socket or device); "
+                          "expected an input file or folder on disk; copy the data into a file")
     if format is None:
         format = sniff(p, labels="labels" in opts)
         if format is None:
