@@ -93,23 +93,26 @@ def _read_json(src: Path) -> Any:
     except json.JSONDecodeError as exc:
         raise ReaderError(f"{src} is not valid JSON (line {exc.lineno}, column {exc.colno}: "
                           f"{exc.msg}); pass a model.json written by heartspline") from exc
+    except RecursionError:
+        raise ReaderError(f"{src}: the JSON is nested too deeply to be a model (thousands of "
+                          "levels); pass a model.json written by heartspline") from None
     except OSError as exc:
         raise ReaderError(f"cannot read {src}: {exc}") from exc
 
 
 def _model(src: Path, where: str, d: Any) -> ModelBase:
     if not isinstance(d, dict) or "schema_version" not in d:
-        raise InputError(f"{src}{where} is JSON but not a heartspline model (no "
-                         f"'schema_version' field; expected a model.json of schema version "
-                         f"{SCHEMA_VERSION})")
+        raise ReaderError(f"{src}{where} is JSON but not a heartspline model (no "
+                          f"'schema_version' field; expected a model.json of schema version "
+                          f"{SCHEMA_VERSION})")
     try:
         return model_from_dict(d)
     except InputError as exc:
-        raise InputError(f"{src}{where}: {exc}") from exc
+        raise ReaderError(f"{src}{where}: {exc}") from exc
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{src}{where}: malformed model description ({exc}); the file may "
-                         "have been edited by hand - refit the model or restore the file"
-                         ) from exc
+        raise ReaderError(f"{src}{where}: malformed model description ({exc}); the file may "
+                          "have been edited by hand - refit the model or restore the file"
+                          ) from exc
 
 
 def load_models(path: str | os.PathLike[str]) -> dict[str, ModelBase]:
@@ -127,9 +130,9 @@ def load_models(path: str | os.PathLike[str]) -> dict[str, ModelBase]:
     Raises
     ------
     ReaderError
-        Missing, unreadable or not JSON.
-    InputError
-        Not a heartspline model or container, or an unsupported schema version.
+        Missing, unreadable or not JSON (or nested too deeply); not a heartspline model
+        or container; an unsupported schema version; a field missing (named), of the
+        wrong type or shape, or not finite.
     """
     src = Path(path)
     data = _read_json(src)
