@@ -16,7 +16,7 @@ from typing import Any, cast
 import numpy as np
 
 from heartspline._typing import FloatArray
-from heartspline.errors import HeartsplineError, InputError, ReaderError
+from heartspline.errors import HeartsplineError, InputError, ReaderError, UsageError
 from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
 from heartspline.study.options import FitOptions
@@ -35,30 +35,40 @@ def _quiet(_: str) -> None:
     """A progress callback that says nothing."""
 
 
+#: The formats whose reader takes a label mapping (a volume read as a label map).
+_LABEL_FORMATS = ("labelmap", "nifti", "dicom", "bitmap")
+
+
 def read_input(path: str | Path, options: FitOptions) -> Any:
     """Read ``path`` with the reader its content (or ``options.format``) calls for.
 
-    ``options.series`` and ``options.labels`` are given to the readers that take them
-    (DICOM series; label maps) and refused, with a message, by the others.
+    ``options.series`` goes only to a reader that picks a DICOM series (a DICOM folder or
+    file, a label map stored as DICOM) and ``options.labels`` only to a volume read as a
+    label map (NIfTI, DICOM, bitmaps); either option for any other input is refused with
+    a :class:`UsageError` that names the option, the input and what it was read as,
+    never passed to a reader that cannot take it nor dropped.
     """
+    from heartspline.imaging.readers.dicom import sniff as sniff_dicom
     from heartspline.io import read
     from heartspline.io.read import sniff
 
     src = Path(path)
     fmt = options.format or sniff(src, labels=options.labels is not None)
     opts: dict[str, Any] = {}
-    if options.series is not None:
-        if fmt not in ("dicom", "sunnybrook", None) and not (
-                fmt == "labelmap" and src.is_dir()):
-            raise InputError(f"--series {options.series!r} selects a DICOM series, but {src} "
-                             f"is read as {fmt}; leave --series out for this input")
-        opts["series"] = options.series
-    if options.labels is not None:
-        if fmt not in ("labelmap", "nifti", "dicom", "bitmap", None):
-            raise InputError(f"--labels {options.labels!r} maps label values, but {src} is "
-                             f"read as {fmt} (not a label map); leave --labels out")
+    if fmt is not None and options.labels is not None:
+        if fmt not in _LABEL_FORMATS:
+            raise UsageError(f"--labels {options.labels!r} maps label values, but {src} is "
+                             f"read as {fmt} (not a label map); leave --labels out for this "
+                             "input")
         opts["labels"] = options.labels
         fmt = "labelmap"
+    if fmt is not None and options.series is not None:
+        dicom = fmt == "dicom" or (fmt == "labelmap" and sniff_dicom(src))
+        if not dicom:
+            raise UsageError(f"--series {options.series!r} selects a DICOM series, but {src} "
+                             f"is read as {fmt}" + (" (not DICOM)" if fmt == "labelmap" else "")
+                             + "; leave --series out for this input")
+        opts["series"] = options.series
     try:
         return read(src, format=fmt, **opts)
     except HeartsplineError:
