@@ -19,7 +19,7 @@ from typing import Any
 
 from heartspline.analysis.clinical import MYOCARDIAL_DENSITY_G_PER_ML
 from heartspline.errors import InputError
-from heartspline.imaging.budget import memory_budget, parse_size
+from heartspline.imaging.budget import budget_bytes, format_bytes, memory_budget, parse_size
 
 __all__ = ["CONVENTIONS", "TARGETS", "FitOptions", "check_options", "describe_type",
            "memory_budget", "option_types", "options_dict", "parse_option", "parse_size",
@@ -33,6 +33,13 @@ _MAX_CTRL = 400          # control points per direction: far beyond any heart su
 _MAX_ANGLES = 4096
 _MAX_SLICES = 4096
 _MAX_MESH = 4096
+# Peak memory per unit of what the options ask for, measured on a fit of the phantom with
+# twice the margin (1024 x 512 mesh: ~700 B per vertex; 512 rays x 512 slices: ~130 B per
+# point; a 200 x 200 net: ~5 kB per control point), so a request that cannot fit the
+# memory budget is refused before the study starts.
+_BYTES_PER_MESH_VERTEX = 1536
+_BYTES_PER_RAY_POINT = 512
+_BYTES_PER_CONTROL_POINT = 10240
 
 
 @dataclass(frozen=True)
@@ -128,6 +135,10 @@ def _in_range(name: str, value: float | None, lo: float, hi: float, unit: str = 
 def check_options(options: FitOptions) -> list[str]:
     """Problems of option values that would fail every study the same way.
 
+    Values out of range first; when there are none, the options whose arrays (mesh
+    vertices, control points, resampled edge points) would not fit the memory budget
+    in force (:mod:`heartspline.imaging.budget`), from measured costs per element.
+
     Returns
     -------
     list of str
@@ -160,6 +171,25 @@ def check_options(options: FitOptions) -> list[str]:
     out += _in_range("heart_rate_bpm", o.heart_rate_bpm, 10.0, 300.0, " beats/min")
     if o.phase is not None and o.phase < 0:
         out.append(f"phase={o.phase} must be 0 or more (phases are 0-based)")
+    return out or _budget_problems(o)
+
+
+def _budget_problems(o: FitOptions) -> list[str]:
+    """Options whose arrays would not fit the memory budget in force (estimated)."""
+    budget = budget_bytes()
+    asks = [("mesh_res", o.mesh_res, "mesh vertices", _BYTES_PER_MESH_VERTEX, "96,48"),
+            ("n_ctrl", o.n_ctrl, "control points", _BYTES_PER_CONTROL_POINT, "16,12")]
+    if o.n_slices is not None:
+        asks.append(("n_angles x n_slices", (o.n_angles, o.n_slices), "edge points",
+                     _BYTES_PER_RAY_POINT, "48 x 40"))
+    out = []
+    for name, pair, what, per, usual in asks:
+        count = int(pair[0]) * int(pair[1])
+        if count * per > budget:
+            out.append(f"{name}={pair} asks for {count:,} {what}, about "
+                       f"{format_bytes(count * per)} of memory, but the memory budget is "
+                       f"{format_bytes(budget)}; lower {name} (usual: {usual}) or raise "
+                       "--memory-budget")
     return out
 
 
