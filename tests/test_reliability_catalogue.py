@@ -292,12 +292,17 @@ def nifti_c_shape(tmp: Path, base: Base) -> list[str]:
     return fit(tmp, _nifti(tmp, np.where(c, 100.0, -1000.0).astype(np.float32)))
 
 
+def _big_nifti(tmp: Path) -> Path:
+    """96^3 float32 (7 MiB decoded with its copy): over a 2 MiB budget that the options fit."""
+    return _nifti(tmp, np.zeros((96, 96, 96), np.float32), "big.nii.gz")
+
+
 def nifti_budget_option(tmp: Path, base: Base) -> list[str]:
-    return fit(tmp, _copy(base, "image.nii.gz", tmp), "--memory-budget", "64K")
+    return fit(tmp, _big_nifti(tmp), "--memory-budget", "2M")
 
 
 def nifti_budget_env(tmp: Path, base: Base) -> list[str]:
-    return fit(tmp, _copy(base, "image.nii.gz", tmp))
+    return fit(tmp, _big_nifti(tmp))
 
 
 def _env_budget(value: str) -> Callable[[pytest.MonkeyPatch], None]:
@@ -597,6 +602,284 @@ def cli_view_broken_model(tmp: Path, base: Base) -> list[str]:
     return ["view", str(p), "--no-open"]
 
 
+# -- every field validated at the reader (issue 13, item 6) ----------------------------------
+def _dicom_each(tmp: Path, base: Base, edit: Callable[[Any, int], None]) -> Path:
+    """The phantom's DICOM series with ``edit(dataset, slice_number)`` applied to every file."""
+    import pydicom
+
+    d = _dicom(tmp, base)
+    for k, f in enumerate(_slices(d)):
+        ds = pydicom.dcmread(f)
+        edit(ds, k)
+        ds.save_as(f)
+    return d
+
+
+def _dicom_tag(tag: str, value: Any) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        return fit(tmp, _dicom_each(tmp, base, lambda ds, k: setattr(ds, tag, value)))
+    return build
+
+
+def dicom_ipp_two_values(tmp: Path, base: Base) -> list[str]:
+    def edit(ds: Any, k: int) -> None:
+        ds.ImagePositionPatient = [float(v) for v in ds.ImagePositionPatient][:2]
+    return fit(tmp, _dicom_each(tmp, base, edit))
+
+
+def dicom_slice_step_100mm(tmp: Path, base: Base) -> list[str]:
+    def edit(ds: Any, k: int) -> None:
+        x, y, _ = (float(v) for v in ds.ImagePositionPatient)
+        ds.ImagePositionPatient = [x, y, 100.0 * k]
+    return fit(tmp, _dicom_each(tmp, base, edit))
+
+
+def nifti_spacing(mm: float) -> Callable[[Path, Base], list[str]]:
+    return lambda tmp, base: fit(tmp, _nifti(tmp, _ball(), affine=np.diag([mm, mm, mm, 1.0])))
+
+
+def nifti_affine_inf(tmp: Path, base: Base) -> list[str]:
+    import nibabel as nib
+
+    affine = np.diag([2.0, 2.0, 2.0, 1.0])
+    affine[0, 3] = np.inf
+    p = tmp / "in" / "inf.nii"
+    p.parent.mkdir(parents=True)
+    nib.save(nib.Nifti1Image(_ball().T, affine), str(p))
+    return fit(tmp, p)
+
+
+def nifti_complex(tmp: Path, base: Base) -> list[str]:
+    import nibabel as nib
+
+    p = tmp / "in" / "complex.nii"
+    p.parent.mkdir(parents=True)
+    nib.save(nib.Nifti1Image(_ball().T.astype(np.complex64), np.diag([2.0, 2.0, 2.0, 1.0])),
+             str(p))
+    return fit(tmp, p)
+
+
+def nifti_gzip_other_name(tmp: Path, base: Base) -> list[str]:
+    """The phantom as gzip under 'scan.img' with 256 MiB of zeros after the data it declares."""
+    import zlib
+
+    raw = gzip.decompress((base.root / "image.nii.gz").read_bytes())
+    p = tmp / "in" / "scan.img"
+    p.parent.mkdir(parents=True)
+    z = zlib.compressobj(1, zlib.DEFLATED, 31)  # 31: gzip framing
+    with open(p, "wb") as fh:
+        fh.write(z.compress(raw))
+        zeros = bytes(1 << 24)
+        for _ in range(16):
+            fh.write(z.compress(zeros))
+        fh.write(z.flush())
+    return fit(tmp, p, "--memory-budget", "64M")
+
+
+def nifti_fine_spacing_big_kernel(tmp: Path, base: Base) -> list[str]:
+    return fit(tmp, _nifti(tmp, _ball(), affine=np.diag([0.05, 0.05, 0.05, 1.0])),
+               "--smoothing-mm", "20")
+
+
+def _geometry(key: str, value: Any, no_index_pixel: bool = False
+              ) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        d = _bitmaps(tmp, base)
+        geom = json.loads((d / "geometry.json").read_text())
+        geom[key] = value
+        (d / "geometry.json").write_text(json.dumps(geom))
+        if no_index_pixel:  # the pixel size then comes from geometry.json
+            rows = [",".join(r.split(",")[:2]) for r in _index_rows(d)]
+            (d / "index.csv").write_text("\n".join(rows) + "\n")
+        return fit(tmp, d)
+    return build
+
+
+def bitmap_geometry_number(tmp: Path, base: Base) -> list[str]:
+    d = _bitmaps(tmp, base)
+    (d / "geometry.json").write_text("5")
+    return fit(tmp, d)
+
+
+def bitmap_index_cell(column: int, value: str) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        d = _bitmaps(tmp, base)
+        rows = _index_rows(d)
+        cells = rows[4].split(",")
+        cells[column] = value
+        rows[4] = ",".join(cells)
+        (d / "index.csv").write_text("\n".join(rows) + "\n")
+        return fit(tmp, d)
+    return build
+
+
+def bitmap_one_huge_slice(tmp: Path, base: Base) -> list[str]:
+    d = _bitmaps(tmp, base)
+    iio.imwrite(d / "slice_0005.png", np.zeros((12000, 12000), np.uint8))
+    return fit(tmp, d, "--memory-budget", "256M")
+
+
+def bitmap_stack_over_budget(tmp: Path, base: Base) -> list[str]:
+    d = tmp / "in" / "big"
+    d.mkdir(parents=True)
+    for k in range(3):
+        iio.imwrite(d / f"s{k}.png", np.zeros((4000, 4000), np.uint8))
+    (d / "index.csv").write_text("file,z_mm,pixel_mm\n"
+                                 + "".join(f"s{k}.png,{k},1\n" for k in range(3)))
+    return fit(tmp, d, "--memory-budget", "64M")
+
+
+def contour_nan_slice(tmp: Path, base: Base) -> list[str]:
+    p = _contour_csv(tmp, [_circle(10)] * 6)
+    rows = p.read_text().splitlines()
+    rows[100] = ",".join([*rows[100].split(",")[:3], "nan"])
+    p.write_text("\n".join(rows) + "\n")
+    return fit(tmp, p)
+
+
+def contour_one_id_over_35mm(tmp: Path, base: Base) -> list[str]:
+    p = _contour_csv(tmp, [_circle(10)] * 8)
+    rows = p.read_text().splitlines()
+    p.write_text("\n".join([rows[0]] + [",".join([*r.split(",")[:3], "0"])
+                                         for r in rows[1:]]) + "\n")
+    return fit(tmp, p)
+
+
+def contour_200000_slice_ids(tmp: Path, base: Base) -> list[str]:
+    k = np.arange(200_000)
+    a = 2.39996 * k
+    table = np.c_[10 * np.cos(a), 10 * np.sin(a), 1e-3 * k, k]
+    p = tmp / "in" / "contours.csv"
+    p.parent.mkdir(parents=True)
+    np.savetxt(p, table, fmt=["%.3f", "%.3f", "%.4f", "%d"], delimiter=",",
+               header="x,y,z,slice", comments="")
+    return fit(tmp, p)
+
+
+def contour_beyond_10m(tmp: Path, base: Base) -> list[str]:
+    p = _contour_csv(tmp, [_circle(10)] * 6)
+    rows = p.read_text().splitlines()
+    rows[7] = "25000.0," + ",".join(rows[7].split(",")[1:])
+    p.write_text("\n".join(rows) + "\n")
+    return fit(tmp, p)
+
+
+def points_far(value: float) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        pts = _sphere_points()
+        pts[3] = [value, 0.0, 0.0]
+        return fit(tmp, _cloud(tmp, "cloud.xyz", pts, fmt="%.6g"))
+    return build
+
+
+def points_text_over_budget(tmp: Path, base: Base) -> list[str]:
+    pts = np.random.default_rng(5).normal(size=(200_000, 3))
+    return fit(tmp, _cloud(tmp, "cloud.xyz", pts, fmt="%.3f"), "--memory-budget", "4M")
+
+
+def points_ply_declares_huge(tmp: Path, base: Base) -> list[str]:
+    p = tmp / "in" / "cloud.ply"
+    p.parent.mkdir(parents=True)
+    p.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n"
+                  b"property float x\nproperty float y\nproperty float z\nend_header\n"
+                  + b"\x00" * 120)
+    return fit(tmp, p)
+
+
+def guidepoints_beyond_10m(tmp: Path, base: Base) -> list[str]:
+    p = tmp / "in" / "GPFile_000.txt"
+    p.parent.mkdir(parents=True)
+    p.write_text("x\ty\tz\tcontour type\tframeID\tweight\ttime frame\n"
+                 "1e300\t2.0\t3.0\tSAX_LV_ENDOCARDIAL\t1\t1\t0\n")
+    return fit(tmp, p)
+
+
+def mesh_beyond_10m(tmp: Path, base: Base) -> list[str]:
+    import trimesh
+
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=20.0)
+    mesh.vertices[5] = [3e4, 0.0, 0.0]
+    p = tmp / "in" / "surface.stl"
+    p.parent.mkdir(parents=True)
+    mesh.export(str(p))
+    return fit(tmp, p)
+
+
+def fifo(name: str, *extra: str) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        (tmp / "in").mkdir(parents=True)
+        os.mkfifo(tmp / "in" / name)
+        return fit(tmp, tmp / "in" / name, *extra)
+    return build
+
+
+def _model_dict() -> dict[str, Any]:
+    """A small fitted model's to_dict(), made once."""
+    if not _MODEL:
+        from heartspline import fit_points
+
+        _MODEL.update(fit_points(_sphere_points(), model="cylindrical", n_ctrl=(8, 6)).to_dict())
+    return json.loads(json.dumps(_MODEL))
+
+
+_MODEL: dict[str, Any] = {}
+
+
+def model_edited(edit: Callable[[dict[str, Any]], None], text: str | None = None
+                 ) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        p = tmp / "in" / "model.json"
+        p.parent.mkdir(parents=True)
+        if text is None:
+            d = _model_dict()
+            edit(d)
+            p.write_text(json.dumps(d))
+        else:
+            p.write_text(text)
+        return ["view", str(p), "--no-open", "--out", str(tmp / "out")]
+    return build
+
+
+def _drop(key: str) -> Callable[[dict[str, Any]], None]:
+    return lambda d: d.pop(key)
+
+
+def _set(key: str, value: Any) -> Callable[[dict[str, Any]], None]:
+    return lambda d: d.__setitem__(key, value)
+
+
+def _radial_without_z_apex(d: dict[str, Any]) -> None:
+    d.update(model="radial", height=50.0)
+
+
+def truth_beside(truth: Any) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        src = _copy(base, "image.nii.gz", tmp)
+        (tmp / "in" / "truth.json").write_text(json.dumps(truth))
+        return fit(tmp, src)
+    return build
+
+
+def with_option(what: str, *extra: str) -> Callable[[Path, Base], list[str]]:
+    """The fast fit of one kind of input with extra options."""
+    def build(tmp: Path, base: Base) -> list[str]:
+        if what == "nifti":
+            src = _copy(base, "image.nii.gz", tmp)
+        elif what == "bitmap":
+            src = _bitmaps(tmp, base)
+        elif what == "points":
+            src = _cloud(tmp, "cloud.xyz", _sphere_points())
+        elif what == "contours":
+            src = _contour_csv(tmp, [_circle(10)] * 6)
+        else:  # a Sunnybrook-like case: DICOM images and one expert contour
+            src = tmp / "in" / "case"
+            shutil.copytree(base.root / "dicom", src / "images")
+            name = _slices(src / "images")[10].stem
+            (src / f"{name}-icontour-manual.txt").write_text("10 10\n30 10\n30 30\n10 30\n")
+        return fit(tmp, src, *extra)
+    return build
+
+
 # -- the table -----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Case:
@@ -639,9 +922,9 @@ CASES = [
          "found no outer edge"),
     Case("image-c-shape-rays-without-edge", "extraction", nifti_c_shape, 3,
          "found no outer edge"),
-    Case("budget-option", "memory budget", nifti_budget_option, 3, "memory budget is 64 KiB"),
-    Case("budget-environment", "memory budget", nifti_budget_env, 3, "memory budget is 64 KiB",
-         _env_budget("64K")),
+    Case("budget-option", "memory budget", nifti_budget_option, 3, "memory budget is 2 MiB"),
+    Case("budget-environment", "memory budget", nifti_budget_env, 3, "memory budget is 2 MiB",
+         _env_budget("2M")),
     Case("budget-environment-not-a-size", "memory budget", nifti_budget_env, 3,
          "is not a size", _env_budget("lots")),
     Case("bitmap-missing-file", "bitmap", bitmap_missing_file, 3, "do not exist"),
@@ -699,6 +982,184 @@ CASES = [
     Case("cli-ef-needs-cine", "command line", cli_ef_not_cine, 3, "cine series"),
     Case("cli-view-broken-model", "command line", cli_view_broken_model, 3,
          "is not valid JSON"),
+    # issue 13, items 5 and 6: every field validated at the reader, every size bounded
+    Case("dicom-ipp-two-values", "DICOM", dicom_ipp_two_values, 3,
+         "ImagePositionPatient is [-61.5, -61.5]; expected 3 numbers"),
+    Case("dicom-iop-five-values", "DICOM", _dicom_tag("ImageOrientationPatient", [1, 0, 0, 0, 1]),
+         3, "ImageOrientationPatient is [1.0, 0.0, 0.0, 0.0, 1.0]; expected 6 numbers"),
+    Case("dicom-iop-not-unit", "DICOM", _dicom_tag("ImageOrientationPatient", [0.6, 0, 0, 0, 1, 0]),
+         3, "expected two orthogonal unit vectors"),
+    Case("dicom-pixel-spacing-negative", "DICOM", _dicom_tag("PixelSpacing", [-3.0, -3.0]), 3,
+         "PixelSpacing is [-3.0, -3.0]; expected 2 positive sizes"),
+    Case("dicom-pixel-spacing-1e-3", "DICOM", _dicom_tag("PixelSpacing", [1e-3, 1e-3]), 3,
+         "PixelSpacing gives a voxel size of [0.001, 0.001] mm; expected 0.05 to 50 mm"),
+    Case("dicom-pixel-spacing-one-value", "DICOM", _dicom_tag("PixelSpacing", [3.0]), 3,
+         "expected 2 numbers"),
+    Case("dicom-pixel-spacing-nan", "DICOM", _dicom_tag("PixelSpacing", ["nan", "nan"]), 3,
+         "expected 2 finite numbers"),
+    Case("dicom-slice-step-100mm", "DICOM", dicom_slice_step_100mm, 3,
+         "the slice step (ImagePositionPatient along the normal) gives a voxel size of [100.0]"),
+    Case("dicom-rows-zero", "DICOM", _dicom_tag("Rows", 0), 3,
+         "Rows is 0; expected values in 1"),
+    Case("nifti-spacing-1e30", "NIfTI", nifti_spacing(1e30), 3,
+         "gives a voxel size of [1e+30, 1e+30, 1e+30] mm; expected 0.05 to 50 mm"),
+    Case("nifti-spacing-1000mm", "NIfTI", nifti_spacing(1000.0), 3,
+         "gives a voxel size of [1000.0, 1000.0, 1000.0] mm"),
+    Case("nifti-spacing-0.01mm", "NIfTI", nifti_spacing(0.01), 3,
+         "gives a voxel size of [0.01, 0.01, 0.01] mm"),
+    Case("nifti-affine-inf", "NIfTI", nifti_affine_inf, 3, "affine (sform or qform) holds NaN"),
+    Case("nifti-complex", "NIfTI", nifti_complex, 3, "datatype is complex64 (complex values)"),
+    Case("image-kernel-of-400-voxels", "memory budget", nifti_fine_spacing_big_kernel, 3,
+         "smoothing sigma 20 mm is 400 voxels"),
+    Case("nifti-gzip-under-other-name", "memory budget", nifti_gzip_other_name, 0, ""),
+    Case("bitmap-geometry-bare-number", "bitmap", bitmap_geometry_number, 3,
+         "geometry.json: holds int"),
+    Case("bitmap-dx-text", "bitmap", _geometry("dx_mm", "three", True), 3,
+         "dx_mm is 'three'; expected a finite number"),
+    Case("bitmap-dx-null", "bitmap", _geometry("dx_mm", None, True), 3,
+         "dx_mm is None; expected a finite number"),
+    Case("bitmap-dx-list", "bitmap", _geometry("dx_mm", [1, 2], True), 3,
+         "dx_mm is [1, 2]; expected a finite number"),
+    Case("bitmap-dx-1e-3", "bitmap", _geometry("dx_mm", 1e-3, True), 3,
+         "dx_mm gives a voxel size of [0.001] mm"),
+    Case("bitmap-dx-boolean", "bitmap", _geometry("dx_mm", True, True), 3,
+         "dx_mm is True; expected a finite number"),
+    Case("bitmap-window-text", "bitmap", _geometry("window_hu", "wide"), 3,
+         "window_hu is 'wide'; expected 2 numbers"),
+    Case("bitmap-window-one-value", "bitmap", _geometry("window_hu", [1]), 3,
+         "window_hu is [1]; expected 2 numbers"),
+    Case("bitmap-window-bare-number", "bitmap", _geometry("window_hu", 5), 3,
+         "window_hu is 5; expected 2 numbers"),
+    Case("bitmap-window-reversed", "bitmap", _geometry("window_hu", [100, 0]), 3,
+         "expected [lo, hi] with lo < hi"),
+    Case("bitmap-window-null-value", "bitmap", _geometry("window_hu", [None, 100]), 3,
+         "expected 2 finite numbers"),
+    Case("bitmap-bits-text", "bitmap", _geometry("bits", "x"), 3,
+         "bits is 'x'; expected a finite number"),
+    Case("bitmap-bits-null", "bitmap", _geometry("bits", None), 3, "bits is None"),
+    Case("bitmap-bits-fraction", "bitmap", _geometry("bits", 12.5), 3,
+         "bits is 12.5; expected whole numbers"),
+    Case("bitmap-bits-64", "bitmap", _geometry("bits", 64), 3,
+         "bits is 64; expected values in 1 .. 32"),
+    Case("bitmap-origin-bare-number", "bitmap", _geometry("origin_mm", 5), 3,
+         "origin_mm is 5; expected 2 or 3 numbers"),
+    Case("bitmap-origin-text-value", "bitmap", _geometry("origin_mm", ["a", 1]), 3,
+         "origin_mm is ['a', 1]; expected 2 or 3 finite numbers"),
+    Case("bitmap-origin-beyond-10m", "bitmap", _geometry("origin_mm", [1e6, 0, 0]), 3,
+         "expected values in -10000 .. 10000"),
+    Case("bitmap-affine-text", "bitmap", _geometry("affine", "eye"), 3,
+         "affine is 'eye'; expected a 4x4 matrix"),
+    Case("bitmap-affine-ragged", "bitmap", _geometry("affine", [[1, 2], [3], [4], [5]]), 3,
+         "affine row 0 is [1, 2]; expected 4 numbers"),
+    Case("bitmap-affine-null", "bitmap", _geometry("affine", None), 3, "expected a 4x4 matrix"),
+    Case("bitmap-affine-last-row", "bitmap", _geometry(
+        "affine", [[3, 0, 0, 0], [0, 3, 0, 0], [0, 0, 3, 0], [0, 0, 1, 1]]), 3,
+         "affine's last row is [0.0, 0.0, 1.0, 1.0]"),
+    Case("bitmap-affine-spacing-1000", "bitmap", _geometry(
+        "affine", [[1000, 0, 0, 0], [0, 3, 0, 0], [0, 0, 3, 0], [0, 0, 0, 1]]), 3,
+         "affine gives a voxel size of [1000.0, 3.0, 3.0] mm"),
+    Case("bitmap-slice-spacing-text", "bitmap", _geometry("slice_spacing_mm", "x"), 3,
+         "slice_spacing_mm is 'x'"),
+    Case("bitmap-frame-number", "bitmap", _geometry("frame", 5), 3,
+         "frame is 5; expected a name"),
+    Case("bitmap-index-z-nan", "bitmap", bitmap_index_cell(1, "nan"), 3,
+         "z_mm of row 4 is nan; expected finite slice positions"),
+    Case("bitmap-index-pixel-1e-3", "bitmap", bitmap_index_cell(2, "0.001"), 3,
+         "pixel_mm differs between slices"),
+    Case("bitmap-one-slice-12000-square", "memory budget", bitmap_one_huge_slice, 3,
+         "slice 5 (slice_0005.png) is 12000x12000 but the others are 42x42"),
+    Case("bitmap-stack-over-budget", "memory budget", bitmap_stack_over_budget, 3,
+         "sizes from their headers): the header gives 3 x 4000 x 4000"),
+    Case("contour-nan-slice-id", "contours/points", contour_nan_slice, 3,
+         "slice of row 101 is 'nan'; expected a finite slice number"),
+    Case("contour-one-id-over-35mm", "contours/points", contour_one_id_over_35mm, 3,
+         "the 320 points of slice 0 do not lie in one plane"),
+    Case("contour-200000-slice-ids", "contours/points", contour_200000_slice_ids, 3,
+         "200,000 distinct slices; expected at most 4096"),
+    Case("contour-beyond-10m", "contours/points", contour_beyond_10m, 3,
+         "1 contour point(s) lie beyond 10000 mm"),
+    Case("points-1e300", "contours/points", points_far(1e300), 3,
+         "1 point(s) lie beyond 10000 mm (10 m) from the origin (first at row 3"),
+    Case("points-20-m", "contours/points", points_far(2e4), 3, "1 point(s) lie beyond"),
+    Case("points-text-over-budget", "memory budget", points_text_over_budget, 3,
+         "text point cloud: the file holds at least 131072 x 3"),
+    Case("points-ply-declares-4e9-vertices", "memory budget", points_ply_declares_huge, 3,
+         "PLY vertices: the header gives 4000000000 x 3"),
+    Case("guidepoints-beyond-10m", "contours/points", guidepoints_beyond_10m, 3,
+         "1 guide point(s) lie beyond"),
+    Case("mesh-vertex-beyond-10m", "contours/points", mesh_beyond_10m, 3,
+         "mesh vertex(s) lie beyond 10000 mm"),
+    Case("fifo-format-contour-csv", "paths", fifo("pipe.csv", "--format", "contour_csv"), 3,
+         "is not a regular file or folder (a FIFO"),
+    Case("fifo-sniffed", "paths", fifo("pipe.nii"), 3, "is not a regular file or folder"),
+    Case("model-missing-closed", "model.json", model_edited(_drop("closed")), 3,
+         "lacks the field 'closed'"),
+    Case("model-missing-frame", "model.json", model_edited(_drop("frame")), 3,
+         "lacks the field 'frame'"),
+    Case("model-missing-knots", "model.json", model_edited(_drop("knots_v")), 3,
+         "lacks the field 'knots_v'"),
+    Case("model-radial-missing-z-apex", "model.json", model_edited(_radial_without_z_apex), 3,
+         "lacks the field 'z_apex'"),
+    Case("model-closed-text", "model.json", model_edited(_set("closed", "no")), 3,
+         "model field 'closed' is 'no'; expected true or false"),
+    Case("model-degree-text", "model.json", model_edited(_set("degree", "33")), 3,
+         "model field 'degree' is '33'; expected two integers 1..5"),
+    Case("model-control-points-text", "model.json", model_edited(_set("control_points", "abc")),
+         3, "model field 'control_points' is 'abc'"),
+    Case("model-knots-nan", "model.json", model_edited(_set("knots_u", [float("nan")] * 12)), 3,
+         "model field 'knots_u' holds NaN or inf"),
+    Case("model-units-metres", "model.json", model_edited(_set("units", {"length": "m"})), 3,
+         "model units {'length': 'm'} are not supported"),
+    Case("model-frame-text", "model.json", model_edited(_set("frame", "z")), 3,
+         "model field 'frame' is 'z'"),
+    Case("model-nested-200000-deep", "model.json",
+         model_edited(_set("x", 0), "[" * 200_000 + "]" * 200_000), 3, "nested too deeply"),
+    Case("model-a-list", "model.json", model_edited(_set("x", 0), "[1, 2]"), 3,
+         "is JSON but not a heartspline model"),
+    Case("truth-a-list", "truth.json", truth_beside([1, 2]), 0,
+         "truth.json: holds list; expected a JSON object"),
+    Case("truth-zero-volume", "truth.json", truth_beside({"surfaces": {"outer": {
+        "volume_ml": 0}}}), 0, "surface 'outer' has volume_ml 0; expected volume_ml"),
+    Case("truth-missing-volume", "truth.json", truth_beside({"surfaces": {"outer": {
+        "lateral_area_cm2": 3}}}), 0, "surface 'outer' has no volume_ml"),
+    Case("truth-text-volume", "truth.json", truth_beside({"surfaces": {"outer": {
+        "volume_ml": "big"}}}), 0, "surface 'outer' has volume_ml 'big'"),
+    Case("truth-text-mass", "truth.json", truth_beside({"surfaces": {}, "lv_mass_g": "x"}), 0,
+         "lv_mass_g is 'x'; expected a positive number"),
+    Case("truth-not-json", "truth.json", truth_beside("x"), 0, "truth.json: holds str"),
+    Case("cli-series-on-nifti", "command line", with_option("nifti", "--series", "3"), 2,
+         "--series '3' selects a DICOM series, but"),
+    Case("cli-series-on-bitmap-label-map", "command line",
+         with_option("bitmap", "--series", "3", "--labels", "acdc"), 2,
+         "is read as labelmap (not DICOM)"),
+    Case("cli-series-on-points", "command line", with_option("points", "--series", "3"), 2,
+         "is read as pointcloud"),
+    Case("cli-series-on-sunnybrook", "command line", with_option("sunnybrook", "--series", "3"),
+         2, "is read as sunnybrook"),
+    Case("cli-labels-on-points", "command line", with_option("points", "--labels", "acdc"), 2,
+         "--labels 'acdc' maps label values, but"),
+    Case("cli-labels-on-contours", "command line", with_option("contours", "--labels", "ukbb"),
+         2, "is read as contour_csv (not a label map)"),
+    Case("cli-degree-zero", "command line", with_option("nifti", "--degree", "0,0"), 2,
+         "degree=(0, 0) must be 1..5"),
+    Case("cli-target-rms-negative", "command line", with_option("nifti", "--target-rms", "-1"),
+         2, "target_rms_mm=-1.0 is outside"),
+    Case("cli-n-ctrl-5000", "command line", with_option("nifti", "--n-ctrl", "5000,5000"), 2,
+         "n_ctrl=(5000, 5000) must be 2..400"),
+    Case("cli-mesh-res-20000", "command line", with_option("nifti", "--mesh-res", "20000,20000"),
+         2, "mesh_res=(20000, 20000) must be 3..4096"),
+    Case("cli-n-slices-1e6", "command line", with_option("nifti", "--n-slices", "1000000"), 2,
+         "n_slices=1000000 is outside 3..4096"),
+    Case("cli-n-angles-1e6", "command line", with_option("nifti", "--n-angles", "1000000"), 2,
+         "n_angles=1000000 is outside 8..4096"),
+    Case("cli-mesh-over-budget", "memory budget", with_option("nifti", "--mesh-res", "4096,4096"),
+         2, "mesh_res=(4096, 4096) asks for 16,777,216 mesh vertices"),
+    Case("cli-rays-over-budget", "memory budget",
+         with_option("nifti", "--n-angles", "4096", "--n-slices", "4096"), 2,
+         "asks for 16,777,216 edge points"),
+    Case("cli-n-ctrl-over-budget", "memory budget",
+         with_option("nifti", "--n-ctrl", "400,400", "--memory-budget", "512M"), 2,
+         "n_ctrl=(400, 400) asks for 160,000 control points"),
 ]
 
 
@@ -788,11 +1249,12 @@ def test_catalogue(case: Case, base: Base, tmp_path: Path, monkeypatch: pytest.M
     record_property("outputs_checked", n_out)
 
 
-def test_catalogue_covers_every_category_with_40_cases() -> None:
+def test_catalogue_covers_every_category_with_140_cases() -> None:
     cats = {c.category for c in CASES}
-    assert len(CASES) >= 40 and len({c.id for c in CASES}) == len(CASES)
+    assert len(CASES) >= 140 and len({c.id for c in CASES}) == len(CASES)
     assert {"DICOM", "NIfTI", "bitmap", "label map", "contours/points", "paths",
-            "output faults", "command line", "memory budget", "extraction"} <= cats
+            "output faults", "command line", "memory budget", "extraction", "model.json",
+            "truth.json"} <= cats
 
 
 # -- a killed process --------------------------------------------------------------------

@@ -162,7 +162,7 @@ def _read_index_csv(path: Path) -> tuple[list[str], np.ndarray, float | None]:
         raise ReaderError(f"{path}: z_mm must be numbers ({exc})") from None
     if not np.all(np.isfinite(z)) or np.abs(z).max() > MAX_COORDINATE_MM:
         k = int(np.flatnonzero(~(np.abs(z) <= MAX_COORDINATE_MM))[0])
-        raise ReaderError(f"{path}: z_mm of row {k + 1} is {z[k]!r}; expected finite slice "
+        raise ReaderError(f"{path}: z_mm of row {k + 1} is {z[k]:g}; expected finite slice "
                           f"positions within {MAX_COORDINATE_MM:g} mm")
     pixel = None
     if "pixel_mm" in cols:
