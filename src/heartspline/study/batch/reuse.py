@@ -109,11 +109,9 @@ def recording_reads() -> Iterator[set[str]]:
 
 def _ignored_roots() -> list[Path]:
     """Where the files a study opens are not its data: Python, libraries, caches, kernel."""
-    import heartspline
-
     home = Path.home()
     roots = {sys.prefix, sys.base_prefix, sys.exec_prefix, "/proc", "/sys", "/dev",
-             str(Path(heartspline.__file__).parent), str(home / ".cache"),
+             str(Path(__file__).resolve().parents[2]), str(home / ".cache"),
              str(home / ".config"), *(os.environ.get(k, "") for k in
                                       ("MPLCONFIGDIR", "XDG_CACHE_HOME", "XDG_CONFIG_HOME"))}
     return [Path(os.path.realpath(r)) for r in roots if r]
