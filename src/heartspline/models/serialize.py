@@ -73,7 +73,7 @@ def _frame(value: Any) -> AxisFrame:
 
 
 def model_from_dict(d: dict[str, Any]) -> ModelBase:
-    """Rebuild a model from :meth:`ModelBase.to_dict` output, every field checked.
+    """Rebuild a model from :meth:`ModelBase.to_dict` output.
 
     Raises
     ------
