@@ -7,7 +7,14 @@ import pytest
 
 import heartspline as hs
 from heartspline.errors import FitError
-from heartspline.fitting.graph import MAX_GAP_DEG, MAX_LAYERED, MAX_OPEN, NECK, graph_measures
+from heartspline.fitting.graph import (
+    MAX_GAP_DEG,
+    MAX_LAYERED,
+    MAX_OPEN,
+    MAX_SPREAD,
+    NECK,
+    graph_measures,
+)
 from heartspline.fitting.prepare import prepare
 from heartspline.geometry import AxisFrame
 from heartspline.geometry.cylindrical import to_cylindrical
@@ -50,7 +57,8 @@ def _measures(points: np.ndarray, frame: AxisFrame | None = None) -> dict[str, f
 
 REFUSED = {
     "torus": (lambda rng: _torus(rng, 20_000), "not a single-valued surface"),
-    "thin torus": (lambda rng: _torus(rng, 20_000, 30.0, 5.0), "do not go around"),
+    "thin torus": (lambda rng: _torus(rng, 20_000, 30.0, 5.0),
+                   "not a single-valued surface|do not go around"),
     "two blobs side by side": (lambda rng: np.r_[_sphere(rng, 8000, [0, 0, 0], 15),
                                                  _sphere(rng, 8000, [40, 0, 0], 15)],
                                "not a single-valued surface"),
@@ -91,13 +99,19 @@ def test_the_measures_separate_the_refused_from_the_accepted_with_margin() -> No
         assert m["widest_gap_deg"] < 0.6 * MAX_GAP_DEG and m["neck_ratio"] > 2 * NECK
 
 
-def test_a_given_frame_keeps_contours_that_do_not_enclose_the_axis() -> None:
+def test_a_given_frame_skips_the_all_around_test_but_not_the_layers() -> None:
     # the paper's set-up: around a caller's axis only layers and necks are refused
     rng = np.random.default_rng(RNG_SEED)
     cup = _cup(rng, 20_000)
-    off = AxisFrame(origin=[18.0, 0.0, 0.0])  # the axis runs near the wall
-    m = _measures(cup, off)
+    near = AxisFrame(origin=[8.0, 0.0, 0.0])   # off the centre, inside every ring but the
+    m = _measures(cup, near)                    # apex's: fitted, as before
+    assert m["spread_fraction"] <= MAX_SPREAD
+    hs.fit_points(cup, frame=near)
+    wall = AxisFrame(origin=[18.0, 0.0, 0.0])  # the axis runs along the wall, outside the
+    m = _measures(cup, wall)                    # lower rings: each ray meets them twice
     assert m["open_fraction"] > MAX_OPEN and m["layered_fraction"] <= MAX_LAYERED
-    hs.fit_points(cup, frame=off)  # fitted, as before
+    assert m["spread_fraction"] > MAX_SPREAD    # the sparse-data measure sees the layers
+    with pytest.raises(FitError, match="not a single-valued surface"):
+        hs.fit_points(cup, frame=wall)
     with pytest.raises(FitError, match="not a single-valued surface"):
         hs.fit_points(_torus(rng, 20_000), frame=AxisFrame())

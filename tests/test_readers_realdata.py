@@ -173,7 +173,11 @@ def test_bivme_guide_points_lie_on_the_stack_slice_planes(bivme):
     assert set(np.round(k).astype(int)) <= set(range(6))
     st = gp.stack("SAX_LV_ENDOCARDIAL")
     assert st.n_slices == 5 and st.meta["slice_ids"] == [6, 5, 4, 3, 2]
-    np.testing.assert_allclose(st.frame.origin, gp.apex)
+    # the axis runs through the mean slice centroid; the origin sits at the apex's height
+    assert (st.frame.origin - gp.apex) @ st.frame.axis == pytest.approx(0.0, abs=1e-9)
+    centre = np.mean([st.slice_points(j).mean(axis=0) for j in range(5)], axis=0)
+    off = st.frame.to_local(centre[None])[0]
+    assert np.hypot(off[0], off[1]) < 1e-9
     along = [float(st.frame.to_local(st.slice_points(j))[:, 2].mean()) for j in range(5)]
     assert np.all(np.diff(along) > 0)
     assert (gp.mitral_valve.mean(axis=0) - gp.apex) @ st.frame.axis > 0

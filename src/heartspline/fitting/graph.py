@@ -14,7 +14,12 @@ radius, a bound on the meridian's length). Two layers leave a *gap* in the sorte
 A cell is layered when the largest gap with at least 3 points on each side exceeds
 both :math:`2e` and :math:`0.2` times the cell's mean radius (so noise, which leaves no
 gaps of that size, does not count). The data are refused when the layered cells hold
-more than :data:`MAX_LAYERED` of the points.
+more than :data:`MAX_LAYERED` of the points. Sparse data (a mesh of a thousand vertices)
+leave too few points per cell for a gap on both sides, so a second measure looks at the
+*spread*: in each cell the radius is fitted as a plane in (u, v); one layer leaves
+residuals of the order of the noise, two layers half their separation. The data are
+refused when cells whose residual RMS exceeds :data:`SPREAD` times their mean radius hold
+more than :data:`MAX_SPREAD` of the points.
 
 **All around.** Every band of v (the rows of cells) holding at least 8 points must
 surround the axis: the largest angle between neighbouring points about the axis must be
@@ -35,8 +40,8 @@ import numpy as np
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError
 
-__all__ = ["MAX_GAP_DEG", "MAX_LAYERED", "MAX_OPEN", "NECK", "check_single_valued",
-           "graph_measures"]
+__all__ = ["MAX_GAP_DEG", "MAX_LAYERED", "MAX_OPEN", "MAX_SPREAD", "NECK", "SPREAD",
+           "check_single_valued", "graph_measures"]
 
 MAX_LAYERED = 0.05
 """Largest fraction of the points allowed in cells that hold two layers."""
@@ -46,6 +51,12 @@ MAX_OPEN = 0.10
 """Largest fraction of the points allowed in bands with a larger empty angle."""
 NECK = 0.3
 """A band's median radius below this fraction of the largest on both sides is a neck."""
+SPREAD = 0.1
+"""A cell whose radii scatter about their (u, v) plane by more than this fraction of their
+mean radius holds two layers (real contours and meshes: at most 0.08, measured; tori of a
+thousand vertices: 0.12-0.43)."""
+MAX_SPREAD = 0.25
+"""Largest fraction of the points allowed in cells with such a spread."""
 
 _PER_CELL = 12
 _SIDE = 3
@@ -73,6 +84,34 @@ def _layered_fraction(cell: IntArray, rho: FloatArray, n_cells: int, extent: flo
     np.maximum.at(best, c[:-1][ok], gap[ok])
     layered = best > np.maximum(2.0 * extent, 0.2 * mean_r)
     return float(size[layered].sum() / len(c)), float(best[layered].max(initial=0.0))
+
+
+def _spread_fraction(cell: IntArray, rho: FloatArray, u: FloatArray, v: FloatArray,
+                     n_cells: int) -> tuple[float, float]:
+    """Fraction of points in cells of two layers by their radial scatter, and the worst.
+
+    A cell counts when its radii scatter about their least-squares plane in (u, v) by
+    more than :data:`SPREAD` of their mean radius. One plane per cell, from per-cell
+    sums (bincount), so the cost is linear in the number of points.
+    """
+    size = np.bincount(cell, minlength=n_cells).astype(float)
+    n = np.maximum(size, 1.0)
+    cols = [u - (np.bincount(cell, weights=u, minlength=n_cells) / n)[cell],
+            v - (np.bincount(cell, weights=v, minlength=n_cells) / n)[cell]]
+    mean_r = np.bincount(cell, weights=rho, minlength=n_cells) / n
+    r = rho - mean_r[cell]
+    gram = np.empty((n_cells, 2, 2))
+    rhs = np.empty((n_cells, 2))
+    for i in range(2):
+        rhs[:, i] = np.bincount(cell, weights=cols[i] * r, minlength=n_cells)
+        for j in range(2):
+            gram[:, i, j] = np.bincount(cell, weights=cols[i] * cols[j], minlength=n_cells)
+    gram += 1e-12 * np.eye(2)
+    coef = np.linalg.solve(gram, rhs[..., None])[..., 0]
+    rss = np.bincount(cell, weights=r * r, minlength=n_cells) - np.einsum("ci,ci->c", coef, rhs)
+    rel = np.sqrt(np.maximum(rss, 0.0) / n) / np.maximum(mean_r, 1e-12)
+    spread = (size >= 2 * _SIDE) & (rel > SPREAD)
+    return float(size[spread].sum() / len(rho)), float(rel[size >= 2 * _SIDE].max(initial=0.0))
 
 
 def _open_fraction(band: IntArray, theta: FloatArray, n_bands: int) -> tuple[float, float]:
@@ -132,6 +171,7 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray) -> dict[str, f
     -------
     dict
         ``layered_fraction``, ``layer_gap_mm`` (largest gap in a layered cell),
+        ``spread_fraction``, ``worst_spread`` (largest relative scatter of a cell),
         ``open_fraction``, ``widest_gap_deg`` (over bands of at least 8 points),
         ``neck_ratio`` (1 when there is no interior narrowing).
     """
@@ -141,8 +181,11 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray) -> dict[str, f
     iv = np.minimum((np.clip(v, 0.0, 1.0) * nv).astype(np.intp), nv - 1)
     extent = (float(np.ptp(z)) + float(rho.mean())) / nv
     layered, layer_gap = _layered_fraction(iu * nv + iv, rho, nu * nv, extent)
+    spread, worst = _spread_fraction(iu * nv + iv, rho, np.mod(u, 1.0), np.clip(v, 0.0, 1.0),
+                                     nu * nv)
     open_, widest = _open_fraction(iv, theta, nv)
     return {"layered_fraction": layered, "layer_gap_mm": layer_gap,
+            "spread_fraction": spread, "worst_spread": worst,
             "open_fraction": open_, "widest_gap_deg": widest,
             "neck_ratio": _neck(_band_radii(iv, rho, nv))}
 
@@ -179,6 +222,14 @@ def check_single_valued(rtz: FloatArray, u: FloatArray, v: FloatArray, *,
             f"height also hold points up to {m['layer_gap_mm']:.1f} mm further out (two "
             f"layers: a fold, a torus, a C-shaped meridian; at most "
             f"{100 * MAX_LAYERED:.0f} % allowed); {hint}")
+    if m["spread_fraction"] > MAX_SPREAD:
+        raise FitError(
+            f"the points are not a single-valued surface about the long axis: "
+            f"{100 * m['spread_fraction']:.0f} % of them lie where points of the same angle "
+            f"and height scatter in radius by up to {100 * m['worst_spread']:.0f} % of it "
+            f"(two layers: a fold, a torus, a C-shaped meridian; at most "
+            f"{100 * SPREAD:.0f} % over {100 * MAX_SPREAD:.0f} % of the points allowed); "
+            f"{hint}")
     if around and m["open_fraction"] > MAX_OPEN:
         raise FitError(
             f"the points do not go around the long axis: {100 * m['open_fraction']:.0f} % "

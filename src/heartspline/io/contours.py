@@ -61,12 +61,21 @@ def _plane_normal(slices: list[FloatArray]) -> FloatArray:
 
 def _stack(slices: list[FloatArray], axis: FloatArray, label: str, origin: FloatArray | None,
            meta: dict[str, Any]) -> ContourStack:
-    """ContourStack from per-slice point arrays, renumbered apex (low along axis) first."""
+    """ContourStack from per-slice point arrays, renumbered apex (low along axis) first.
+
+    The axis runs along ``axis`` through the mean of the slice centroids, so that it lies
+    inside every contour it can (an axis through one end's centroid or an apex point can
+    miss the small apical rings of a tilted ventricle, and a closed model cannot wind
+    around an axis outside its rings); the origin is on it at the height of ``origin``
+    (default the apical contour's centroid).
+    """
     centres = np.asarray([s.mean(axis=0) for s in slices])
     order = np.argsort(centres @ axis, kind="stable")
     pts = np.concatenate([slices[i] for i in order])
     idx = np.repeat(np.arange(len(order)), [len(slices[i]) for i in order])
-    o = centres[order[0]] if origin is None else origin
+    through = centres.mean(axis=0)
+    end = centres[order[0]] if origin is None else np.asarray(origin, dtype=float)
+    o = through + float((end - through) @ axis) * axis
     return ContourStack(points=pts, slice_index=idx, frame=AxisFrame(origin=o, axis=axis),
                         label=label, meta={**meta, "input_order": order.tolist()})
 
