@@ -40,7 +40,7 @@ def test_fit_of_expert_contours_states_the_slab_convention_and_matches_the_discs
     assert m["edv_ml"] == result.metrics["edv_ml"]
     assert m["surface"] == "endo" and m["cardiac_phase"] == "ED" and m["phase"] == 18
     assert m["convention"] == "slabs" and "10.0 mm" in m["convention_reason"]
-    # measured: EDV 191.9 (+0.3 %), mass 117.8 g (+0.9 %)
+    # measured: EDV 192.2 (+0.45 %), mass 118.5 g (+1.6 %)
     assert m["edv_ml"] == pytest.approx(DISCS["edv_ml"], rel=0.02)
     assert m["lv_mass_g"] == pytest.approx(DISCS["lv_mass_g"], rel=0.03)
     assert m["volume_discs_ml"] == pytest.approx(DISCS["edv_ml"], abs=0.15)
@@ -61,7 +61,7 @@ def test_ef_from_one_contour_study_gives_the_clinical_set(tmp_path):
                                                      heart_rate_bpm=70))
     assert (m["ed_phase"], m["es_phase"]) == (18, 7)
     assert m["convention"] == "slabs"
-    # measured: EDV +0.3 %, ESV +0.9 %, EF -0.5 points, mass +0.9 %
+    # measured: EDV +0.45 %, ESV +0.9 %, EF -0.4 points, mass +1.6 %
     assert m["edv_ml"] == pytest.approx(DISCS["edv_ml"], rel=0.02)
     assert m["esv_ml"] == pytest.approx(DISCS["esv_ml"], rel=0.02)
     assert m["ef_percent"] == pytest.approx(DISCS["ef_percent"], abs=1.0)
