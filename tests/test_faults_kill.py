@@ -7,7 +7,7 @@ time. Then the folder must be absent (no file under a final name), marked incomp
 timestamp line, logs and the batch's timing columns aside). A rerun must then give the
 clean run's files. ``fit`` and ``ef`` alternate two option sets into one folder, so kills
 also land while a run replaces the previous one's files. The fast suite tries a few kill
-points; ``-m slow`` tries 50.
+points; ``-m stress`` (``make test-stress``) tries 50.
 """
 
 from __future__ import annotations
@@ -240,7 +240,7 @@ def test_a_killed_run_leaves_a_folder_whole_or_absent(kind: str, n: int, inputs:
     record_property("outcomes", dict(seen))
 
 
-@pytest.mark.slow
+@pytest.mark.stress
 @pytest.mark.parametrize(("kind", "n"), [("fit", 24), ("ef", 14), ("batch", 12)])
 def test_fifty_kill_points_leave_every_folder_whole_or_absent(
         kind: str, n: int, inputs: Inputs, tmp_path: Path,

@@ -257,3 +257,14 @@ def test_options_whose_arrays_exceed_the_budget_are_refused_before_work() -> Non
     with memory_budget("64M"):
         assert check_options(FitOptions(n_ctrl=(100, 100)))[0].startswith(
             "n_ctrl=(100, 100) asks for 10,000 control points")
+
+
+def test_a_nearly_constant_image_is_refused_with_a_message() -> None:
+    """skimage's Otsu raised 'Too many bins for data range' (a traceback in the CLI)."""
+    from heartspline.imaging import Volume
+    from heartspline.imaging.threshold import auto_thresholds
+
+    data = np.full((8, 8, 8), 100.0, np.float32)
+    data[0, 0, 0] = np.nextafter(np.float32(100), np.float32(200))
+    with pytest.raises(InputError, match=r"nearly\) constant"):
+        auto_thresholds(Volume(data, np.eye(4)))

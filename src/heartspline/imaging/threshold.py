@@ -65,15 +65,17 @@ def auto_thresholds(volume: Volume, classes: int = 2) -> np.ndarray:
     if s.size == 0 or float(s.min()) == float(s.max()):
         raise InputError("the image is constant (or all NaN), so no threshold separates an "
                          "object from its background; check the input or give threshold=")
-    if classes == 2:
-        return np.array([float(threshold_otsu(s, nbins=256))])
     if classes < 2:
         raise InputError(f"auto_thresholds needs classes >= 2; got {classes}")
     try:
+        if classes == 2:
+            return np.array([float(threshold_otsu(s, nbins=256))])
         return np.asarray(threshold_multiotsu(s, classes=classes, nbins=256), dtype=float)
-    except ValueError as exc:        # fewer distinct values than classes
-        raise InputError(f"the image holds too few distinct intensities for {classes} "
-                         f"classes ({exc}); give threshold= explicitly") from exc
+    except ValueError as exc:        # a nearly constant image, or too few distinct values
+        raise InputError(f"the image holds too few distinct intensities ({float(s.min())!r}"
+                         f"..{float(s.max())!r}) for {classes} classes: it is (nearly) "
+                         "constant, so no threshold separates an object from its "
+                         f"background ({exc}); check the input or give threshold=") from exc
 
 
 def has_middle_class(volume: Volume, peak_ratio: float = 4.0) -> bool:
