@@ -144,6 +144,31 @@ folder and renamed into place (`os.replace`, atomic on one file system), so a ki
 process cannot leave a half-written file under a final name; it can leave a hidden
 `.name.*.tmp` file, which nothing reads and the next run does not reuse.
 
+## Output folders: whole or absent, one writer, inputs never touched
+
+- **Inputs are sacred.** `fit`, `ef`, `view` and `batch` refuse (exit 2, both paths named)
+  an `--out` that is an input, holds one, or lies inside one — as written and with every
+  symlink resolved — and a batch whose `--out` holds its manifest or a study's input. A
+  link inside the output folder (`figures/`, the lock file) is refused, never written
+  through; a file at an output name that no earlier run recorded is refused, never
+  replaced; `view` writes `MODEL_viewer.html` and replaces only a viewer it wrote.
+- **One writer per folder.** Every writer takes `.heartspline.lock` (flock, holding PID,
+  host, command and start time); a second writer gets exit 1, "the output folder … is in
+  use by PID … on HOST"; a stale lock of this host is taken over, one naming another host
+  is refused with the file to remove.
+- **Whole or absent.** A run writes into `.heartspline-stage-*` inside the folder, then
+  journals, moves its files into place (`metrics.json` last), removes the previous run's
+  files it did not rewrite and writes `run.json` (every file and its sha256). A folder
+  with a journal left is incomplete and is repaired by the next run; batch reuse accepts
+  a study only when its `run.json` and `result.json` verify.
+- **Measured** (`tests/test_faults_kill.py`, `make test-stress` for the 50 points; the
+  default suite tries 6): `SIGKILL` of the whole process group at seeded random moments
+  or as the commit starts — `fit` 24 kill points, `ef` 14, `batch` 12 — left every
+  folder as the previous run, incomplete (journal) or absent, never mixed, and every
+  rerun gave the files of one clean run (IGES date lines, logs and timing columns
+  aside). Two concurrent fits into one folder: one finishes, the other waits its turn or
+  is told who holds the folder.
+
 ## Fuzzing
 
 {_table(["reader", "examples", "outcome"], fuzz_rows)}
