@@ -16,11 +16,22 @@ Meshes from other tools are *read* as surface points (:func:`read_mesh`): STL, O
 PLY through trimesh, legacy VTK through meshio, and VTK XML PolyData (VTP, which meshio
 does not read) by the small reader here (its ``Points`` array only; ASCII, base64 or
 appended raw data, uncompressed or zlib), so a mesh is fitted like a point cloud.
+
+Before a mesh is parsed, the size it declares is checked against the memory budget
+(:func:`~heartspline.imaging.budget.check_budget`, :data:`_MESH_COPIES` float64 copies of
+the vertices: the library's array, ours and the sorted copy that drops repeated vertices):
+a binary STL by the triangle count in its header (three vertices each; a file shorter than
+that count needs is refused as truncated), a VTP by the ``NumberOfPoints`` of its pieces,
+a legacy VTK by its ``POINTS`` (or ``DIMENSIONS``) line, a PLY by its ``element`` lines;
+a text STL or an OBJ declares nothing, and its size bounds its vertex count (a vertex line
+``v 0 0 0`` is at least 8 bytes, ``vertex 0 0 0`` 13).
 """
 
 from __future__ import annotations
 
 import base64
+import contextlib
+import io
 import os
 import re
 import xml.etree.ElementTree as ET
@@ -35,7 +46,9 @@ from numpy.typing import ArrayLike
 from heartspline._atomic import atomic_open, atomic_path
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError, ReaderError
+from heartspline.imaging.budget import check_budget
 from heartspline.imaging.readers._common import check_coordinates, head_bytes
+from heartspline.io.pointcloud import check_ply_budget
 from heartspline.models import SurfaceModel
 
 __all__ = ["MESH_READ_SUFFIXES", "MESH_WRITERS", "Scalars", "as_mesh", "read_mesh",
@@ -275,18 +288,23 @@ def sniff_mesh(path: str | Path) -> bool:
 
 
 def _vtk_decode(raw: bytes, dtype: str, header: str, compressed: bool) -> bytes:
-    """Payload bytes of one binary VTK DataArray block (after base64 decoding, if any)."""
+    """Payload bytes of one binary VTK DataArray block (after base64 decoding, if any).
+
+    A zlib block is inflated to at most the size its header declares, so a block that
+    inflates further (a zlib bomb) cannot take more memory than the header said.
+    """
     hsize = 8 if header == "UInt64" else 4
     hdt = "<u8" if hsize == 8 else "<u4"
     if not compressed:
         n = int(np.frombuffer(raw[:hsize], hdt)[0])
         return raw[hsize:hsize + n]
-    nblocks = int(np.frombuffer(raw[:hsize], hdt)[0])
+    nblocks, block, last = (int(v) for v in np.frombuffer(raw[:3 * hsize], hdt))
     sizes = np.frombuffer(raw[3 * hsize:(3 + nblocks) * hsize], hdt).astype(int)
     start = (3 + nblocks) * hsize
     out = []
-    for size in sizes:
-        out.append(zlib.decompress(raw[start:start + size]))
+    for k, size in enumerate(sizes):
+        limit = last if k == nblocks - 1 and last else block
+        out.append(zlib.decompressobj().decompress(raw[start:start + size], limit))
         start += size
     return b"".join(out)
 
@@ -356,6 +374,107 @@ def _vtp_points(p: Path) -> FloatArray:
     return np.asarray(values, dtype=float).reshape(-1, 3)
 
 
+#: float64 copies of the vertices that reading a mesh holds at its peak (see the module).
+_MESH_COPIES = 3
+_BYTES_PER_VERTEX = {"obj": 8, "stl": 13, "vtk": 6}  # the shortest text line of one vertex
+_VTP_POINTS = re.compile(rb"<Piece\b[^>]*?\bNumberOfPoints\s*=\s*[\"'](\d+)[\"']")
+_VTK_SIZE = re.compile(rb"^\s*(POINTS|DIMENSIONS)\s+(\d+)(?:\s+(\d+)\s+(\d+))?", re.I)
+
+
+def _vtp_declared_points(p: Path) -> int:
+    """The sum of ``NumberOfPoints`` over a VTP's pieces, read in chunks up to its raw data.
+
+    Each chunk keeps the last 4 KiB of the one before (a tag cut in two is read whole
+    next time) and counts the tags that start before that overlap, so none counts twice.
+    """
+    total, buf, overlap = 0, b"", 4096
+    with open(p, "rb") as fh:
+        while chunk := fh.read(1 << 20):
+            buf += chunk
+            stop = buf.find(b"<AppendedData")  # raw bytes follow: no tag to read there
+            if stop >= 0:
+                return total + sum(int(m.group(1)) for m in _VTP_POINTS.finditer(buf[:stop]))
+            cut = max(len(buf) - overlap, 0)
+            total += sum(int(m.group(1)) for m in _VTP_POINTS.finditer(buf) if m.start() < cut)
+            buf = buf[cut:]
+    return total + sum(int(m.group(1)) for m in _VTP_POINTS.finditer(buf))
+
+
+def _vtk_declared_points(p: Path) -> int | None:
+    """The point count a legacy VTK header declares (``POINTS n`` or ``DIMENSIONS``)."""
+    with open(p, "rb") as fh:
+        for _ in range(64):  # the header lines come first; binary data follows POINTS
+            line = fh.readline(4096)
+            if not line:
+                break
+            m = _VTK_SIZE.match(line)
+            if m:
+                dims = [int(v) for v in m.groups()[1:] if v is not None]
+                return int(np.prod(dims, dtype=object))
+    return None
+
+
+def _read_vtk(p: Path) -> FloatArray:
+    """The points of a legacy VTK file, through meshio.
+
+    meshio prints why it cannot read a file and then calls ``sys.exit(1)`` (a POLYDATA
+    dataset, which it does not read, or a damaged file); that is caught here and its
+    words become the message of a :class:`ReaderError`.
+    """
+    import meshio
+
+    said = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            return np.asarray(meshio.read(p, file_format="vtk").points, dtype=float)
+    except SystemExit:
+        why = " ".join(said.getvalue().split())[:300] or "meshio gave up"
+        raise ReaderError(f"{p}: not a readable VTK mesh ({why}); expected a legacy VTK "
+                          "UNSTRUCTURED_GRID (or save the surface as .vtp, .stl or .ply)"
+                          ) from None
+
+
+def _check_mesh_budget(p: Path, kind: str) -> None:
+    """Refuse, before parsing, a mesh whose declared (or bounded) size exceeds the budget.
+
+    Raises
+    ------
+    ReaderError
+        A binary STL shorter than its header's triangle count needs.
+    InputError
+        The vertices it declares need more than the memory budget.
+    """
+    size = p.stat().st_size
+    if kind == "ply":
+        check_ply_budget(p)
+        return
+    if kind == "stl":
+        head = head_bytes(p, 84)
+        n = int(np.frombuffer(head[80:84], "<u4")[0]) if len(head) == 84 else 0
+        binary = len(head) == 84 and (size == 84 + 50 * n or not head.startswith(b"solid"))
+        if binary:
+            if size < 84 + 50 * n:
+                raise ReaderError(f"{p}: the binary STL header declares {n:,} triangles "
+                                  f"(84 + 50 x {n:,} = {84 + 50 * n:,} bytes) but the file "
+                                  f"has {size:,} bytes; the file is truncated or damaged")
+            check_budget((n, 3, 3), np.float64, f"{p}: binary STL triangles (3 vertices each)",
+                         copies=_MESH_COPIES)
+            return
+    if kind in ("stl", "obj"):
+        check_budget((size // _BYTES_PER_VERTEX[kind], 3), np.float64,
+                     f"{p}: text {kind.upper()} vertices", copies=_MESH_COPIES,
+                     found=f"its size ({size:,} bytes) bounds them at")
+        return
+    declared = _vtp_declared_points(p) if kind == "vtp" else _vtk_declared_points(p)
+    if declared is None:  # no POINTS line in the header: the file size bounds them
+        check_budget((size // _BYTES_PER_VERTEX["vtk"], 3), np.float64,
+                     f"{p}: VTK points", copies=_MESH_COPIES,
+                     found=f"its size ({size:,} bytes) bounds them at")
+    else:
+        check_budget((declared, 3), np.float64, f"{p}: {kind.upper()} points",
+                     copies=_MESH_COPIES)
+
+
 def read_mesh(path: str | Path) -> FloatArray:
     """Read the vertices of a surface mesh as points.
 
@@ -374,29 +493,38 @@ def read_mesh(path: str | Path) -> FloatArray:
     Raises
     ------
     ReaderError
-        Missing file, unknown type, a file the library cannot parse, no vertices, or
-        vertices with NaN or inf, or beyond 10 m from the origin.
+        Missing file, unknown type, a file the library cannot parse (a binary STL shorter
+        than its header says), no vertices, or vertices with NaN or inf, or beyond 10 m
+        from the origin.
+    InputError
+        The vertices the file declares (or, for text STL and OBJ, its size allows) need
+        more than the memory budget; checked before the file is parsed.
     """
     p = Path(path)
     if not p.is_file():
         raise ReaderError(f"{p}: no such file; expected a mesh ({', '.join(MESH_READ_SUFFIXES)})")
     suffix = p.suffix.lower()
     head = head_bytes(p, 512)
+    if suffix == ".vtp" or (b"<VTKFile" in head and b"PolyData" in head):
+        kind = "vtp"
+    elif suffix == ".vtk" or head.startswith(b"# vtk DataFile"):
+        kind = "vtk"
+    elif suffix in (".stl", ".obj", ".ply"):
+        kind = suffix[1:]
+    else:
+        raise ReaderError(f"{p}: unknown mesh type {suffix!r}; expected one of "
+                          f"{', '.join(MESH_READ_SUFFIXES)}")
+    _check_mesh_budget(p, kind)
     try:
-        if suffix == ".vtp" or (b"<VTKFile" in head and b"PolyData" in head):
+        if kind == "vtp":
             pts = _vtp_points(p)
-        elif suffix == ".vtk" or head.startswith(b"# vtk DataFile"):
-            import meshio
-
-            pts = np.asarray(meshio.read(p, file_format="vtk").points, dtype=float)
-        elif suffix in (".stl", ".obj", ".ply"):
+        elif kind == "vtk":
+            pts = _read_vtk(p)
+        else:
             import trimesh
 
-            geom = trimesh.load(str(p), file_type=suffix[1:], process=False, force="mesh")
+            geom = trimesh.load(str(p), file_type=kind, process=False, force="mesh")
             pts = np.asarray(getattr(geom, "vertices", np.empty((0, 3))), dtype=float)
-        else:
-            raise ReaderError(f"{p}: unknown mesh type {suffix!r}; expected one of "
-                              f"{', '.join(MESH_READ_SUFFIXES)}")
     except ReaderError:
         raise
     except Exception as exc:  # the mesh libraries raise many types for a damaged file

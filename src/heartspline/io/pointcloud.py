@@ -12,7 +12,7 @@ from heartspline.errors import DependencyError, ReaderError
 from heartspline.imaging.budget import check_budget
 from heartspline.imaging.readers._common import check_coordinates, head_bytes
 
-__all__ = ["POINTCLOUD_SUFFIXES", "read_pointcloud", "sniff_pointcloud"]
+__all__ = ["POINTCLOUD_SUFFIXES", "check_ply_budget", "read_pointcloud", "sniff_pointcloud"]
 
 POINTCLOUD_SUFFIXES = (".csv", ".xyz", ".txt", ".pts", ".ply", ".npy")
 _CHUNK_LINES = 65536  # text lines parsed at once; the budget is checked after each chunk
@@ -118,17 +118,35 @@ def _npy_shape(p: Path) -> tuple[int, ...]:
     return tuple(int(s) for s in shape)
 
 
-def _ply_vertices(p: Path) -> int:
-    """The vertex count a PLY header declares (0 if it declares none or is unreadable)."""
+def _ply_elements(p: Path) -> dict[str, int]:
+    """The element counts a PLY header declares (``{"vertex": n, "face": m}``; unreadable: {})."""
+    counts: dict[str, int] = {}
     with open(p, "rb") as fh:
         for _ in range(256):  # a PLY header is a few lines; stop at end_header
             raw = fh.readline(1024)
             line = raw.split()
             if not raw or line[:1] == [b"end_header"]:
                 break
-            if line[:2] == [b"element", b"vertex"] and len(line) == 3 and line[2].isdigit():
-                return int(line[2])
-    return 0
+            if line[:1] == [b"element"] and len(line) == 3 and line[2].isdigit():
+                counts[line[1].decode("ascii", "replace")] = int(line[2])
+    return counts
+
+
+def check_ply_budget(path: str | Path) -> None:
+    """Refuse a PLY whose header declares more vertices or faces than the memory budget holds.
+
+    Vertices: 3 float64 copies of (n, 3) (trimesh's array, ours, a sorted copy); faces:
+    2 int64 copies of (m, 3). Read from the header only, before the file is parsed.
+
+    Raises
+    ------
+    InputError
+        The declared vertices or faces need more than the budget.
+    """
+    p = Path(path)
+    counts = _ply_elements(p)
+    check_budget((counts.get("vertex", 0), 3), np.float64, f"{p}: PLY vertices", copies=3)
+    check_budget((counts.get("face", 0), 3), np.int64, f"{p}: PLY faces", copies=2)
 
 
 def read_pointcloud(path: str | Path) -> FloatArray:
@@ -153,7 +171,7 @@ def read_pointcloud(path: str | Path) -> FloatArray:
         Unknown suffix, wrong shape, NaN/inf, a coordinate beyond 10 m, or no points.
     InputError
         More points than the memory budget holds (text files: counted as they stream;
-        ``.npy``: from the header).
+        ``.npy`` and PLY: from the header, PLY faces too).
     """
     p = Path(path)
     if not p.is_file():
@@ -165,7 +183,7 @@ def read_pointcloud(path: str | Path) -> FloatArray:
             import trimesh
         except ImportError as exc:  # pragma: no cover - trimesh is a core dependency
             raise DependencyError("reading PLY needs trimesh: pip install trimesh") from exc
-        check_budget((_ply_vertices(p), 3), np.float64, f"{p}: PLY vertices", copies=3)
+        check_ply_budget(p)
         try:
             geom = trimesh.load(str(p), file_type="ply", process=False)
         except Exception as exc:  # trimesh raises many types for a damaged file
