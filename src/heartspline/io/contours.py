@@ -40,6 +40,7 @@ _SB_KIND = {"i": "endo", "o": "epi"}
 _GP_COLUMNS = ("x", "y", "z", "contour type", "frameid", "weight", "time frame")
 _MAX_SLICES = 4096        # one contour per image slice: a stack of 0.05 mm slices is 200 mm
 _PLANE_TOL_MM = 2.0       # the points of one slice lie in one plane within this
+_MAX_FRAME_ID = 1_000_000  # a biv-me slice id (frameID) is a small whole number
 
 
 # -- shared ------------------------------------------------------------------------------
@@ -345,8 +346,14 @@ class GuidePoints:
         sel = self.contour_type == contour_type
         if not sel.any():
             raise ReaderError(f"no {contour_type} points; this file has {self.types}")
-        ids = np.unique(self.slice_id[sel])
-        slices = [self.points[sel & (self.slice_id == i)] for i in ids]
+        # one stable sort groups the points by slice id, each slice in file order (the
+        # same slices as one mask per id, linear in the points after the sort)
+        sid = self.slice_id[sel]
+        order = np.argsort(sid, kind="stable")
+        ordered = sid[order]
+        starts = np.flatnonzero(np.r_[True, ordered[1:] != ordered[:-1]])
+        ids = ordered[starts]
+        slices = np.split(self.points[sel][order], starts[1:])
         axis = _plane_normal(slices)
         origin = None
         has = set(self.types)
@@ -403,13 +410,26 @@ def read_guidepoints(path: str | Path) -> GuidePoints:
         raise ReaderError(f"{p}: the guide-point file has a header but no points")
     try:
         pts = np.array([[float(r[0]), float(r[1]), float(r[2])] for r in rows])
-        sid = np.array([int(float(r[col["frameid"]])) for r in rows], dtype=np.intp)
+        frame_id = np.array([float(r[col["frameid"]]) for r in rows])
         w = np.array([float(r[col["weight"]]) if "weight" in col else 1.0 for r in rows])
     except (ValueError, IndexError) as exc:
         raise ReaderError(f"{p}: a row is malformed ({exc}); expected "
                           f"{len(header)} tab-separated values per row") from None
     if not np.all(np.isfinite(pts)):
         raise ReaderError(f"{p}: guide points contain NaN or inf")
+    bad = np.flatnonzero(~np.isfinite(frame_id) | (frame_id != np.round(frame_id))
+                         | (np.abs(frame_id) > _MAX_FRAME_ID))
+    if bad.size:
+        k = int(bad[0])
+        raise ReaderError(f"{p}: frameID of row {k + 2} is {rows[k][col['frameid']].strip()!r}; "
+                          f"expected a whole slice number within +-{_MAX_FRAME_ID:,} "
+                          f"({bad.size} row(s) have none)")
+    sid = frame_id.astype(np.intp)
+    bad = np.flatnonzero(~np.isfinite(w))
+    if bad.size:
+        raise ReaderError(f"{p}: weight of row {int(bad[0]) + 2} is "
+                          f"{rows[int(bad[0])][col['weight']].strip()!r}; expected a finite "
+                          "number")
     check_coordinates(pts, str(p), "guide point")
     types = np.array([r[3].strip() for r in rows])
     num = re.search(r"(\d+)\D*$", p.stem)
