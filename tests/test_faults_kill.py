@@ -263,5 +263,7 @@ def test_two_concurrent_fits_on_one_folder_leave_one_run(inputs: Inputs,
         results = [(p.wait(timeout=300), p.communicate()[1]) for p in procs]
         assert any(code == 0 for code, _ in results), results
         for code, err in results:
-            assert code == 0 or (code == 1 and "is in use by PID" in err), err
+            # the holder is named once it has written its record; in the instant between
+            # taking the lock and writing it, the refusal says so instead
+            assert code == 0 or (code == 1 and "is in use by" in err), err
         assert single_state(out, cleans) == "whole"
