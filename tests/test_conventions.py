@@ -102,3 +102,18 @@ def test_slabs_on_points_without_slices_are_refused():
     with pytest.raises(InputError, match="point set without slices"):
         surface_metrics(model, pts, "slabs")
     assert surface_metrics(model, pts, "auto")["convention"] == "surface"
+
+
+def test_ray_sampled_image_stacks_are_the_surface_convention_and_refuse_slabs():
+    from heartspline.phantom import artificial_heart
+
+    ph = artificial_heart(1, spacing=(4.0, 4.0, 4.0))
+    stack = hs.extract(ph.volume)
+    model = hs.fit(stack)
+    m = surface_metrics(model, stack, "auto")
+    assert m["convention"] == "surface" and "rays" in m["convention_reason"]
+    assert "volume_slabs_ml" not in m and "volume_discs_ml" not in m
+    exact = ph.truth["surfaces"]["outer"]["volume_ml"]
+    assert m["volume_ml"] == pytest.approx(exact, rel=0.015)     # measured -0.1 to -0.5 %
+    with pytest.raises(InputError, match="edges found along rays"):
+        surface_metrics(model, stack, "slabs")

@@ -93,7 +93,8 @@ def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, conventio
         residuals (``fit_rms_mm``, ``fit_max_mm``, ``fit_mean_mm``, ``fit_p95_mm``,
         ``n_points``), ``convention`` and ``convention_reason``; for a short-axis stack
         also ``volume_slabs_ml`` (and its parts), ``volume_discs_ml`` (disc summation of
-        the contours), ``n_slices`` and ``slice_spacing_mm``.
+        the contours), ``n_slices`` and ``slice_spacing_mm`` — for contours on image slices
+        only, not for edges sampled by rays at chosen heights.
     """
     points = data.points if isinstance(data, ContourStack) else np.asarray(data)
     sample = points
@@ -105,16 +106,21 @@ def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, conventio
                            "fit_max_mm": res["max_mm"], "fit_mean_mm": res["mean_mm"],
                            "fit_p95_mm": res["p95_mm"], "n_points": len(points)}
     out["volume_surface_ml"] = out["volume_ml"]
-    layout = slice_layout(data)
-    spacing = None if layout is None else layout["spacing_mm"]
     rays = isinstance(data, ContourStack) and not data.native_slices
+    layout = None if rays else slice_layout(data)    # ray heights are no slabs of anything
+    spacing = None if layout is None else layout["spacing_mm"]
     chosen = ("surface" if rays else default_convention(spacing)) if convention == "auto" \
         else convention
     if layout is None:
         if chosen == "slabs":
-            raise InputError("convention 'slabs' counts short-axis contours as slabs, but this "
-                             "input is a point set without slices; use --convention surface")
-        reason = "points without slices: the model's own closed volume"
+            raise InputError("convention 'slabs' counts short-axis contours (one per image "
+                             "slice) as slabs, but this input is "
+                             + ("edges found along rays at chosen heights" if rays else
+                                "a point set without slices")
+                             + "; use --convention surface, or give contours or a label map")
+        reason = ("edges found along rays from an image, which stop short of the ends: the "
+                  "model's surface, its apex extrapolated" if rays else
+                  "points without slices: the model's own closed volume")
     else:
         assert isinstance(data, ContourStack) and spacing is not None
         slabs = slab_volume_ml(model, data.frame, layout["heights_mm"], spacing)
@@ -126,9 +132,6 @@ def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, conventio
                     "n_slices": layout["n_slices"], "slice_spacing_mm": spacing})
         if convention != "auto":
             reason = "asked for (--convention)"
-        elif rays:
-            reason = ("edges found along rays from an image, which stop short of the ends: "
-                      "the model's surface, its apex extrapolated")
         elif chosen == "slabs":
             reason = (f"slice spacing {spacing:.1f} mm >= 3 mm: each contour a slab one "
                       "spacing thick, as disc summation and voxel counting")
