@@ -372,9 +372,14 @@ class GuidePoints:
 
 
 def _gp_header(path: Path) -> list[str]:
+    """The header cells of a guide-point file: its first line, at most 4096 characters.
+
+    Bounded because every input is sniffed here: a binary file without a newline (a
+    5 GB STL) was read whole as its "first line".
+    """
     try:
         with open(path, encoding="utf-8") as fh:
-            return [c.strip().lower() for c in fh.readline().split("\t")]
+            return [c.strip().lower() for c in fh.readline(4096).split("\t")]
     except (OSError, UnicodeDecodeError):
         return []
 
