@@ -17,6 +17,7 @@ real ``SIGKILL`` of a subprocess in the middle of writing its outputs.
 from __future__ import annotations
 
 import builtins
+import contextlib
 import errno
 import gzip
 import hashlib
@@ -24,6 +25,8 @@ import json
 import os
 import shutil
 import signal
+import socket
+import struct
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -880,6 +883,392 @@ def with_option(what: str, *extra: str) -> Callable[[Path, Base], list[str]]:
     return build
 
 
+# -- output folders: inputs are sacred (issue 13, item 1) -----------------------------------
+def fit_to(path: Path, out: Path, *extra: str) -> list[str]:
+    """The fast ``fit`` command line on ``path`` into ``out``."""
+    return ["fit", str(path), "--out", str(out), *FAST, *extra]
+
+
+def _ct(tmp: Path, base: Base, name: str = "ct.nii.gz") -> Path:
+    return _copy(base, "image.nii.gz", tmp, name)
+
+
+def _link(link: Path, target: Path) -> Path:
+    link.parent.mkdir(parents=True, exist_ok=True)
+    link.symlink_to(target)
+    return link
+
+
+def out_is_the_input_folder(tmp: Path, base: Base) -> list[str]:
+    d = _dicom(tmp, base)
+    return fit_to(d, d)
+
+
+def out_is_the_input_file(tmp: Path, base: Base) -> list[str]:
+    src = _ct(tmp, base)
+    return fit_to(src, src)
+
+
+def out_inside_the_input_folder(tmp: Path, base: Base) -> list[str]:
+    d = _dicom(tmp, base)
+    return fit_to(d, d / "results")
+
+
+def out_holds_an_input_named_like_an_output(name: str) -> Callable[[Path, Base], list[str]]:
+    """The input sits in --out under a name the study writes (labelmap.nii.gz, figures)."""
+    def build(tmp: Path, base: Base) -> list[str]:
+        src = _copy(base, "dicom" if name == "figures" else "image.nii.gz", tmp, name)
+        return fit_to(src, tmp / "in")
+    return build
+
+
+def out_link_inside_the_input(tmp: Path, base: Base) -> list[str]:
+    d = _dicom(tmp, base)
+    return fit_to(d, _link(tmp / "alias", d) / "results")
+
+
+def out_link_to_the_input_folder(tmp: Path, base: Base) -> list[str]:
+    d = _dicom(tmp, base)
+    return fit_to(d, _link(tmp / "alias", d))
+
+
+def input_through_a_link_out_holds_it(tmp: Path, base: Base) -> list[str]:
+    _ct(tmp, base, "labelmap.nii.gz")
+    return fit_to(_link(tmp / "alias", tmp / "in") / "labelmap.nii.gz", tmp / "in")
+
+
+def ef_out_inside_an_input(tmp: Path, base: Base) -> list[str]:
+    ed, es = _copy(base, "dicom", tmp, "ed"), _copy(base, "dicom", tmp, "es")
+    return ["ef", str(ed), str(es), "--out", str(ed / "results"), *FAST]
+
+
+def ef_out_holds_both_inputs(tmp: Path, base: Base) -> list[str]:
+    """The issue's ``ef study/ed study/es --out study``: outputs land in the input folders."""
+    ed, es = _copy(base, "dicom", tmp, "study/ed"), _copy(base, "dicom", tmp, "study/es")
+    return ["ef", str(ed), str(es), "--out", str(tmp / "in" / "study"), *FAST]
+
+
+def ef_out_is_an_input_file(tmp: Path, base: Base) -> list[str]:
+    src = _ct(tmp, base)
+    return ["ef", str(src), str(src), "--out", str(src), *FAST]
+
+
+_CELLS = 'false,24,"12,8","32,16"'
+
+
+def _manifest(path: Path, rows: dict[str, Path]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(["id,input,figures,n_angles,n_ctrl,mesh_res"]
+                              + [f"{sid},{inp},{_CELLS}" for sid, inp in rows.items()]) + "\n")
+    return path
+
+
+def batch(manifest: Path, out: Path) -> list[str]:
+    """The one-worker, quiet ``batch`` command line."""
+    return ["batch", str(manifest), "--out", str(out), "--workers", "1", "-q"]
+
+
+def batch_layout(layout: str) -> Callable[[Path, Base], list[str]]:
+    """A batch whose --out touches its manifest or a study's input."""
+    def build(tmp: Path, base: Base) -> list[str]:
+        i = tmp / "in"
+        if layout == "out-holds-the-manifest":
+            src = _ct(tmp, base, "scans/p01.nii.gz")
+            return batch(_manifest(i / "manifest.csv", {"p01": src}), i)
+        if layout == "manifest-named-results-csv":
+            src = _ct(tmp, base, "scans/p01.nii.gz")
+            return batch(_manifest(i / "cohort" / "results.csv", {"p01": src}), i / "cohort")
+        if layout == "out-is-the-manifest":
+            src = _ct(tmp, base, "scans/p01.nii.gz")
+            manifest = _manifest(i / "manifest.csv", {"p01": src})
+            return batch(manifest, manifest)
+        if layout == "out-holds-a-study-input":
+            d = _copy(base, "dicom", tmp, "cohort/studies/p01/dicom")
+            return batch(_manifest(i / "m" / "manifest.csv", {"p01": d}), i / "cohort")
+        if layout == "out-inside-a-study-input":
+            d = _dicom(tmp, base)
+            return batch(_manifest(i / "m" / "manifest.csv", {"p01": d}), d / "results")
+        # out-link-to-the-inputs: --out is a link to the folder of the scans
+        src = _ct(tmp, base, "scans/p01.nii.gz")
+        return batch(_manifest(i / "m" / "manifest.csv", {"p01": src}),
+                     _link(tmp / "alias", i / "scans"))
+    return build
+
+
+# -- output folders: links and users' files ----------------------------------------------
+def _mine(tmp: Path) -> Path:
+    """A folder of the user's files (under in/, so its checksums are compared)."""
+    mine = tmp / "in" / "mine"
+    mine.mkdir(parents=True, exist_ok=True)
+    (mine / "fig05_point_cloud.png").write_bytes(b"the user's picture")
+    (mine / "precious.txt").write_text("keep me\n")
+    return mine
+
+
+def _out_with(tmp: Path, rel: str, content: str | None = None, link: str | None = None,
+              folder: bool = False) -> Path:
+    """The output folder holding, at ``rel``, a user's file, a link into in/mine, or a folder."""
+    out = tmp / "out"
+    target = out / rel
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if link is not None:
+        target.symlink_to(_mine(tmp) / link if link else _mine(tmp))
+    elif folder:
+        target.mkdir()
+    else:
+        target.write_text(content if content is not None else "the user's notes\n")
+    return out
+
+
+def _writer(command: str, tmp: Path, base: Base) -> list[str]:
+    """The command line of one writer into tmp/out: fit, ef, view or batch."""
+    out = tmp / "out"
+    if command == "view":
+        model = tmp / "in" / "model.json"
+        model.parent.mkdir(parents=True, exist_ok=True)
+        model.write_text(json.dumps(_model_dict()))
+        return ["view", str(model), "--no-open", "--out", str(out)]
+    src = _ct(tmp, base)
+    if command == "ef":
+        return ["ef", str(src), str(src), "--out", str(out), *FAST]
+    if command == "batch":
+        return batch(_manifest(tmp / "in" / "m" / "manifest.csv", {"p01": src}), out)
+    return fit_to(src, out)
+
+
+def in_out(command: str, rel: str, content: str | None = None, link: str | None = None,
+           folder: bool = False) -> Callable[[Path, Base], list[str]]:
+    """``command`` into an output folder that holds a user's file, link or folder at ``rel``."""
+    def build(tmp: Path, base: Base) -> list[str]:
+        _out_with(tmp, rel, content, link, folder)
+        return _writer(command, tmp, base)
+    return build
+
+
+def view_beside_a_users_viewer(tmp: Path, base: Base) -> list[str]:
+    model = tmp / "in" / "model.json"
+    model.parent.mkdir(parents=True)
+    model.write_text(json.dumps(_model_dict()))
+    (tmp / "in" / "model_viewer.html").write_text("<html>the user's own page</html>\n")
+    return ["view", str(model), "--no-open"]
+
+
+def view_into_a_fit_folder(tmp: Path, base: Base) -> list[str]:
+    """A fit's folder, then ``view`` of its model.json into it: model_viewer.html beside."""
+    assert main(fit(tmp, _ct(tmp, base))) == 0
+    return ["view", str(tmp / "out" / "model.json"), "--no-open"]
+
+
+# -- output folders: one writer (item 2) -------------------------------------------------
+def _holding(command: str) -> Callable[[Path], contextlib.AbstractContextManager[None]]:
+    """Hold tmp/out's lock, as a running ``heartspline command`` does, while the case runs."""
+    from heartspline.study.lock import folder_lock
+
+    def hold(tmp: Path) -> contextlib.AbstractContextManager[None]:
+        (tmp / "out").mkdir(parents=True, exist_ok=True)
+        return folder_lock(tmp / "out", command)
+    return hold
+
+
+def writer(command: str) -> Callable[[Path, Base], list[str]]:
+    return lambda tmp, base: _writer(command, tmp, base)
+
+
+def with_lock_file(content: str | dict[str, Any]) -> Callable[[Path, Base], list[str]]:
+    """A fit into a folder whose lock file was left with ``content`` (nobody holds it)."""
+    from heartspline.study.lock import LOCK_NAME
+
+    def build(tmp: Path, base: Base) -> list[str]:
+        if isinstance(content, dict):
+            text = json.dumps({"host": socket.gethostname(), "command": "fit",
+                               "since": "2024-01-01T00:00:00", **content})
+        else:
+            text = content
+        _out_with(tmp, LOCK_NAME, text)
+        return _writer("fit", tmp, base)
+    return build
+
+
+def _folder_is_one_run(tmp: Path) -> None:
+    """After a rerun: run.json verifies, no lock, journal or stage is left."""
+    from heartspline.study.folder import JOURNAL, verify_run
+    from heartspline.study.lock import LOCK_NAME
+
+    out = tmp / "out"
+    assert verify_run(out) is not None
+    assert not any(os.path.lexists(out / n) for n in (LOCK_NAME, JOURNAL))
+    assert not list(out.glob(".heartspline-stage-*"))
+
+
+def _viewer_beside_the_fit(tmp: Path) -> None:
+    from heartspline.study.folder import verify_run
+
+    out = tmp / "out"
+    assert verify_run(out) is not None  # the fit's files (viewer.html among them) untouched
+    assert (out / "model_viewer.html").read_text().rstrip().endswith("</html>")
+
+
+# -- output folders: whole or absent (item 3) --------------------------------------------
+def after_an_interrupted_commit(tmp: Path, base: Base) -> list[str]:
+    """A finished fit whose next commit was killed between model.json and metrics.json."""
+    from heartspline.study.folder import JOURNAL, RUN_MANIFEST
+
+    argv = fit(tmp, _ct(tmp, base))
+    assert main(argv) == 0
+    out = tmp / "out"
+    files = json.loads((out / RUN_MANIFEST).read_text())["files"]
+    (out / JOURNAL).write_text(json.dumps({"schema": 1, "old": sorted(files),
+                                           "new": sorted(files)}))
+    (out / RUN_MANIFEST).unlink()
+    (out / "model.json").write_text("{}")
+    return argv
+
+
+def after_a_killed_stage(tmp: Path, base: Base) -> list[str]:
+    """A stage folder (with a half-written file) left by a run killed before its commit."""
+    stage = tmp / "out" / ".heartspline-stage-killed"
+    stage.mkdir(parents=True)
+    (stage / "model.json").write_text('{"half": ')
+    return fit(tmp, _ct(tmp, base))
+
+
+# -- meshes (io/mesh.py) -----------------------------------------------------------------
+def _in_file(tmp: Path, name: str, data: str | bytes) -> Path:
+    p = tmp / "in" / name
+    p.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(data, bytes):
+        p.write_bytes(data)
+    else:
+        p.write_text(data)
+    return p
+
+
+def mesh_stl_over_budget(tmp: Path, base: Base) -> list[str]:
+    """A binary STL of 10^6 triangles (a 50 MB sparse file) with a 64 MiB budget."""
+    p = _in_file(tmp, "huge.stl", b"\0" * 80 + struct.pack("<I", 10**6))
+    with open(p, "r+b") as fh:
+        fh.truncate(84 + 50 * 10**6)
+    return fit(tmp, p, "--memory-budget", "64M", "--format", "mesh")
+
+
+def mesh_stl_sniffed(tmp: Path, base: Base) -> list[str]:
+    """A 200 KB binary STL of zeros (no newline) sniffed: every sniffer reads its head."""
+    p = _in_file(tmp, "zeros.stl", b"\0" * 80 + struct.pack("<I", 4000) + b"\0" * 200_000)
+    return fit(tmp, p)
+
+
+def mesh_stl_truncated(tmp: Path, base: Base) -> list[str]:
+    return fit(tmp, _in_file(tmp, "short.stl", b"\0" * 80 + struct.pack("<I", 10**8)),
+               "--format", "mesh")
+
+
+def mesh_obj_over_budget(tmp: Path, base: Base) -> list[str]:
+    lines = "".join(f"v {x:.3f} {y:.3f} {z:.3f}\n" for x, y, z in _sphere_points(30000))
+    return fit(tmp, _in_file(tmp, "ball.obj", lines), "--memory-budget", "4M")
+
+
+_VTP_HEAD = ('<?xml version="1.0"?>\n<VTKFile type="PolyData" version="0.1" '
+             'byte_order="{order}">\n<PolyData>\n<Piece NumberOfPoints="{n}" '
+             'NumberOfPolys="0">\n')
+
+
+def vtp(n: int = 3, order: str = "LittleEndian", array: str | None = None
+        ) -> Callable[[Path, Base], list[str]]:
+    """A VTP declaring ``n`` points, with a Points ``array`` element (None: the default)."""
+    if array is None:
+        array = ('<Points><DataArray type="Float32" NumberOfComponents="3" format="ascii">'
+                 '0 0 0 10 0 0 0 10 0</DataArray></Points>')
+
+    def build(tmp: Path, base: Base) -> list[str]:
+        text = (_VTP_HEAD.format(order=order, n=n) + array
+                + "\n</Piece>\n</PolyData>\n</VTKFile>\n")
+        return fit(tmp, _in_file(tmp, "surface.vtp", text))
+    return build
+
+
+def vtk_text(dataset: str, body: str) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        text = f"# vtk DataFile Version 4.2\nsurface\nASCII\nDATASET {dataset}\n{body}"
+        return fit(tmp, _in_file(tmp, "surface.vtk", text))
+    return build
+
+
+def mesh_obj_nan_vertex(tmp: Path, base: Base) -> list[str]:
+    return fit(tmp, _in_file(tmp, "bad.obj", "v 0 0 0\nv nan 1 0\nv 0 1 1\nf 1 2 3\n"))
+
+
+def ply_declares_faces(tmp: Path, base: Base) -> list[str]:
+    return fit(tmp, _in_file(tmp, "faces.ply", b"ply\nformat binary_little_endian 1.0\n"
+                             b"element vertex 3\nproperty float x\nproperty float y\n"
+                             b"property float z\nelement face 2000000000\n"
+                             b"property list uchar int vertex_indices\nend_header\n"
+                             + b"\0" * 36))
+
+
+# -- point clouds (io/pointcloud.py) -----------------------------------------------------
+def points_file(name: str, data: str | bytes, *extra: str) -> Callable[[Path, Base], list[str]]:
+    return lambda tmp, base: fit(tmp, _in_file(tmp, name, data), *extra)
+
+
+def points_npy(arr: np.ndarray) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        p = tmp / "in" / "cloud.npy"
+        p.parent.mkdir(parents=True)
+        np.save(p, arr)
+        return fit(tmp, p)
+    return build
+
+
+# -- contour CSV, guide points, Sunnybrook (io/contours.py) ------------------------------
+def contour_text(text: str | bytes) -> Callable[[Path, Base], list[str]]:
+    return lambda tmp, base: fit(tmp, _in_file(tmp, "contours.csv", text),
+                                 "--format", "contour_csv")
+
+
+_GP_HEAD = "x\ty\tz\tcontour type\tframeID\tweight\ttime frame\n"
+
+
+def guidepoints(rows: str, head: str = _GP_HEAD) -> Callable[[Path, Base], list[str]]:
+    return lambda tmp, base: fit(tmp, _in_file(tmp, "GPFile_000.txt", head + rows))
+
+
+def _gp_row(frame_id: str = "1", weight: str = "1", x: str = "1.0") -> str:
+    good = "".join(f"{10 * np.cos(a):.3f}\t{10 * np.sin(a):.3f}\t0\tSAX_LV_ENDOCARDIAL\t1\t1"
+                   f"\t0\n" for a in np.linspace(0, 6, 8))
+    return good + f"{x}\t2.0\t3.0\tSAX_LV_ENDOCARDIAL\t{frame_id}\t{weight}\t0\n"
+
+
+def sunnybrook(contour: str, several: bool = False) -> Callable[[Path, Base], list[str]]:
+    """A Sunnybrook-like case: the phantom's DICOM images and one expert contour file."""
+    def build(tmp: Path, base: Base) -> list[str]:
+        case = tmp / "in" / "case"
+        shutil.copytree(base.root / "dicom", case / "images")
+        name = _slices(case / "images")[10].stem
+        for sub in (("a", "b") if several else ("",)):
+            f = case / sub / f"{name}-icontour-manual.txt"
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_text(contour)
+        return fit(tmp, case)
+    return build
+
+
+# -- model.json (models/serialize.py, io/model_json.py) ----------------------------------
+def model_bytes(data: bytes) -> Callable[[Path, Base], list[str]]:
+    def build(tmp: Path, base: Base) -> list[str]:
+        p = _in_file(tmp, "model.json", data)
+        return ["view", str(p), "--no-open", "--out", str(tmp / "out")]
+    return build
+
+
+def _container(schema: int, surfaces: Any) -> str:
+    return json.dumps({"kind": "heartspline-models", "schema_version": schema,
+                       "surfaces": surfaces})
+
+
+def _radial(**fields: Any) -> Callable[[dict[str, Any]], None]:
+    return lambda d: d.update({"model": "radial", "height": 50.0, "z_apex": 0.0, **fields})
+
+
 # -- the table -----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Case:
@@ -891,6 +1280,12 @@ class Case:
     code: int
     fragment: str
     patch: Callable[[pytest.MonkeyPatch], None] | None = None
+    #: held while the command runs (another writer's lock on the output folder)
+    during: Callable[[Path], contextlib.AbstractContextManager[None]] | None = None
+    #: further checks of the folder after the command (``tmp_path`` given)
+    after: Callable[[Path], None] | None = None
+    #: a known defect, not yet fixed: the case runs as a strict xfail, and says why
+    known: str | None = None
 
 
 CASES = [
@@ -1160,16 +1555,278 @@ CASES = [
     Case("cli-n-ctrl-over-budget", "memory budget",
          with_option("nifti", "--n-ctrl", "400,400", "--memory-budget", "512M"), 2,
          "n_ctrl=(400, 400) asks for 160,000 control points"),
+    # issue 13, item 1: an --out that touches an input, as written and through links
+    Case("out-is-the-input-folder", "inputs sacred", out_is_the_input_folder, 2,
+         "would write over or into the input"),
+    Case("out-is-the-input-file", "inputs sacred", out_is_the_input_file, 2,
+         "would write over or into the input"),
+    Case("out-inside-the-input-folder", "inputs sacred", out_inside_the_input_folder, 2,
+         "would write over or into the input"),
+    Case("out-holds-an-input-labelmap", "inputs sacred",
+         out_holds_an_input_named_like_an_output("labelmap.nii.gz"), 2,
+         "would write over or into the input"),
+    Case("out-holds-an-input-folder-figures", "inputs sacred",
+         out_holds_an_input_named_like_an_output("figures"), 2,
+         "would write over or into the input"),
+    Case("out-link-inside-the-input", "inputs sacred", out_link_inside_the_input, 2,
+         "would write over or into the input"),
+    Case("out-link-to-the-input-folder", "inputs sacred", out_link_to_the_input_folder, 2,
+         "would write over or into the input"),
+    Case("input-through-a-link-out-holds-it", "inputs sacred",
+         input_through_a_link_out_holds_it, 2, "would write over or into the input"),
+    Case("ef-out-inside-an-input", "inputs sacred", ef_out_inside_an_input, 2,
+         "would write over or into the input"),
+    Case("ef-out-holds-both-input-folders", "inputs sacred", ef_out_holds_both_inputs, 2,
+         "would write over or into the input",
+         known="ef writes ed/ and es/ into the input folders study/ed, study/es (exit 0); "
+               "prepare_out checks only OUTPUT_NAMES at the top of --out, not ed/ and es/"),
+    Case("ef-out-is-an-input-file", "inputs sacred", ef_out_is_an_input_file, 2,
+         "would write over or into the input"),
+    Case("batch-out-holds-the-manifest", "inputs sacred",
+         batch_layout("out-holds-the-manifest"), 2, "holds the manifest"),
+    Case("batch-manifest-named-results-csv", "inputs sacred",
+         batch_layout("manifest-named-results-csv"), 2, "holds the manifest"),
+    Case("batch-out-is-the-manifest", "inputs sacred", batch_layout("out-is-the-manifest"), 2,
+         "is or lies inside the manifest"),
+    Case("batch-out-holds-a-study-input", "inputs sacred",
+         batch_layout("out-holds-a-study-input"), 2, "holds the input of study p01"),
+    Case("batch-out-inside-a-study-input", "inputs sacred",
+         batch_layout("out-inside-a-study-input"), 2, "is or lies inside the input of study p01"),
+    Case("batch-out-link-to-the-inputs", "inputs sacred",
+         batch_layout("out-link-to-the-inputs"), 2, "holds the input of study p01"),
+    # links and users' files in the output folder: never written through, never replaced
+    Case("fit-figures-is-a-link", "links and users' files", in_out("fit", "figures", link=""),
+         2, "figures is a symbolic link (to"),
+    Case("ef-ed-folder-is-a-link", "links and users' files", in_out("ef", "ed", link=""), 2,
+         "ed is a symbolic link (to"),
+    Case("fit-lock-file-is-a-link", "links and users' files",
+         in_out("fit", ".heartspline.lock", link="precious.txt"), 2,
+         ".heartspline.lock is a symbolic link (to"),
+    Case("batch-lock-file-is-a-link", "links and users' files",
+         in_out("batch", ".heartspline.lock", link="precious.txt"), 2,
+         ".heartspline.lock is a symbolic link (to"),
+    Case("view-lock-file-is-a-link", "links and users' files",
+         in_out("view", ".heartspline.lock", link="precious.txt"), 2,
+         ".heartspline.lock is a symbolic link (to"),
+    Case("fit-lock-file-is-a-folder", "links and users' files",
+         in_out("fit", ".heartspline.lock", folder=True), 1, "cannot create the lock file"),
+    Case("fit-users-model-json", "links and users' files",
+         in_out("fit", "model.json", '{"mine": 1}'), 2,
+         "model.json exists and was not written by a heartspline run"),
+    Case("fit-users-metrics-json", "links and users' files",
+         in_out("fit", "metrics.json", '{"mine": 1}'), 2,
+         "metrics.json exists and was not written by a heartspline run"),
+    Case("fit-users-viewer-html", "links and users' files",
+         in_out("fit", "viewer.html", "<html>mine</html>"), 2,
+         "viewer.html exists and was not written by a heartspline run"),
+    Case("fit-users-file-named-figures", "links and users' files", in_out("fit", "figures"), 2,
+         "figures is not a folder"),
+    Case("fit-model-json-is-a-link", "links and users' files",
+         in_out("fit", "model.json", link="precious.txt"), 2,
+         "model.json is a symbolic link (to"),
+    Case("ef-users-file-in-ed", "links and users' files",
+         in_out("ef", "ed/model.json", '{"mine": 1}'), 2,
+         "model.json exists and was not written by a heartspline run"),
+    Case("ef-ed-is-a-file", "links and users' files", in_out("ef", "ed"), 2,
+         "ed is not a folder"),
+    Case("batch-studies-is-a-link", "links and users' files",
+         in_out("batch", "studies", link=""), 2, "studies is a link or a file"),
+    Case("batch-users-results-csv", "links and users' files",
+         in_out("batch", "results.csv", "name,age\nann,41\n"), 2,
+         "results.csv is not a batch's results table"),
+    Case("batch-users-folder-at-a-study", "links and users' files",
+         in_out("batch", "studies/p01/notes.txt"), 2, "studies/p01"),
+    Case("view-users-viewer-beside-the-model", "links and users' files",
+         view_beside_a_users_viewer, 2,
+         "model_viewer.html exists and was not written by 'heartspline view model.json'"),
+    Case("view-users-viewer-in-out", "links and users' files",
+         in_out("view", "model_viewer.html", "<html>the user's own page</html>"), 2,
+         "model_viewer.html exists and was not written by 'heartspline view model.json'"),
+    Case("view-viewer-is-a-link", "links and users' files",
+         in_out("view", "model_viewer.html", link="precious.txt"), 2,
+         "model_viewer.html exists and was not written by 'heartspline view"),
+    Case("view-beside-a-fit-keeps-its-viewer", "links and users' files",
+         view_into_a_fit_folder, 0, "", after=_viewer_beside_the_fit),
+    # issue 13, item 2: one writer per folder
+    Case("fit-while-a-fit-holds-the-lock", "one writer", writer("fit"), 1, "is in use by PID",
+         during=_holding("fit")),
+    Case("ef-while-a-batch-holds-the-lock", "one writer", writer("ef"), 1,
+         "is in use by PID", during=_holding("batch")),
+    Case("view-while-a-fit-holds-the-lock", "one writer", writer("view"), 1,
+         "is in use by PID", during=_holding("fit")),
+    Case("batch-while-a-fit-holds-the-lock", "one writer", writer("batch"), 1,
+         "is in use by PID", during=_holding("fit")),
+    Case("stale-lock-of-this-host", "one writer", with_lock_file({"pid": 2**30}), 0, "",
+         after=_folder_is_one_run),
+    Case("lock-of-another-host", "one writer",
+         with_lock_file({"pid": 2**30, "host": "elsewhere.example"}), 1,
+         "in use by PID 1073741824 on elsewhere.example"),
+    Case("lock-file-left-empty", "one writer", with_lock_file(""), 0, "",
+         after=_folder_is_one_run),
+    Case("lock-file-of-garbage", "one writer", with_lock_file("\x00\xff not json"), 0, "",
+         after=_folder_is_one_run),
+    # issue 13, item 3: whole or absent
+    Case("rerun-after-an-interrupted-commit", "whole or absent", after_an_interrupted_commit, 0,
+         "", after=_folder_is_one_run),
+    Case("rerun-after-a-killed-stage", "whole or absent", after_a_killed_stage, 0, "",
+         after=_folder_is_one_run),
+    # meshes: fields and the memory budget before parsing
+    Case("mesh-stl-1e6-triangles-over-budget", "memory budget", mesh_stl_over_budget, 3,
+         "binary STL triangles (3 vertices each): the header gives 1000000 x 3 x 3"),
+    Case("mesh-stl-of-zeros-sniffed", "meshes", mesh_stl_sniffed, 4, "at least as many points",
+         known="sniff_contour_csv reads the first CSV row of any input whole: csv.Error "
+               "'field larger than field limit (131072)' escapes as a traceback (exit 1)"),
+    Case("mesh-stl-shorter-than-its-header", "meshes", mesh_stl_truncated, 3,
+         "the binary STL header declares 100,000,000 triangles"),
+    Case("mesh-obj-size-over-budget", "memory budget", mesh_obj_over_budget, 3,
+         "text OBJ vertices: its size"),
+    Case("mesh-vtp-declares-1e9-points", "memory budget", vtp(10**9), 3,
+         "VTP points: the header gives 1000000000 x 3"),
+    Case("mesh-vtk-declares-1e9-points", "memory budget",
+         vtk_text("UNSTRUCTURED_GRID", "POINTS 1000000000 float\n0 0 0\n"), 3,
+         "VTK points: the header gives 1000000000 x 3"),
+    Case("mesh-vtk-dimensions-8e9", "memory budget",
+         vtk_text("STRUCTURED_POINTS", "DIMENSIONS 2000 2000 2000\nSPACING 1 1 1\n"), 3,
+         "VTK points: the header gives 8000000000 x 3"),
+    Case("mesh-ply-declares-2e9-faces", "memory budget", ply_declares_faces, 3,
+         "PLY faces: the header gives 2000000000 x 3"),
+    Case("mesh-vtk-polydata", "meshes",
+         vtk_text("POLYDATA", "POINTS 3 float\n0 0 0 1 0 0 0 1 0\nPOLYGONS 1 4\n3 0 1 2\n"), 3,
+         "not a readable VTK mesh (Only VTK"),
+    Case("mesh-vtp-no-points", "meshes", vtp(array="<PointData/>"), 3,
+         "the VTP file has no Points array"),
+    Case("mesh-vtp-big-endian", "meshes", vtp(order="BigEndian"), 3,
+         "big-endian VTP is not supported"),
+    Case("mesh-vtp-point-type-text", "meshes", vtp(array=(
+        '<Points><DataArray type="String" NumberOfComponents="3" format="ascii">a b c'
+        '</DataArray></Points>')), 3, "unsupported VTP point type 'String'"),
+    Case("mesh-vtp-two-components", "meshes", vtp(array=(
+        '<Points><DataArray type="Float32" NumberOfComponents="2" format="ascii">0 0 1 0 0 1'
+        '</DataArray></Points>')), 3, "the VTP Points array has 2 components"),
+    Case("mesh-vtp-unknown-data-format", "meshes", vtp(array=(
+        '<Points><DataArray type="Float32" NumberOfComponents="3" format="hex">00'
+        '</DataArray></Points>')), 3, "unknown VTP data format 'hex'"),
+    Case("mesh-vtp-text-value", "meshes", vtp(array=(
+        '<Points><DataArray type="Float32" NumberOfComponents="3" format="ascii">0 0 zero'
+        '</DataArray></Points>')), 3, "not a readable VTP mesh"),
+    Case("mesh-obj-nan-vertex", "meshes", mesh_obj_nan_vertex, 3,
+         "mesh vertices contain NaN or inf"),
+    # point clouds: every field
+    Case("points-csv-header-without-xyz", "contours/points",
+         points_file("cloud.csv", "a,b,c\n1,2,3\n4,5,6\n", "--format", "pointcloud"), 3,
+         "has no x, y, z columns"),
+    Case("points-ragged-lines", "contours/points",
+         points_file("cloud.xyz", "1 2 3\n4 5 6\n7 8\n", "--format", "pointcloud"), 3,
+         "lines have different numbers"),
+    Case("points-empty-file", "contours/points",
+         points_file("cloud.xyz", "", "--format", "pointcloud"), 3, "the point cloud is empty"),
+    Case("points-header-only", "contours/points",
+         points_file("cloud.csv", "x,y,z\n", "--format", "pointcloud"), 3,
+         "a header but no points"),
+    Case("points-npy-damaged-header", "contours/points",
+         points_file("cloud.npy", b"\x93NUMPY\x01\x00\x10\x00{'descr': 'x  "), 3,
+         "not a readable .npy file: its header is damaged"),
+    Case("points-npy-two-columns", "contours/points", points_npy(np.zeros((50, 2))), 3,
+         "points must have shape (N, 3); got (50, 2)"),
+    Case("points-npy-text", "contours/points", points_npy(np.array([["a", "b", "c"]] * 9)), 3,
+         "not a readable .npy array of numbers"),
+    Case("points-unknown-suffix", "contours/points",
+         points_file("cloud.dat", "1 2 3\n", "--format", "pointcloud"), 3,
+         "unknown point-cloud type '.dat'"),
+    # contour CSV
+    Case("contour-csv-without-z", "contours/points", contour_text("x,y,slice\n1,2,0\n"), 3,
+         "a contour CSV needs columns x, y, z"),
+    Case("contour-csv-not-utf8", "contours/points",
+         contour_text(b"x,y,z,slice\n" + b"1,2,3,0\n" * 4000 + b"\xff\xfe,1,2,0\n"), 3,
+         "not a readable UTF-8 CSV"),
+    Case("contour-csv-empty-slice-cell", "contours/points",
+         contour_text("x,y,z,slice\n1,2,3,0\n1,2,3,\n"), 3,
+         "x, y, z and slice must be numbers"),
+    Case("contour-csv-header-only", "contours/points", contour_text("x,y,z,slice\n"), 3,
+         "no contour points"),
+    Case("contour-csv-nan-coordinate", "contours/points",
+         contour_text("x,y,z,slice\n1,2,3,0\nnan,2,3,0\n"), 3,
+         "1 contour point(s) contain NaN or inf"),
+    # biv-me guide points
+    Case("guidepoints-no-frameid-column", "contours/points",
+         guidepoints("1\t2\t3\tSAX_LV_ENDOCARDIAL\n", "x\ty\tz\tcontour type\n"), 3,
+         "expected a biv-me guide-point file with the header"),
+    Case("guidepoints-header-only", "contours/points", guidepoints(""), 3,
+         "the guide-point file has a header but no points"),
+    Case("guidepoints-nan-point", "contours/points", guidepoints(_gp_row(x="nan")), 3,
+         "guide points contain NaN or inf"),
+    Case("guidepoints-frameid-inf", "contours/points", guidepoints(_gp_row("inf")), 3,
+         "frameID of row 10 is 'inf'; expected a whole slice number"),
+    Case("guidepoints-frameid-fraction", "contours/points", guidepoints(_gp_row("2.5")), 3,
+         "frameID of row 10 is '2.5'"),
+    Case("guidepoints-frameid-text", "contours/points", guidepoints(_gp_row("one")), 3,
+         "a row is malformed"),
+    Case("guidepoints-weight-nan", "contours/points", guidepoints(_gp_row(weight="nan")), 3,
+         "weight of row 10 is 'nan'; expected a finite number"),
+    Case("guidepoints-short-row", "contours/points",
+         guidepoints("1\t2\t3\tSAX_LV_ENDOCARDIAL\n"), 3, "a row is malformed"),
+    # Sunnybrook contour files
+    Case("sunnybrook-contour-one-column", "contours/points", sunnybrook("10\n30\n40\n"), 3,
+         "expected at least 3 finite 'x y' pairs; got shape (3, 1)"),
+    Case("sunnybrook-contour-text", "contours/points", sunnybrook("ten ten\n30 10\n30 30\n"), 3,
+         "expected one 'x y' pair per line"),
+    Case("sunnybrook-contour-two-points", "contours/points", sunnybrook("10 10\n30 10\n"), 3,
+         "expected at least 3 finite 'x y' pairs; got shape (2, 2)"),
+    Case("sunnybrook-contour-nan", "contours/points", sunnybrook("10 10\nnan 10\n30 30\n"), 3,
+         "expected at least 3 finite 'x y' pairs"),
+    Case("sunnybrook-contour-beyond-10m", "contours/points",
+         sunnybrook("10 10\n1e7 10\n30 30\n"), 3, "contour point(s) lie beyond 10000 mm"),
+    Case("sunnybrook-several-cases", "contours/points",
+         sunnybrook("10 10\n30 10\n30 30\n10 30\n", several=True), 3,
+         "holds the contours of several cases"),
+    # model.json: the fields not yet covered
+    Case("model-schema-version-2", "model.json", model_edited(_set("schema_version", 2)), 3,
+         "model schema version 2 is not supported"),
+    Case("model-unknown-kind", "model.json", model_edited(_set("model", "torus")), 3,
+         "unknown model kind 'torus'"),
+    Case("model-info-a-list", "model.json", model_edited(_set("info", [1])), 3,
+         "model field 'info' is '[1]'; expected an object"),
+    Case("model-radial-height-negative", "model.json", model_edited(_radial(height=-5.0)), 3,
+         "model field 'height' is -5.0; expected a positive height"),
+    Case("model-radial-z-apex-text", "model.json", model_edited(_radial(z_apex="low")), 3,
+         "model field 'z_apex' is 'low'; expected a finite number"),
+    Case("model-control-points-flat", "model.json",
+         model_edited(_set("control_points", [1.0, 2.0, 3.0])), 3,
+         "model field 'control_points' has shape (3,)"),
+    Case("model-degree-boolean", "model.json", model_edited(_set("degree", [True, 3])), 3,
+         "model field 'degree' is [True, 3]; expected two integers 1..5"),
+    Case("model-not-utf8", "model.json", model_bytes(b'{"model": "\xff\xfe"}'), 3,
+         "is not a text (UTF-8 JSON) file"),
+    Case("model-container-schema-9", "model.json",
+         model_edited(_set("x", 0), _container(9, {})), 3,
+         "model container schema version 9 is not supported"),
+    Case("model-container-no-surfaces", "model.json",
+         model_edited(_set("x", 0), _container(1, {})), 3,
+         "the model container holds no 'surfaces'"),
 ]
 
 
 # -- the checks ----------------------------------------------------------------------------
 def digest(root: Path) -> dict[str, str]:
-    """sha256 of every file under ``root`` (relative path -> hex digest)."""
+    """sha256 of every file under ``root`` (relative path -> hex digest; a link: its target).
+
+    Links are recorded, not followed: a case that puts a link in the output folder checks
+    that the link and the user's files it points to are both as they were.
+    """
     if not root.exists():
         return {}
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    found: dict[str, str] = {}
+    for p in sorted(root.rglob("*")):
+        rel = str(p.relative_to(root))
+        if p.is_symlink():
+            found[rel] = "link to " + os.readlink(p)
+        elif p.is_file():
+            h = hashlib.sha256()
+            with open(p, "rb") as fh:
+                for block in iter(lambda: fh.read(1 << 22), b""):
+                    h.update(block)
+            found[rel] = h.hexdigest()
+    return found
 
 
 def parse_output(path: Path) -> None:
@@ -1206,9 +1863,17 @@ def parse_output(path: Path) -> None:
         raise AssertionError(f"unexpected output {path}")
 
 
-def check_outputs(root: Path, exclude: Path) -> int:
-    """No temporary file left; every file under a final name parses. Returns the count."""
-    files = [p for p in root.rglob("*") if p.is_file() and exclude not in p.parents]
+def check_outputs(root: Path, exclude: Path, before: dict[str, str] | None = None) -> int:
+    """No temporary file left; every file under a final name parses. Returns the count.
+
+    Files that were there before the command, unchanged (``before``: :func:`digest` of
+    ``root``), are the user's, not outputs: they are only required to be unchanged.
+    """
+    before = before or {}
+    now = digest(root)
+    files = [p for p in root.rglob("*") if p.is_file() and not p.is_symlink()
+             and exclude not in p.parents
+             and now.get(str(p.relative_to(root))) != before.get(str(p.relative_to(root)))]
     leftovers = [p for p in files if p.name.startswith(".")
                  or any(m in p.name for m in TEMP_MARKERS)]
     assert not leftovers, f"temporary files left behind: {leftovers}"
@@ -1217,16 +1882,27 @@ def check_outputs(root: Path, exclude: Path) -> int:
     return len(files)
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def _params() -> list[Any]:
+    return [pytest.param(c, id=c.id, marks=[pytest.mark.xfail(strict=True, reason=c.known)]
+                         if c.known else []) for c in CASES]
+
+
+@pytest.mark.parametrize("case", _params())
 def test_catalogue(case: Case, base: Base, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                    capsys: pytest.CaptureFixture[str], record_property: Any) -> None:
+    record_property("category", case.category)
+    record_property("expected_exit_code", case.code)
+    record_property("known_defect", case.known or "")
     argv = case.build(tmp_path, base)
     inputs = tmp_path / "in"
     before = digest(inputs)
+    everything = digest(tmp_path)
     capsys.readouterr()
-    with monkeypatch.context() as mp:
+    with monkeypatch.context() as mp, contextlib.ExitStack() as held:
         if case.patch is not None:
             case.patch(mp)
+        if case.during is not None:
+            held.enter_context(case.during(tmp_path))
         try:
             code = main(argv)
         except SystemExit as exc:  # argparse: usage errors
@@ -1238,23 +1914,28 @@ def test_catalogue(case: Case, base: Base, tmp_path: Path, monkeypatch: pytest.M
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("heartspline: error: "), err
     assert digest(inputs) == before, "an input file changed"
-    n_out = check_outputs(tmp_path, exclude=inputs)
+    if code in (1, 2):  # refused (usage, a busy folder): nothing anywhere changed at all
+        assert digest(tmp_path) == everything, "a refused command changed a file"
+    n_out = check_outputs(tmp_path, exclude=inputs, before=everything)
     if code == 0:  # the phantom fitted through an awkward path: the right answer too
         out = next(tmp_path.joinpath("out").rglob("metrics.json"))
         volume = json.loads(out.read_text())["volume_ml"]
         assert abs(volume / base.volume_ml - 1) < 0.03
-    record_property("category", case.category)
+    if case.after is not None:
+        case.after(tmp_path)
     record_property("exit_code", code)
     record_property("inputs", len(before))
     record_property("outputs_checked", n_out)
 
 
-def test_catalogue_covers_every_category_with_140_cases() -> None:
+def test_catalogue_covers_every_category_with_200_cases() -> None:
     cats = {c.category for c in CASES}
-    assert len(CASES) >= 140 and len({c.id for c in CASES}) == len(CASES)
+    assert len(CASES) >= 200 and len({c.id for c in CASES}) == len(CASES)
     assert {"DICOM", "NIfTI", "bitmap", "label map", "contours/points", "paths",
             "output faults", "command line", "memory budget", "extraction", "model.json",
-            "truth.json"} <= cats
+            "truth.json", "meshes", "inputs sacred", "links and users' files", "one writer",
+            "whole or absent"} <= cats
+    assert all(c.fragment for c in CASES if c.code != 0), "every refusal names its words"
 
 
 # -- a killed process --------------------------------------------------------------------
