@@ -2,8 +2,9 @@
 
 Runs ``tests/test_reliability_catalogue.py`` and ``tests/test_fuzz_readers.py`` under
 pytest with a small plugin that collects what each test recorded (category, exit code,
-files checked, fuzz examples), then measures the memory-budget refusal of a NIfTI header
-that claims 10^9 voxels, and writes the figures into ``docs/reliability.md``.
+files checked, fuzz examples), then measures the memory-budget refusals of a NIfTI header
+that claims 10^9 voxels and of a binary STL of 10^8 triangles, and writes the figures and
+one row per catalogue case into ``docs/reliability.md``.
 
     .venv/bin/python bench/reliability_report.py
 """
@@ -32,7 +33,8 @@ class Recorder:
 
     def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
         if report.when == "call" or (report.when == "setup" and not report.passed):
-            self.rows.append({"id": report.nodeid, "outcome": report.outcome,
+            outcome = "xfailed" if hasattr(report, "wasxfail") else report.outcome
+            self.rows.append({"id": report.nodeid, "outcome": outcome,
                               "seconds": report.duration, **dict(report.user_properties)})
 
 
@@ -75,14 +77,58 @@ def budget_probe() -> dict[str, Any]:
             "file_bytes": size, "budget": format_bytes(budget_bytes())}
 
 
+def mesh_probe() -> dict[str, Any]:
+    """Refusal of a binary STL whose header gives 10^8 triangles (a 5 GB sparse file)."""
+    import struct
+
+    from heartspline.errors import InputError
+    from heartspline.io import read
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "huge.stl"
+        with open(path, "wb") as fh:  # holes: no disk used
+            fh.write(b"\0" * 80 + struct.pack("<I", 10**8))
+            fh.truncate(84 + 50 * 10**8)
+        before = _vmhwm_kib()
+        t0 = time.perf_counter()
+        try:
+            read(path, format="mesh")
+            message = "(not refused)"
+        except InputError as exc:
+            message = str(exc).replace(tmp, "<tmp>")
+        seconds = time.perf_counter() - t0
+        after = _vmhwm_kib()
+        size = path.stat().st_size
+    return {"message": message, "ms": 1000 * seconds, "peak_growth_mib": (after - before) / 1024,
+            "file_bytes": size}
+
+
 def _table(header: list[str], rows: list[list[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
 
 
-def write_report(rows: list[dict[str, Any]], probe: dict[str, Any], path: Path) -> None:
-    """Write the markdown report from the recorded rows and the budget probe."""
+def _case_rows(cat: list[dict[str, Any]]) -> list[list[Any]]:
+    """One row per catalogue case, by category, in the catalogue's order within each."""
+    order = {c: k for k, c in enumerate(sorted({r.get("category", "?") for r in cat}))}
+    rows = []
+    for r in sorted(cat, key=lambda r: order[r.get("category", "?")]):
+        case = r["id"].split("[", 1)[-1].rstrip("]")
+        if r["outcome"] == "passed":
+            outcome = f"as expected (exit {r.get('exit_code', '?')})"
+        elif r["outcome"] == "xfailed":
+            outcome = f"**known defect**: {r.get('known_defect', '')}"
+        else:
+            outcome = f"**{r['outcome'].upper()}**"
+        rows.append([r.get("category", "?"), f"`{case}`", r.get("expected_exit_code", "?"),
+                     outcome])
+    return rows
+
+
+def write_report(rows: list[dict[str, Any]], probe: dict[str, Any], mesh: dict[str, Any],
+                 path: Path) -> None:
+    """Write the markdown report from the recorded rows and the budget probes."""
     cat = [r for r in rows if "::test_catalogue[" in r["id"]]
     kills = [r for r in rows if "test_sigkill" in r["id"]]
     fuzz = [r for r in rows if "test_fuzz_" in r["id"]]
@@ -90,9 +136,15 @@ def write_report(rows: list[dict[str, Any]], probe: dict[str, Any], path: Path) 
     for r in cat:
         per_cat[r.get("category", "?")].append(r)
     cat_rows = [[c, len(rs), sum(r["outcome"] == "passed" for r in rs),
-                 ", ".join(str(k) for k in sorted({r.get("exit_code", "?") for r in rs}))]
+                 sum(r["outcome"] == "xfailed" for r in rs),
+                 ", ".join(str(k) for k in sorted({r.get("expected_exit_code", "?")
+                                                   for r in rs}))]
                 for c, rs in sorted(per_cat.items())]
-    failed = [r["id"] for r in rows if r["outcome"] != "passed"]
+    failed = [r["id"] for r in rows if r["outcome"] not in ("passed", "xfailed")]
+    known = [r for r in cat if r["outcome"] == "xfailed"]
+    lost = ("SEE FAILURES" if failed else "zero" + (" in the cases that pass" if known else ""))
+    known_text = "".join(f"\n  - `{r['id'].split('[', 1)[-1].rstrip(']')}`: "
+                         f"{r.get('known_defect', '')}" for r in known)
     n_inputs = sum(int(r.get("inputs", 0)) for r in cat)
     n_outputs = sum(int(r.get("outputs_checked", 0)) for r in cat)
     fuzz_rows = [[r.get("reader", r["id"]), r.get("examples", "?"), r["outcome"]] for r in fuzz]
@@ -115,16 +167,20 @@ which runs `{TESTS[0]}` and `{TESTS[1]}` and measures the memory-budget refusal 
   {len(cat) + len(kills)}: each gave the expected exit code and a one-line message that
   says what was expected, what was found and what to do (or, for the paths that must
   work, the right answer).
-- **Data lost: {"zero" if not failed else "SEE FAILURES"}.** How this was checked: the
+- **Known defects:** {len(known)} cases do not yet give their expected answer; they run as
+  strict xfails (a fix makes them fail until the mark is removed):{known_text or " none."}
+- **Data lost: {lost}.** How this was checked: the
   sha256 of every input file ({n_inputs} files over all cases) is the same before and
-  after each run; no temporary file is left in any output folder; every file left under
+  after each run, and a refused command (exit 1 or 2) leaves every file of the case as it
+  was, the user's files in the output folder and links (compared as links) included; no
+  temporary file is left in any output folder; every file left under
   a final name ({n_outputs} files) was loaded in full by its kind (JSON, STL, VTP, IGES, HTML,
   PNG, SVG, NIfTI, DICOM). After a `SIGKILL` in the middle of writing, every file under
   a final name still loads and a rerun into the same folder completes.
 {"" if not failed else chr(10) + "Failures: " + ", ".join(failed) + chr(10)}
 ## The catalogue by category
 
-{_table(["category", "cases", "as expected", "exit codes"], cat_rows)}
+{_table(["category", "cases", "as expected", "known defects", "exit codes"], cat_rows)}
 
 Exit codes: 0 ok, 1 output fault (read-only folder, full disk), 2 usage, 3 bad input,
 4 fit failure. Read-only folders and full disks are simulated (tests run as root, where
@@ -133,6 +189,13 @@ raising `PermissionError`, a write that stores half its data then raises `ENOSPC
 `fsync` raising `ENOSPC`. In each case the temporary file is removed, files already in
 place are whole, and `metrics.json` (written last) is absent, which marks the run as
 incomplete.
+
+## Every case
+
+Each case states its exit code and the first words of its one-line message (in
+`tests/test_reliability_catalogue.py`, `CASES`); the outcome is this run's.
+
+{_table(["category", "case", "expected exit code", "outcome"], _case_rows(cat))}
 
 ## Killed process
 
@@ -184,7 +247,12 @@ rows in `index.csv` and contour CSVs raised `UnicodeDecodeError` / `AttributeErr
 `heartspline.imaging.budget.check_budget(shape, dtype, what, copies)` refuses an array
 before it is allocated, from header information: NIfTI `dim` (x2: decoded array and its
 (z, y, x) copy), DICOM phases x slices x Rows x Columns (x2: slices and their stack),
-bitmap slices x the first image's header size (x2), `.npy` header shape (float64, x2).
+bitmap slices x the first image's header size (x2), `.npy` header shape (float64, x2),
+meshes before they are parsed (float64 vertices, x3: the library's array, ours and the
+sorted copy that drops repeated vertices): a binary STL by its header's triangle count (a
+file shorter than that count is refused as truncated), a VTP by `NumberOfPoints`, a legacy
+VTK by `POINTS` or `DIMENSIONS`, a PLY by its vertex and face counts, a text STL or an OBJ
+by its size (a vertex line is at least 13 or 8 bytes).
 The budget is `--memory-budget SIZE`, else `HEARTSPLINE_MEMORY_BUDGET`, else 4 GiB
 (in force for this run: {probe["budget"]}).
 
@@ -193,6 +261,12 @@ is refused in {probe["ms"]:.1f} ms with the peak resident memory growing by
 {probe["peak_growth_mib"]:.1f} MiB:
 
 > {probe["message"]}
+
+A binary STL whose header gives 10^8 triangles ({mesh["file_bytes"]:,} bytes, a sparse
+file) is refused in {mesh["ms"]:.1f} ms with the peak resident memory growing by
+{mesh["peak_growth_mib"]:.1f} MiB:
+
+> {mesh["message"]}
 
 Streaming: the DICOM and bitmap readers already read one slice file at a time (headers
 first, pixel data per file), so their peak is the volume itself plus one stacked copy;
@@ -208,8 +282,9 @@ def main() -> int:
     code = pytest.main(["-q", "-p", "no:cacheprovider", *[str(ROOT / t) for t in TESTS]],
                        plugins=[rec])
     probe = budget_probe()
+    mesh = mesh_probe()
     out = ROOT / "docs" / "reliability.md"
-    write_report(rec.rows, probe, out)
+    write_report(rec.rows, probe, mesh, out)
     print(f"wrote {out}")
     return int(code)
 
