@@ -1577,9 +1577,7 @@ CASES = [
     Case("ef-out-inside-an-input", "inputs sacred", ef_out_inside_an_input, 2,
          "would write over or into the input"),
     Case("ef-out-holds-both-input-folders", "inputs sacred", ef_out_holds_both_inputs, 2,
-         "would write over or into the input",
-         known="ef writes ed/ and es/ into the input folders study/ed, study/es (exit 0); "
-               "prepare_out checks only OUTPUT_NAMES at the top of --out, not ed/ and es/"),
+         "would write over or into the input"),
     Case("ef-out-is-an-input-file", "inputs sacred", ef_out_is_an_input_file, 2,
          "would write over or into the input"),
     Case("batch-out-holds-the-manifest", "inputs sacred",
@@ -1673,9 +1671,8 @@ CASES = [
     # meshes: fields and the memory budget before parsing
     Case("mesh-stl-1e6-triangles-over-budget", "memory budget", mesh_stl_over_budget, 3,
          "binary STL triangles (3 vertices each): the header gives 1000000 x 3 x 3"),
-    Case("mesh-stl-of-zeros-sniffed", "meshes", mesh_stl_sniffed, 4, "at least as many points",
-         known="sniff_contour_csv reads the first CSV row of any input whole: csv.Error "
-               "'field larger than field limit (131072)' escapes as a traceback (exit 1)"),
+    Case("mesh-stl-of-zeros-sniffed", "meshes", mesh_stl_sniffed, 3,
+         "the points are collinear (or all coincide)"),
     Case("mesh-stl-shorter-than-its-header", "meshes", mesh_stl_truncated, 3,
          "the binary STL header declares 100,000,000 triangles"),
     Case("mesh-obj-size-over-budget", "memory budget", mesh_obj_over_budget, 3,

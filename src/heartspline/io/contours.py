@@ -444,11 +444,20 @@ def read_guidepoints(path: str | Path) -> GuidePoints:
 
 
 # -- generic contour CSV -------------------------------------------------------------------
+_HEADER_CHARS = 4096  # a CSV header is a short line; sniffing reads no more of any file
+
+
 def _csv_columns(path: Path) -> list[str]:
+    """The lower-cased header cells of a CSV, from at most its first 4096 characters."""
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
-            return [c.strip().lower() for c in next(csv.reader(fh), [])]
+            head = fh.read(_HEADER_CHARS)
     except (OSError, UnicodeDecodeError):
+        return []
+    line = head.splitlines()[0] if head else ""
+    try:
+        return [c.strip().lower() for c in next(csv.reader([line]), [])]
+    except csv.Error:
         return []
 
 

@@ -32,6 +32,9 @@ __all__ = ["OUTPUT_NAMES", "optional_step", "prepare_out", "refuse_overlap",
 OUTPUT_NAMES = ("model.json", "metrics.json", "surface.stl", "surface.vtp", "surface.igs",
                 "labelmap.nii.gz", "viewer.html", "report.html", "figures", "run.json")
 
+#: Folders of their own that ``ef`` writes beside them (one study per phase).
+PHASE_FOLDERS = ("ed", "es")
+
 Progress = Callable[[str], None]
 
 
@@ -69,7 +72,8 @@ def prepare_out(out_dir: str | Path, inputs: Iterable[str | Path] = ()) -> Path:
     inputs : iterable of path
         The study's inputs. The folder may not be an input, lie inside an input folder,
         or hold an input under a name the study writes (``labelmap.nii.gz`` of a previous
-        run given as the input, say). Paths are compared after resolving symlinks.
+        run given as the input, or the ``ed/`` and ``es/`` that ``ef`` writes). Paths are
+        compared as written and after resolving symlinks.
 
     Raises
     ------
@@ -86,7 +90,7 @@ def prepare_out(out_dir: str | Path, inputs: Iterable[str | Path] = ()) -> Path:
                      (Path(os.path.realpath(out)), Path(os.path.realpath(item)))):
             top = i.relative_to(o).parts[0] if _inside(i, o) and i != o else None
             if _inside(o, i) or (top is not None and (
-                    top in OUTPUT_NAMES or top.startswith("surface_"))):
+                    top in OUTPUT_NAMES or top in PHASE_FOLDERS or top.startswith("surface_"))):
                 raise UsageError(f"--out {out} would write over or into the input {item} "
                                  f"({o} and {i}); inputs are never modified: choose an "
                                  "output folder outside the input")
