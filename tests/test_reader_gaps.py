@@ -9,7 +9,6 @@ of the size declared (tracemalloc).
 from __future__ import annotations
 
 import struct
-import time
 import tracemalloc
 from pathlib import Path
 
@@ -31,17 +30,18 @@ _PIECE = ('<Piece NumberOfPoints="{n}" NumberOfPolys="0">\n<Points><DataArray '
 
 def _refused_from_header(path: Path, match: str, budget: str | None = None,
                          error: type[Exception] = InputError) -> None:
-    """``read_mesh(path)`` raises at once, allocating far less than the file declares."""
+    """``read_mesh(path)`` raises before parsing, allocating far less than the file declares.
+
+    (How fast it refuses is measured in ``bench/readers_bench.py``, not asserted here.)
+    """
     tracemalloc.start()
-    t0 = time.perf_counter()
     try:
         with memory_budget(budget), pytest.raises(error, match=match):
             read_mesh(path)
-        elapsed = time.perf_counter() - t0
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert elapsed < 1.0 and peak < 8 << 20, (elapsed, peak)
+    assert peak < 8 << 20, peak
 
 
 def test_a_binary_stl_is_refused_by_the_triangle_count_in_its_header(tmp_path: Path) -> None:
@@ -151,12 +151,14 @@ def test_stack_groups_slices_like_one_mask_per_id() -> None:
         assert np.array_equal(rows, by_mask[sid])  # same points, in file order
 
 
-def test_stack_time_is_linear_in_slice_ids() -> None:
-    """16,000 slice ids: one mask per id took 13 s for the grouping alone."""
+def test_stack_of_many_slice_ids_keeps_every_slice_in_order() -> None:
+    """4,000 slice ids (one mask per id took 13 s at 16,000: the time is in
+    ``bench/readers_bench.py``): every id is a slice, apex first, its points in file order."""
     gp = _ring_points(4000, 20, seed=1)
-    t0 = time.perf_counter()
     st = gp.stack()
-    assert time.perf_counter() - t0 < 5.0 and len(st.meta["slice_ids"]) == 4000
+    assert len(st.meta["slice_ids"]) == 4000 == st.n_slices
+    assert sorted(st.meta["slice_ids"]) == sorted(np.unique(gp.slice_id).tolist())
+    assert np.all(np.diff(st.slice_heights()) > 0)
 
 
 @pytest.mark.parametrize(("value", "shown"), [("inf", "'inf'"), ("nan", "'nan'"),
