@@ -149,3 +149,34 @@ def test_a_thin_or_crossed_wall_is_warned_about():
     crossed = {"endo": models["endo"], "epi": hs.fit(_rings(18.0, heights))}
     notes = plausibility({}, crossed, {"endo": endo, "epi": _rings(18.0, heights)})
     assert any("inside the endocardium" in n for n in notes)
+
+
+def test_a_model_far_from_its_own_discs_and_contours_short_of_the_valve_are_warned_about():
+    from dataclasses import replace
+
+    st = _rings(20.0, np.arange(6) * 10.0)
+    notes = plausibility({"surfaces": {"endo": {"volume_slabs_ml": 80.0,
+                                                "volume_discs_ml": 70.0}}}, {}, {"endo": st})
+    assert any("differ by +14 %" in n for n in notes)
+    short = replace(st, meta={**st.meta, "mitral_valve_height_mm": 75.0})   # basal ring at 50
+    notes = plausibility({}, {}, {"endo": short})
+    assert any("end 25 mm below the mitral valve" in n for n in notes)
+    assert plausibility({}, {}, {"endo": replace(st, meta={
+        **st.meta, "mitral_valve_height_mm": 58.0})}) == []                   # within 10 mm
+
+
+BIVME = ROOT / ".." / "shared" / "data" / "bivme-patient1" / "guidepoints"
+
+
+@pytest.mark.skipif(not BIVME.is_dir(), reason="../shared/data/bivme-patient1 is absent")
+def test_bivme_guide_points_join_the_septum_and_say_the_base_is_missing(tmp_path):
+    m = run_ef(BIVME / "GPFile_024.txt", BIVME / "GPFile_009.txt", tmp_path / "ef", QUIET)
+    for phase in ("ed", "es"):
+        epi = m[phase]["surfaces"]["epi"]
+        # with the RV septum the epicardium is closed: the model agrees with its own discs
+        # (measured -0.5 % ED, -0.3 % ES; +19 % with the free wall alone)
+        assert epi["volume_slabs_ml"] == pytest.approx(epi["volume_discs_ml"], rel=0.03)
+    assert m["edv_ml"] == pytest.approx(m["edv_discs_ml"], rel=0.03)          # measured -2.4 %
+    assert m["esv_ml"] == pytest.approx(m["esv_discs_ml"], rel=0.03)          # measured +1.2 %
+    notes = " ".join(m["warnings"])
+    assert "ED: the endo short-axis contours end 18 mm below the mitral valve" in notes

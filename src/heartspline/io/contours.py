@@ -334,18 +334,23 @@ class GuidePoints:
                               f"{self.types}")
         return np.asarray(self.points[sel])
 
-    def stack(self, contour_type: str = "SAX_LV_ENDOCARDIAL", label: str | None = None
-              ) -> ContourStack:
-        """Points of one contour type as a ContourStack, one slice per ``slice_id``.
+    def stack(self, contour_type: str | tuple[str, ...] = "SAX_LV_ENDOCARDIAL",
+              label: str | None = None) -> ContourStack:
+        """Points of one or more contour types as a ContourStack, one slice per ``slice_id``.
 
         The axis is the mean normal of the slice planes, pointing from the apex towards
         the mitral valve when both are present; slices are renumbered 0 .. m-1 along it
         and the frame origin is the apex point (else the apical slice centroid).
-        ``meta["slice_ids"]`` gives the biv-me slice id of each stack slice.
+        ``meta["slice_ids"]`` gives the biv-me slice id of each stack slice, and
+        ``meta["mitral_valve_height_mm"]`` the height of the valve points' centroid along
+        the axis when the file has them. Several types (``("SAX_LV_EPICARDIAL",
+        "SAX_RV_SEPTUM")``: biv-me's LV epicardium, see :meth:`lv_points`) share slices.
         """
-        sel = self.contour_type == contour_type
+        types = (contour_type,) if isinstance(contour_type, str) else tuple(contour_type)
+        sel = np.isin(self.contour_type, types)
         if not sel.any():
-            raise ReaderError(f"no {contour_type} points; this file has {self.types}")
+            raise ReaderError(f"no {' or '.join(types)} points; this file has {self.types}")
+        contour_type = types[0]
         # one stable sort groups the points by slice id, each slice in file order (the
         # same slices as one mask per id, linear in the points after the sort)
         sid = self.slice_id[sel]
@@ -364,11 +369,13 @@ class GuidePoints:
         lab = label or ("endo" if "ENDO" in contour_type else
                         "epi" if "EPI" in contour_type else contour_type.lower())
         st = _stack(slices, axis, lab, origin, {
-            "source": self.meta.get("source"), "contour_type": contour_type,
+            "source": self.meta.get("source"), "contour_type": "+".join(types),
             "time_frame": self.time_frame})
-        return ContourStack(st.points, st.slice_index, st.frame, None, lab,
-                            {**st.meta, "slice_ids": [int(ids[i]) for i in
-                                                      st.meta["input_order"]]})
+        meta = {**st.meta, "slice_ids": [int(ids[i]) for i in st.meta["input_order"]]}
+        if "MITRAL_VALVE" in has:
+            meta["mitral_valve_height_mm"] = float(
+                st.frame.to_local(self.mitral_valve.mean(axis=0)[None])[0, 2])
+        return ContourStack(st.points, st.slice_index, st.frame, None, lab, meta)
 
 
 def _gp_header(path: Path) -> list[str]:

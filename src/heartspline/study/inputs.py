@@ -171,9 +171,13 @@ def stacks_from_input(data: Any, options: FitOptions, progress: Progress = _quie
     if isinstance(data, SunnybrookCase):
         return _sunnybrook_stacks(data, options)
     if isinstance(data, GuidePoints):
-        names = {"endo": "SAX_LV_ENDOCARDIAL", "epi": "SAX_LV_EPICARDIAL"}
+        # biv-me draws the LV epicardium on the free wall only; on the septum it is the
+        # RV's septal contour (GuidePoints.lv_points)
+        names = {"endo": ("SAX_LV_ENDOCARDIAL",),
+                 "epi": ("SAX_LV_EPICARDIAL", "SAX_RV_SEPTUM")}
         kinds = ["endo", "epi"] if target in ("auto", "myo") else [target]
-        return ({k: data.stack(names[k]) for k in kinds if names[k] in data.types},
+        return ({k: data.stack(tuple(t for t in names[k] if t in data.types), label=k)
+                 for k in kinds if names[k][0] in data.types},
                 {"kind": "guide points", "types": data.types, "phase": data.time_frame})
     if not isinstance(data, Volume):
         raise InputError(f"cannot fit a {type(data).__name__}; expected an image, a label "

@@ -34,6 +34,10 @@ __all__ = ["PLAUSIBLE", "body_indices", "plausibility", "slice_layout", "summary
 PLAUSIBLE = {"lv_mass_g": (30.0, 400.0), "edv_ml": (20.0, 600.0), "ef_percent": (5.0, 90.0)}
 _RESIDUAL_SAMPLE = 50_000
 _THIN_SHARE = 0.10      # warn when more than this share of the wall is under 2 mm
+#: The slab volume and the disc figure of the same contours differ only by the smooth
+#: interpolation between slices: measured within 1.2 % on every real case with closed
+#: contours; more than this means contours the model does not follow.
+DISC_AGREEMENT = 0.05
 
 
 # -- one surface -------------------------------------------------------------------------
@@ -268,7 +272,9 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
 
     Checks the LV mass (30-400 g), EDV (20-600 ml), EF (5-90 %), the wall (the
     epicardium inside the endocardium, or thinner than 2 mm over more than 10 % of it),
-    endo and epi contours that are identical, and slices left out of a stack.
+    endo and epi contours that are identical, slices left out of a stack, a slab volume
+    more than 5 % from the disc figure of the same contours, and short-axis contours
+    that end more than a slice spacing below the mitral valve (guide points).
     """
     out: list[str] = []
     for key, (lo, hi) in PLAUSIBLE.items():
@@ -291,4 +297,24 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
             listing = "; ".join(f"{d.get('height_mm', float('nan')):.1f} mm ({d.get('reason')})"
                                 if isinstance(d, Mapping) else str(d) for d in dropped)
             out.append(f"{len(dropped)} slice(s) of the {name} surface were left out: {listing}")
+        out += _coverage_warnings(name, st, metrics.get("surfaces", {}).get(name, {}))
+    return out
+
+
+def _coverage_warnings(name: str, stack: Any, surface: Mapping[str, Any]) -> list[str]:
+    """A model that disagrees with its own contours' discs; contours that stop short."""
+    out = []
+    slabs, discs = surface.get("volume_slabs_ml"), surface.get("volume_discs_ml")
+    if slabs and discs and abs(slabs / discs - 1) > DISC_AGREEMENT:
+        out.append(f"the {name} model's slab volume ({slabs:.1f} ml) and disc summation of "
+                   f"its own contours ({discs:.1f} ml) differ by {100 * (slabs / discs - 1):+.0f}"
+                   " %: the contours may be open, partial or unordered; check them")
+    if isinstance(stack, ContourStack) and "mitral_valve_height_mm" in stack.meta:
+        gap = float(stack.meta["mitral_valve_height_mm"]) - float(stack.slice_heights().max())
+        spacing = stack.slice_spacing() or 0.0
+        if gap > spacing:
+            out.append(f"the {name} short-axis contours end {gap:.0f} mm below the mitral "
+                       "valve (more than a slice spacing): the volumes leave out the LV "
+                       "between them; contours up to the valve plane are needed for "
+                       "volumes to the base")
     return out
