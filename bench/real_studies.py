@@ -108,12 +108,14 @@ def main() -> None:
              "| case | convention | quantity | heartspline | reference | error | target met |",
              "|---|---|---|---|---|---|---|"]
     timing = []
+    said: dict[tuple[str, str], list[str]] = {}
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
         for conv in ("slabs", "surface"):
             t = time.perf_counter()
             m = run_ef(SB, None, tmp / f"sb_{conv}", replace(QUIET, convention=conv))
             timing.append(("Sunnybrook SC-HF-I-1 contours", conv, time.perf_counter() - t))
+            said[("Sunnybrook SC-HF-I-1 contours", conv)] = m["warnings"]
             lines += _rows("Sunnybrook SC-HF-I-1, expert contours", conv, m, SB_DISCS,
                            "discs", True)
         for name, (ed, es, ref) in _labelmaps(tmp).items():
@@ -121,6 +123,7 @@ def main() -> None:
                 t = time.perf_counter()
                 m = run_ef(ed, es, tmp / f"{name}_{conv}", replace(QUIET, convention=conv))
                 timing.append((f"label map ({name})", conv, time.perf_counter() - t))
+                said[(f"label map ({name})", conv)] = m["warnings"]
                 ident = m["ed"].get("surfaces", {})
                 assert ident, "no surfaces"
                 lines += _rows(f"Sunnybrook rasterised, {name} numbering", conv, m, ref,
@@ -130,6 +133,7 @@ def main() -> None:
             m = run_ef(BIVME / "GPFile_024.txt", BIVME / "GPFile_009.txt",
                        tmp / f"bivme_{conv}", replace(QUIET, convention=conv))
             timing.append(("biv-me guide points", conv, time.perf_counter() - t))
+            said[("biv-me guide points", conv)] = m["warnings"]
             lines += _rows("biv-me patient1, guide points", conv, m, BIVME_REF,
                            "biv-me mesh", False)
             if "edv_discs_ml" in m:
@@ -142,11 +146,13 @@ def main() -> None:
             try:
                 r = run_fit(CT / "heart_mask.nii.gz", tmp / f"ct_{conv}",
                             replace(QUIET, convention=conv)).metrics
+                said[("CT whole-heart mask", conv)] = r["warnings"]
                 v = r["volume_ml"]
                 ok = "yes" if abs(100 * (v / CT_MASK_ML - 1)) <= 2.0 else "**no**"
                 lines.append(f"| CT whole-heart mask | {conv} | volume_ml | {v:.2f} | "
                              f"{CT_MASK_ML:.2f} (voxels) | {_err('v', v, CT_MASK_ML)} | {ok} |")
             except Exception as exc:  # a refused convention is a result too
+                said[("CT whole-heart mask", conv)] = [f"refused: {exc}"]
                 lines.append(f"| CT whole-heart mask | {conv} | volume_ml | refused: "
                              f"{type(exc).__name__} | {CT_MASK_ML:.2f} | | |")
             timing.append(("CT whole-heart mask", conv, time.perf_counter() - t))
@@ -156,6 +162,11 @@ def main() -> None:
               "points' own slices.", "", "## Run time (whole `ef` / `fit`, figures off)", "",
               "| case | convention | wall s |", "|---|---|---|"]
     lines += [f"| {c} | {v} | {s:.2f} |" for c, v, s in timing]
+    lines += ["", "## What each study said (warnings, or the refusal)", "",
+              "Every number above came with these; a case with none printed none."]
+    for (case, conv), notes in said.items():
+        lines += ["", f"**{case}, {conv}:** " + ("none" if not notes else "")]
+        lines += [f"- {' '.join(str(n).split())}".replace(f"{tmpdir}/", "") for n in notes]
     args.out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
