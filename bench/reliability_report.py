@@ -49,13 +49,29 @@ def _vmhwm_kib() -> int:
     return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
+def _refusal(path: Path, tmp: str, **read_opts: Any) -> dict[str, Any]:
+    """Read ``path`` expecting a refusal: its message, time and peak-memory growth."""
+    from heartspline.errors import InputError
+    from heartspline.io import read
+
+    before = _vmhwm_kib()
+    t0 = time.perf_counter()
+    try:
+        read(path, **read_opts)
+        message = "(not refused)"
+    except InputError as exc:
+        message = str(exc).replace(tmp, "<tmp>")
+    seconds = time.perf_counter() - t0
+    return {"message": message, "ms": 1000 * seconds,
+            "peak_growth_mib": (_vmhwm_kib() - before) / 1024,
+            "file_bytes": path.stat().st_size}
+
+
 def budget_probe() -> dict[str, Any]:
     """Refusal of a 416-byte NIfTI whose header claims 1000^3 float32 voxels."""
     import nibabel as nib
 
-    from heartspline.errors import InputError
     from heartspline.imaging.budget import budget_bytes, format_bytes
-    from heartspline.io import read
 
     hdr = nib.Nifti1Header()
     hdr.set_data_dtype(np.float32)
@@ -63,44 +79,19 @@ def budget_probe() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "huge.nii"
         path.write_bytes(hdr.binaryblock + b"\x00" * 68)
-        before = _vmhwm_kib()
-        t0 = time.perf_counter()
-        try:
-            read(path)
-            message = "(not refused)"
-        except InputError as exc:
-            message = str(exc).replace(tmp, "<tmp>")
-        seconds = time.perf_counter() - t0
-        after = _vmhwm_kib()
-        size = path.stat().st_size
-    return {"message": message, "ms": 1000 * seconds, "peak_growth_mib": (after - before) / 1024,
-            "file_bytes": size, "budget": format_bytes(budget_bytes())}
+        return {**_refusal(path, tmp), "budget": format_bytes(budget_bytes())}
 
 
 def mesh_probe() -> dict[str, Any]:
     """Refusal of a binary STL whose header gives 10^8 triangles (a 5 GB sparse file)."""
     import struct
 
-    from heartspline.errors import InputError
-    from heartspline.io import read
-
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "huge.stl"
         with open(path, "wb") as fh:  # holes: no disk used
             fh.write(b"\0" * 80 + struct.pack("<I", 10**8))
             fh.truncate(84 + 50 * 10**8)
-        before = _vmhwm_kib()
-        t0 = time.perf_counter()
-        try:
-            read(path, format="mesh")
-            message = "(not refused)"
-        except InputError as exc:
-            message = str(exc).replace(tmp, "<tmp>")
-        seconds = time.perf_counter() - t0
-        after = _vmhwm_kib()
-        size = path.stat().st_size
-    return {"message": message, "ms": 1000 * seconds, "peak_growth_mib": (after - before) / 1024,
-            "file_bytes": size}
+        return _refusal(path, tmp, format="mesh")
 
 
 def _table(header: list[str], rows: list[list[Any]]) -> str:

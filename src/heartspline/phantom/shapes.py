@@ -28,26 +28,10 @@ __all__ = ["AnalyticSurface", "Bump", "prolate_spheroid", "truncated_prolate"]
 class AnalyticSurface(StarSurface):
     """A closed star-shaped surface about a long axis with an exact analytic radius.
 
-    See :mod:`heartspline.phantom.surface` for the formula. Instances are immutable; build
-    variants with :func:`dataclasses.replace`.
-
-    Parameters
-    ----------
-    frame : AxisFrame
-        Local frame; z' runs along ``frame.axis`` (apex -> base).
-    z_apex, z_base : float
-        Local z' of the apex pole and of the base plane (or top pole), mm; ``z_base > z_apex``.
-    profile : tuple of float
-        Coefficients of Q(s), mm^2, ascending powers of s; Q > 0 on [0, 1].
-    closed_top : bool
-        True: a second pole at ``z_base`` (factor ``1 - s``), no cap. False: cut by the base
-        plane and capped by a flat disc.
-    fourier_cos, fourier_sin : tuple of tuple of float
-        ``fourier_cos[k-1]`` are the ascending coefficients in s of a_k(s) (dimensionless,
-        a log-radius modulation); likewise b_k. Coefficients with a zero constant term keep
-        the cross-sections near the apex circular (a C^2 apex).
-    bumps : tuple of Bump
-        Local bulges (see :class:`Bump`).
+    The geometry and its parameters are those of :class:`~heartspline.phantom.surface.
+    StarSurface` (see there, and :mod:`heartspline.phantom.surface` for the formula); this
+    class adds the exact measures (volume, areas) and the exact point-to-surface distance.
+    Instances are immutable; build variants with :func:`dataclasses.replace`.
     """
 
     # -- measures and distance (implemented one floor down) --------------------------

@@ -8,7 +8,6 @@ with :mod:`~heartspline.study.run`, and writes ``ed/``, ``es/``, ``metrics.json`
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -23,6 +22,7 @@ from heartspline.study.folder import output_run
 from heartspline.study.inputs import cine_phases, stacks_from_input, trigger_time
 from heartspline.study.options import FitOptions, validate
 from heartspline.study.outputs import optional_step
+from heartspline.study.progress import Progress, quiet
 from heartspline.study.run import (
     Analysis,
     StudyResult,
@@ -33,13 +33,6 @@ from heartspline.study.run import (
 )
 
 __all__ = ["run_ef"]
-
-Progress = Callable[[str], None]
-
-
-def _quiet(_: str) -> None:
-    """A progress callback that says nothing."""
-
 
 def _ef_options(data: Any, options: FitOptions) -> FitOptions:
     """An intensity image gives its blood pool for EF; labels and contours give all."""
@@ -76,7 +69,7 @@ def _phase_block(an: Analysis) -> dict[str, Any]:
 
 
 def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Path,
-           options: FitOptions | None = None, progress: Progress = _quiet) -> dict[str, Any]:
+           options: FitOptions | None = None, progress: Progress = quiet) -> dict[str, Any]:
     """The clinical set from an ED and an ES study, or from one cine or contour study.
 
     With two inputs each is fitted (every structure it holds) into ``out/ed`` and

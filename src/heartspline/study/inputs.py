@@ -9,7 +9,6 @@ structure, with a JSON-ready description of the input; :func:`cine_phases` and
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
@@ -20,19 +19,14 @@ from heartspline.errors import HeartsplineError, InputError, ReaderError, UsageE
 from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
 from heartspline.study.options import FitOptions
+from heartspline.study.progress import Progress, quiet
 
 __all__ = ["Stacks", "cardiac_phase", "cine_phases", "read_input", "stacks_from_input",
            "trigger_time"]
 
 Stacks = dict[str, ContourStack | FloatArray]
-Progress = Callable[[str], None]
-
 _MIN_SLICES = 3  # an image thinner than this in any direction holds no 3-D surface
 _MAX_DROPPED_RAYS = 0.15  # phantoms: 0 % of rays without an edge; C-shapes, cut objects > 25 %
-
-
-def _quiet(_: str) -> None:
-    """A progress callback that says nothing."""
 
 
 #: The formats whose reader takes a label mapping (a volume read as a label map).
@@ -104,11 +98,12 @@ def _cavity_sizes(data: Any) -> dict[int, float]:
     from heartspline.io.contours import SunnybrookCase
 
     if isinstance(data, SunnybrookCase):
+        from heartspline.study.metrics import slice_layout
+
         out = {}
         for p in data.phases("endo"):
-            st = data.stack(p, "endo")
-            out[p] = float(sum(_polygon_area(st.slice_points(j), st.frame.axis)
-                               for j in range(st.n_slices)))
+            layout = slice_layout(data.stack(p, "endo"))
+            out[p] = 0.0 if layout is None else float(layout["areas_mm2"].sum())
         return out
     if isinstance(data, Volume) and data.labels and "endo" in data.labels and data.n_phases > 1:
         value = data.labels["endo"]
@@ -129,11 +124,6 @@ def cardiac_phase(data: Any, phase: int | None) -> str | None:
     return None
 
 
-def _polygon_area(points: FloatArray, normal: FloatArray) -> float:
-    c = points - points.mean(axis=0)
-    return 0.5 * abs(float(np.cross(c, np.roll(c, -1, axis=0)).sum(axis=0) @ normal))
-
-
 def _default_phase(case: Any, kind: str, phase: int | None) -> int:
     phases = case.phases(kind)
     if not phases:
@@ -147,7 +137,7 @@ def _default_phase(case: Any, kind: str, phase: int | None) -> int:
 
 
 # -- input -> stacks ---------------------------------------------------------------------
-def stacks_from_input(data: Any, options: FitOptions, progress: Progress = _quiet
+def stacks_from_input(data: Any, options: FitOptions, progress: Progress = quiet
                       ) -> tuple[Stacks, dict[str, Any]]:
     """Surface points per structure from whatever :func:`read_input` returned.
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from heartspline._typing import FloatArray
 from heartspline.analysis import measure
+from heartspline.analysis.baselines import polygon_area_mm2
 from heartspline.analysis.clinical import body_surface_area_m2, mass_index
 from heartspline.analysis.slabs import default_convention, slab_volume_ml
 from heartspline.analysis.wall import WALL_MIN_MM, radial_wall_thickness, thin_wall_fraction
@@ -51,11 +52,6 @@ def _ordered_polygon(points: FloatArray, normal: FloatArray) -> FloatArray:
     return points[np.argsort(np.arctan2(d @ e2, d @ e1))]
 
 
-def _area(polygon: FloatArray, normal: FloatArray) -> float:
-    c = polygon - polygon.mean(axis=0)
-    return 0.5 * abs(float(np.cross(c, np.roll(c, -1, axis=0)).sum(axis=0) @ normal))
-
-
 def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
     """Heights, spacing and contour areas of a stack of slices (None for point sets).
 
@@ -70,7 +66,7 @@ def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
     heights = stack.slice_heights()[keep]
     areas = stack.meta.get("slice_areas_mm2")
     if areas is None or len(areas) != len(heights):
-        areas = [_area(_ordered_polygon(stack.slice_points(int(j)), axis), axis)
+        areas = [polygon_area_mm2(_ordered_polygon(stack.slice_points(int(j)), axis))
                  for j in np.flatnonzero(keep)]
     return {"heights_mm": heights, "spacing_mm": stack.slice_spacing(),
             "areas_mm2": np.asarray(areas, dtype=float), "n_slices": len(heights)}

@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,7 @@ import numpy as np
 from heartspline.errors import HeartsplineError, OutputError, UsageError
 from heartspline.imaging import Volume
 from heartspline.models import ModelBase
+from heartspline.study.progress import Progress
 
 __all__ = ["OUTPUT_NAMES", "optional_step", "prepare_out", "refuse_overlap",
            "write_labelmap_like", "write_surfaces"]
@@ -34,9 +35,6 @@ OUTPUT_NAMES = ("model.json", "metrics.json", "surface.stl", "surface.vtp", "sur
 
 #: Folders of their own that ``ef`` writes beside them (one study per phase).
 PHASE_FOLDERS = ("ed", "es")
-
-Progress = Callable[[str], None]
-
 
 def _inside(path: Path, folder: Path) -> bool:
     return path == folder or folder in path.parents

@@ -9,7 +9,7 @@ an optional step: one that fails is a warning in the report, never a lost study.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -20,11 +20,15 @@ from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
 from heartspline.models import ModelBase
 from heartspline.study.outputs import optional_step
+from heartspline.study.progress import Progress
 
 __all__ = ["report_metrics", "write_ef_views", "write_fit_views"]
 
-Progress = Callable[[str], None]
 _FIGURE_POINTS = 20_000
+#: Each surface's own numbers shown in a report, in this order.
+SURFACE_QUANTITIES = ("volume_ml", "volume_surface_ml", "volume_slabs_ml", "volume_discs_ml",
+                      "surface_area_cm2", "fit_rms_mm", "fit_max_mm", "fit_p95_mm",
+                      "n_points", "n_slices", "iges_max_deviation_mm")
 
 
 def _points(stack: ContourStack | np.ndarray) -> np.ndarray:
@@ -45,9 +49,7 @@ def report_metrics(metrics: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str
     headline = {k: v for k, v in metrics.items() if not isinstance(v, dict | list)}
     per: dict[str, Any] = {}
     for name, vals in metrics.get("surfaces", {}).items():
-        for q in ("volume_ml", "volume_surface_ml", "volume_slabs_ml", "volume_discs_ml",
-                  "surface_area_cm2", "fit_rms_mm", "fit_max_mm", "fit_p95_mm", "n_points",
-                  "n_slices", "iges_max_deviation_mm"):
+        for q in SURFACE_QUANTITIES:
             if q in vals:
                 per[f"{name}: {q}"] = vals[q]
     for kind, vals in metrics.get("comparison", {}).items():
@@ -203,8 +205,7 @@ def write_ef_views(out: Path, metrics: Mapping[str, Any], phases: Mapping[str, A
     per: dict[str, Any] = {}
     for label in phases:
         for name, vals in metrics.get(label.lower(), {}).get("surfaces", {}).items():
-            for q in ("volume_ml", "volume_surface_ml", "volume_slabs_ml", "volume_discs_ml",
-                      "fit_rms_mm", "fit_max_mm", "n_points"):
+            for q in SURFACE_QUANTITIES:
                 if q in vals:
                     per[f"{label} {name}: {q}"] = vals[q]
     return write_report(out / "report.html", title="heartspline ejection fraction",

@@ -11,7 +11,6 @@ warning; one that cannot be computed is an error, never exit 0.
 from __future__ import annotations
 
 import warnings as pywarnings
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -29,17 +28,11 @@ from heartspline.study.folder import output_run
 from heartspline.study.inputs import Stacks, read_input, stacks_from_input
 from heartspline.study.options import FitOptions, validate
 from heartspline.study.outputs import optional_step, write_labelmap_like, write_surfaces
+from heartspline.study.progress import Progress, quiet
 from heartspline.study.truth import find_truth, truth_errors
 
 __all__ = ["Analysis", "StudyResult", "analyse", "fit_stacks", "read_study", "run_demo", "run_fit",
            "write_study"]
-
-Progress = Callable[[str], None]
-
-
-def _quiet(_: str) -> None:
-    """A progress callback that says nothing."""
-
 
 @dataclass
 class StudyResult:
@@ -69,7 +62,7 @@ def _net_for(n_points: int, options: FitOptions) -> tuple[int, int]:
     return nu, nv
 
 
-def fit_stacks(stacks: Stacks, options: FitOptions, progress: Progress = _quiet,
+def fit_stacks(stacks: Stacks, options: FitOptions, progress: Progress = quiet,
                notes: list[str] | None = None
                ) -> tuple[dict[str, ModelBase], dict[str, dict[str, Any]]]:
     """Fit one model per structure and measure it (:func:`~.metrics.surface_metrics`).
@@ -226,7 +219,7 @@ def _moved(result: StudyResult, stage: Path, out: Path) -> StudyResult:
 
 
 def run_fit(input_path: str | Path, out_dir: str | Path, options: FitOptions | None = None,
-            progress: Progress = _quiet) -> StudyResult:
+            progress: Progress = quiet) -> StudyResult:
     """Fit one study: read ``input_path``, model its surfaces, write everything to ``out_dir``.
 
     Writes ``model.json``, ``metrics.json``, ``surface.stl``/``.vtp``/``.igs`` (the
@@ -243,7 +236,7 @@ def run_fit(input_path: str | Path, out_dir: str | Path, options: FitOptions | N
     return _moved(result, stage, Path(out_dir))
 
 
-def run_demo(out_dir: str | Path, progress: Progress = _quiet) -> StudyResult:
+def run_demo(out_dir: str | Path, progress: Progress = quiet) -> StudyResult:
     """The built-in study: the paper's artificial heart phantom, end to end.
 
     Generates the level-1 artificial heart as CT bitmap slices with an index file and

@@ -29,7 +29,6 @@ import time
 import traceback
 import uuid
 import warnings
-from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -52,11 +51,9 @@ from heartspline.study.batch.reuse import (
 )
 from heartspline.study.batch.tables import LEAD_COLUMNS, flatten_metrics, write_tables
 from heartspline.study.options import FitOptions
+from heartspline.study.progress import Progress
 
 __all__ = ["run_batch", "run_study"]
-
-
-Progress = Callable[[str], None]
 
 
 # -- one study, on a worker -------------------------------------------------------------
