@@ -37,7 +37,7 @@ BASE = "base"  # errors.py, _typing.py, _atomic.py
 FACADE = "heartspline"  # heartspline/__init__.py, the public face
 BASE_MODULES = {"errors", "_typing", "_atomic", "_version"}
 PACKAGES = ("spline", "geometry", "models", "fitting", "imaging", "analysis", "phantom",
-            "io", "viz", "study")
+            "io", "segment", "viz", "study")
 
 #: DESIGN.md "Packages and who may import whom", row by row (the base is implied for all
 #: but cli). The facade is not a row of the table: it is the public face, and may gather
@@ -52,10 +52,11 @@ ALLOWED: dict[str, frozenset[str]] = {
     "analysis": frozenset({BASE, "spline", "geometry", "models"}),
     "phantom": frozenset({BASE, "imaging", "geometry"}),
     "io": frozenset({BASE, "models", "geometry", "imaging"}),
+    "segment": frozenset({BASE, "spline", "geometry", "models", "fitting", "imaging", "io"}),
     "viz": frozenset({BASE, "spline", "geometry", "models", "fitting", "imaging", "analysis",
                       "phantom", "io"}),
     "study": frozenset({BASE, "spline", "geometry", "models", "fitting", "imaging",
-                        "analysis", "phantom", "io", "viz"}),
+                        "analysis", "phantom", "io", "segment", "viz"}),
     "cli": frozenset({"study"}),  # and heartspline.errors and _version, see _allowed
     FACADE: frozenset({BASE, "spline", "geometry", "models", "fitting", "imaging",
                        "analysis", "phantom", "io", "viz"}),

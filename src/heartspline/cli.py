@@ -84,7 +84,12 @@ def _add_fit_options(p: argparse.ArgumentParser) -> None:
                         "slice spacing thick, as disc summation and voxel counting), surface "
                         "(the model's own closed volume); auto: slabs for slice spacings of "
                         "3 mm or more (docs/conventions.md) [auto]")
-    e = p.add_argument_group("edge extraction (paper Sec. 4.1)")
+    e = p.add_argument_group("segmentation of an image")
+    e.add_argument("--method", choices=["auto", "paper", "active"], default="auto",
+                   help="paper: the threshold and grey-level slope edges of the paper "
+                        "(Sec. 4.1, CT); active: the B-spline active surface, which finds the "
+                        "LV in a cine MRI series by itself; auto: active for MR cine series, "
+                        "paper otherwise [auto]")
     e.add_argument("--target", choices=["auto", "outer", "endo", "epi", "myo"], default="auto",
                    help="surface to model: the object's outer surface, the blood pool, the "
                         "epicardium, or both myocardial borders; auto: what a label map or "
@@ -202,7 +207,7 @@ def _options(args: argparse.Namespace) -> Any:
     from heartspline.study.options import FitOptions, check_options
 
     options = FitOptions(model=args.model, degree=args.degree, n_ctrl=args.n_ctrl,
-                         target=args.target, convention=args.convention,
+                         target=args.target, method=args.method, convention=args.convention,
                          n_angles=args.n_angles, n_slices=args.n_slices,
                          smoothing_mm=args.smoothing_mm, threshold=args.threshold,
                          seed_point=args.seed_point, fit_smoothing=args.fit_smoothing,

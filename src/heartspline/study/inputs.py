@@ -183,11 +183,16 @@ def _sunnybrook_stacks(case: Any, options: FitOptions) -> tuple[Stacks, dict[str
         phase = both[0] if both else _default_phase(case, "endo", None)
     else:
         phase = _default_phase(case, kinds[0], options.phase)
+    from heartspline.segment.cycle import ActiveSegmentation
+
     found: Stacks = {k: case.stack(phase, k) for k in kinds if phase in case.phases(k)}
-    return found, {"kind": "expert contours (Sunnybrook)", "phase": phase,
-                   "cardiac_phase": cardiac_phase(case, phase),
-                   "shape": list(case.volume.data.shape),
-                   "spacing_mm": list(case.volume.spacing)}
+    geometry = {"kind": "expert contours (Sunnybrook)", "phase": phase,
+                "cardiac_phase": cardiac_phase(case, phase),
+                "shape": list(case.volume.data.shape), "spacing_mm": list(case.volume.spacing)}
+    if isinstance(case, ActiveSegmentation):
+        geometry.update({"kind": "image (segmented by the active surface)", "method": "active",
+                         "segmentation": case.report})
+    return found, geometry
 
 
 def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
@@ -220,6 +225,7 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
             geometry["kind"] = "label map"
             geometry["labels"] = ident
         return stacks, geometry
+    geometry["method"] = "paper"
     kinds = {"auto": ["outer"], "myo": ["endo", "epi"]}.get(options.target, [options.target])
     seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
     extracted: Stacks = {}

@@ -21,11 +21,15 @@ from heartspline.analysis.clinical import MYOCARDIAL_DENSITY_G_PER_ML
 from heartspline.errors import InputError
 from heartspline.imaging.budget import budget_bytes, format_bytes, memory_budget, parse_size
 
-__all__ = ["CONVENTIONS", "TARGETS", "FitOptions", "check_options", "describe_type",
+__all__ = ["CONVENTIONS", "METHODS", "TARGETS", "FitOptions", "check_options", "describe_type",
            "memory_budget", "option_types", "options_dict", "parse_option", "parse_size",
            "validate"]
 
 TARGETS = ("auto", "outer", "endo", "epi", "myo")
+#: Segmentation methods for intensity images: the paper's threshold and edge pipeline, or
+#: the B-spline explicit active surface (cine MRI); ``auto``: active for MR cine series,
+#: the paper's pipeline otherwise.
+METHODS = ("auto", "paper", "active")
 #: Volume conventions (``docs/conventions.md``); ``auto``: slabs for stacks with a slice
 #: spacing of 3 mm or more, surface otherwise.
 CONVENTIONS = ("auto", "slabs", "surface")
@@ -59,6 +63,12 @@ class FitOptions:
         epicardium, or both myocardial borders. ``"auto"``: a label map or contours
         give what they hold (both borders where present), an intensity image the outer
         surface.
+    method : {"auto", "paper", "active"}
+        How an intensity image is segmented: ``"paper"``, the threshold and grey-level
+        slope pipeline of the paper (Sec. 4.1; CT); ``"active"``, the B-spline explicit
+        active surface, which finds the LV in a cine MRI series by itself
+        (:mod:`heartspline.segment`); ``"auto"``, active for MR cine series, paper
+        otherwise. Contours, label maps and points are never segmented.
     convention : {"auto", "slabs", "surface"}
         How volumes are counted (``docs/conventions.md``): ``"slabs"``, every
         short-axis contour a slab one slice spacing thick (as disc summation and voxel
@@ -100,6 +110,7 @@ class FitOptions:
     degree: tuple[int, int] = (3, 3)
     n_ctrl: tuple[int, int] = (16, 12)
     target: str = "auto"
+    method: str = "auto"
     convention: str = "auto"
     n_angles: int = 48
     n_slices: int | None = None
@@ -153,6 +164,8 @@ def check_options(options: FitOptions) -> list[str]:
            if value not in MODEL_CLASSES]
     if o.target not in TARGETS:
         out.append(f"target={o.target!r} is not one of {list(TARGETS)}")
+    if o.method not in METHODS:
+        out.append(f"method={o.method!r} is not one of {list(METHODS)}")
     if o.convention not in CONVENTIONS:
         out.append(f"convention={o.convention!r} is not one of {list(CONVENTIONS)}")
     if min(o.degree) < 1 or max(o.degree) > 5:

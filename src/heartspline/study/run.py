@@ -29,6 +29,7 @@ from heartspline.study.inputs import Stacks, read_input, stacks_from_input
 from heartspline.study.options import FitOptions, validate
 from heartspline.study.outputs import optional_step, write_labelmap_like, write_surfaces
 from heartspline.study.progress import Progress, quiet
+from heartspline.study.segmentation import segment_if_asked
 from heartspline.study.truth import find_truth, truth_errors
 
 __all__ = ["Analysis", "StudyResult", "analyse", "fit_stacks", "read_study", "run_demo", "run_fit",
@@ -137,6 +138,7 @@ def analyse(data: Any, src: Path, options: FitOptions, progress: Progress,
     metrics = M.summary(per, options.density_g_per_ml, geometry, options.height_cm,
                         options.weight_kg)
     metrics["input"] = {"path": str(src), "format": options.format or "auto", **geometry}
+    metrics["method"] = geometry.get("method", "none (the input outlines its structures)")
     volume: Volume | None = data.volume if isinstance(data, SunnybrookCase) else (
         data if isinstance(data, Volume) else None)
     phase = geometry.get("phase")
@@ -191,11 +193,15 @@ def write_study(an: Analysis, out: Path, options: FitOptions, progress: Progress
 
 
 def read_study(src: Path, options: FitOptions, progress: Progress) -> tuple[Any, list[str]]:
-    """Read one input; return what was read and the warnings the reader gave."""
+    """Read one input; return what was read and the warnings the reader gave.
+
+    An intensity image that the active surface segments comes back as its automatic
+    contours (:func:`~heartspline.study.segmentation.segment_if_asked`).
+    """
     progress(f"reading {src}")
     with pywarnings.catch_warnings(record=True) as caught:
         pywarnings.simplefilter("always")
-        data = read_input(src, options)
+        data = segment_if_asked(read_input(src, options), options, progress)
     return data, [" ".join(str(w.message).split()) for w in caught]
 
 

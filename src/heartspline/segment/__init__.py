@@ -1,0 +1,1 @@
+"""Segmentation from the images alone: the cylindrical B-spline as an explicit active surface."""

@@ -1,0 +1,293 @@
+r"""B-spline explicit active surfaces for the LV endocardium and epicardium.
+
+The surface is :class:`~heartspline.segment.field.SplineField` :math:`r(\theta, z)` about
+the long axis, sampled on the image slices (:class:`~heartspline.segment.polar.PolarSlices`).
+Each iteration computes one image force per ray and moves the control values by its
+B-spline projection (BEAS: Barbosa et al., IEEE TIP 2012; Queirós et al., Med. Image
+Anal. 2014, on cine MRI).
+
+**Endocardium.** A localised region energy (Chan-Vese / Yezzi, as in BEAS): along each
+ray the mean inside, :math:`u`, over the band :math:`[r - b, r]` and outside, :math:`v`,
+over :math:`[r, r + b]`; the force
+
+.. math::
+
+    g = \frac{(I - v)^2 - (I - u)^2}{(u - v)^2 + \epsilon^2}
+      = \frac{2 I - u - v}{u - v} \quad (\epsilon = 0)
+
+is positive (the surface grows) where the grey value :math:`I` at the surface looks like
+the inside. It is blended with the same force against the slice's global blood and
+myocardium means (``global_weight``), which keeps a ray from following a dark papillary
+muscle or the bright fat beyond a thin wall. The blood pool is bright in both cine SSFP
+MRI and contrast CT (``polarity=+1``).
+
+**Epicardium.** The wall thickness :math:`t(\theta, z) \ge t_{min}` is a second field,
+:math:`r_{epi} = r_{endo} + t`: a ray grows while its grey value at the surface looks like
+the myocardium (within ``myo_tolerance`` standard deviations of the wall's own mean,
+estimated just outside the endocardium) and shrinks where it does not — fat, blood of
+the right ventricle and lung all differ from the myocardium, brighter or darker. A weak
+pull towards the median thickness (``thickness_prior``) holds the surface where the
+image shows no boundary (the wall against the liver).
+
+The iteration stops when the largest radius change of a step is below ``tol_mm`` (an
+evolution that reaches ``max_iter`` is reported as not converged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from heartspline._typing import FloatArray
+from heartspline.segment.field import SplineField
+from heartspline.segment.polar import PolarSlices
+
+__all__ = ["ActiveOptions", "Evolution", "evolve_endo", "evolve_epi"]
+
+
+@dataclass(frozen=True)
+class ActiveOptions:
+    """Parameters of the active surfaces (mm unless stated).
+
+    Attributes
+    ----------
+    band_mm : float
+        Half-width of the local regions along each ray (endocardium).
+    epi_band_mm : float
+        The same for the epicardium.
+    global_weight : float
+        Share of the slice-global term in the endocardial force, 0..1.
+    step_mm : float
+        Largest radius change of one iteration.
+    tol_mm : float
+        Stop when no radius moves more than this in one iteration.
+    max_iter : int
+        Iteration limit.
+    n_theta : int
+        Control values around the axis (endocardium); the thickness uses half.
+    z_spacing_mm : float
+        Spacing of control rows along the axis.
+    smoothing : float
+        Second-difference penalty of the field (relative).
+    min_radius_mm : float
+        Smallest endocardial radius.
+    min_thickness_mm, max_thickness_mm : float
+        Wall thickness range.
+    myo_tolerance : float
+        Grey values within this many myocardial standard deviations count as myocardium.
+    thickness_prior : float
+        Strength of the pull towards the median thickness, 0..1.
+    """
+
+    band_mm: float = 6.0
+    epi_band_mm: float = 4.0
+    global_weight: float = 0.7
+    step_mm: float = 0.5
+    tol_mm: float = 0.02
+    max_iter: int = 300
+    n_theta: int = 12
+    z_spacing_mm: float = 15.0
+    smoothing: float = 0.05
+    min_radius_mm: float = 1.0
+    min_thickness_mm: float = 2.0
+    max_thickness_mm: float = 20.0
+    myo_tolerance: float = 2.0
+    thickness_prior: float = 0.2
+    edge_level: float = 0.15
+    max_radius_mm: float = 80.0
+    init_thickness_mm: float = 6.0
+    convex: bool = True
+
+
+@dataclass(frozen=True)
+class Evolution:
+    """Result of one active-surface evolution.
+
+    Attributes
+    ----------
+    radius : ndarray, shape (K, M)
+        Converged radius on each ray, mm.
+    control : ndarray
+        Control values of the field (radius, or thickness for the epicardium).
+    iterations : int
+        Iterations run.
+    converged : bool
+        Whether the step fell below the tolerance before ``max_iter``.
+    history : list of float
+        Largest radius change of each iteration, mm.
+    meta : dict
+        Intensity model and other diagnostics (JSON-ready).
+    """
+
+    radius: FloatArray
+    control: FloatArray
+    iterations: int
+    converged: bool
+    history: list[float] = field(default_factory=list)
+    meta: dict[str, object] = field(default_factory=dict)
+
+
+def _normalised(diff: FloatArray, contrast: FloatArray, eps: FloatArray) -> FloatArray:
+    return np.asarray(np.clip(diff * contrast / (contrast ** 2 + eps ** 2), -1.0, 1.0))
+
+
+def _slice_means(polar: PolarSlices, radius: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Blood and wall means per slice, (K,) each: the two Otsu classes near the surface.
+
+    The samples within ``1.3 r + 10`` mm of the axis (the blood pool, its wall and a
+    little beyond) are split by Otsu's threshold; the brighter class is the blood.
+    """
+    from skimage.filters import threshold_otsu
+
+    s = polar.radii_mm[None, :]
+    blood, wall = np.empty(len(radius)), np.empty(len(radius))
+    for k in range(len(radius)):
+        reach = 1.3 * float(np.mean(radius[k])) + 10.0
+        v = polar.values[k][(s < reach) & polar.inside[k]]
+        t = float(threshold_otsu(v))
+        blood[k], wall[k] = float(np.mean(v[v > t])), float(np.mean(v[v <= t]))
+    return blood, wall
+
+
+def convex_radius(angles: FloatArray, radius: FloatArray) -> FloatArray:
+    """Radius of each slice's convex hull along the same rays, shape (K, M).
+
+    The hull bridges the dents of papillary muscles and trabeculae, as an expert's
+    smooth endocardium does.
+    """
+    from scipy.spatial import ConvexHull
+
+    d = np.stack([np.cos(angles), np.sin(angles)], axis=1)          # (M, 2)
+    out = np.array(radius, dtype=float)
+    for k, r in enumerate(radius):
+        p = r[:, None] * d
+        hull = p[ConvexHull(p).vertices]
+        e = np.roll(hull, -1, axis=0) - hull
+        den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
+        safe = np.where(np.abs(den) > 1e-12, den, np.nan)
+        t = (hull[None, :, 0] * e[None, :, 1] - hull[None, :, 1] * e[None, :, 0]) / safe
+        s = (hull[None, :, 0] * d[:, None, 1] - hull[None, :, 1] * d[:, None, 0]) / safe
+        ok = (s >= -1e-9) & (s <= 1 + 1e-9) & (t > 0)
+        out[k] = np.where(ok, t, np.inf).min(axis=1)
+    return np.where(np.isfinite(out), np.maximum(out, radius), radius)
+
+
+def _run(field_: SplineField, control: FloatArray, force, opts: ActiveOptions,  # type: ignore[no-untyped-def]
+         lo: FloatArray | float, hi: FloatArray | float) -> tuple[FloatArray, FloatArray, int, bool, list[float]]:
+    r = np.clip(field_.values(control), lo, hi)
+    history: list[float] = []
+    step = opts.step_mm
+    for it in range(1, opts.max_iter + 1):
+        control = control + step * field_.project(force(r))
+        new = np.clip(field_.values(control), lo, hi)
+        move = float(np.max(np.abs(new - r)))
+        if history and move >= history[-1]:
+            step *= 0.8              # the surface oscillates about the edge: damp it
+        history.append(move)
+        r = new
+        if move < opts.tol_mm:
+            return r, control, it, True, history
+    return r, control, opts.max_iter, False, history
+
+
+def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatArray,
+                options: ActiveOptions | None = None, *, polarity: float = 1.0) -> Evolution:
+    """Evolve the endocardium from ``init_radius`` (K, M) mm on ``polar``'s rays.
+
+    Parameters
+    ----------
+    polar : PolarSlices
+        The image on rays about the axis.
+    heights_mm : ndarray, shape (K,)
+        Height of each slice along the axis, increasing, mm.
+    init_radius : ndarray, shape (K, M)
+        Starting radius, mm (inside the blood pool, or near its edge).
+    options : ActiveOptions, optional
+    polarity : float
+        ``+1`` when the blood pool is brighter than the myocardium.
+
+    Returns
+    -------
+    Evolution
+    """
+    o = options or ActiveOptions()
+    fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=o.n_theta,
+                              z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
+    blood, wall = _slice_means(polar, init_radius)
+    g_contrast = polarity * (blood - wall)
+    g_mid = wall + o.edge_level * (blood - wall)
+    eps = 0.25 * np.abs(g_contrast)[:, None]
+    b = o.band_mm
+
+    def force(r: FloatArray) -> FloatArray:
+        i0 = polar.value_at(r)
+        u = polar.band_mean(r - b, r)
+        v = polar.band_mean(r, r + b)
+        local = _normalised(polarity * (2 * i0 - u - v) / 2, polarity * (u - v) / 2, eps)
+        glob = np.clip(polarity * (i0 - g_mid[:, None]) / (0.5 * g_contrast[:, None]), -1, 1)
+        g = (1 - o.global_weight) * local + o.global_weight * glob
+        return np.where(polar.leaves_image(r), -1.0, g)
+
+    r, c, n, ok, hist = _run(fld, fld.project(init_radius), force, o, o.min_radius_mm,
+                             polar.max_radius_mm)
+    if o.convex:
+        c = fld.project(np.maximum(r, convex_radius(polar.angles, r)))
+        r = np.clip(fld.values(c), o.min_radius_mm, polar.max_radius_mm)
+    return Evolution(r, c, n, ok, hist, {"blood_mean": blood.tolist(), "wall_mean": wall.tolist()})
+
+
+def evolve_epi(polar: PolarSlices, heights_mm: FloatArray, endo_radius: FloatArray,
+               options: ActiveOptions | None = None, *,
+               init_thickness_mm: float | FloatArray | None = None) -> Evolution:
+    """Evolve the epicardium as ``endo_radius + t`` with the thickness field ``t``.
+
+    Parameters
+    ----------
+    polar : PolarSlices
+        The image on the same rays as the endocardium.
+    heights_mm : ndarray, shape (K,)
+        Slice heights, mm.
+    endo_radius : ndarray, shape (K, M)
+        Converged endocardium, mm.
+    options : ActiveOptions, optional
+    init_thickness_mm : float or ndarray, shape (K, M), optional
+        Starting wall thickness, mm (default ``ActiveOptions.init_thickness_mm``).
+
+    Returns
+    -------
+    Evolution
+        ``radius`` is the epicardial radius; ``control`` the thickness field's.
+    """
+    o = options or ActiveOptions()
+    fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=max(4, o.n_theta // 2),
+                              z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
+    s = polar.radii_mm[None, None, :]
+    ring = (s > endo_radius[..., None] + 1.0) & (s < endo_radius[..., None]
+                                                 + o.min_thickness_mm + 1.0) & polar.inside
+    vals = np.where(ring, polar.values, np.nan).reshape(len(polar.values), -1)
+    myo = np.nanmedian(vals, axis=1)
+    spread = 1.4826 * np.nanmedian(np.abs(vals - myo[:, None]), axis=1)
+    blood, _ = _slice_means(polar, endo_radius)
+    spread = np.maximum(spread, 0.1 * np.abs(blood - myo))
+    tol = o.myo_tolerance * spread[:, None]
+    b = o.epi_band_mm
+
+    def force(t: FloatArray) -> FloatArray:
+        r = endo_radius + t
+        i0 = polar.value_at(r)
+        u = polar.band_mean(np.maximum(r - b, endo_radius + 0.5), r)
+        v = polar.band_mean(r, r + b)
+        like_myo = np.clip((tol - np.abs(i0 - myo[:, None])) / tol, -1, 1)
+        local = np.clip(((i0 - v) ** 2 - (i0 - u) ** 2) / ((u - v) ** 2 + tol ** 2), -1, 1)
+        med = float(np.median(t))
+        prior = -np.clip((t - med) / max(med, 1.0), -1, 1)
+        g = (1 - o.thickness_prior) * 0.5 * (like_myo + local) + o.thickness_prior * prior
+        return np.where(polar.leaves_image(r), -1.0, g)
+
+    t0 = np.broadcast_to(o.init_thickness_mm if init_thickness_mm is None
+                         else init_thickness_mm, endo_radius.shape)
+    t, c, n, ok, hist = _run(fld, fld.project(t0), force, o, o.min_thickness_mm,
+                             o.max_thickness_mm)
+    return Evolution(endo_radius + t, c, n, ok, hist,
+                     {"myo_mean": myo.tolist(), "myo_spread": spread.tolist()})

@@ -1,0 +1,310 @@
+"""The LV through the cardiac cycle: ED first, then each phase from its neighbour.
+
+:func:`segment_cine` finds the LV (:func:`heartspline.imaging.localize.locate_lv`), evolves
+the endocardium and the epicardium at end-diastole from that localisation
+(:mod:`~heartspline.segment.active`), then the endocardium of every other phase, each
+initialised with the converged surface of the phase next to it towards ED (forwards and
+backwards round the cycle). Every phase is checked: an evolution that did not converge,
+a surface that leaves the field of view, a cavity volume that jumps by more than
+``MAX_PHASE_CHANGE`` from its neighbour's. A phase that fails is reported and left out of
+the ED/ES choice; when more than ``MAX_FAILED_SHARE`` of the phases fail the segmentation
+is refused (:class:`~heartspline.errors.FitError`), never a number.
+
+The result is an :class:`ActiveSegmentation`: the contours of every phase on the image
+slices, used by the study exactly as expert contours are (:mod:`heartspline.io.contours`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import ndimage
+
+from heartspline._typing import FloatArray
+from heartspline.errors import FitError, InputError
+from heartspline.imaging.volume import Volume
+from heartspline.io.contours import SunnybrookCase
+from heartspline.segment.active import ActiveOptions, Evolution, evolve_endo, evolve_epi
+from heartspline.segment.polar import PolarSlices, sample_polar
+
+__all__ = ["MAX_FAILED_SHARE", "MAX_PHASE_CHANGE", "ActiveSegmentation", "PhaseResult",
+           "segment_cine"]
+
+#: Largest relative change of the cavity volume between neighbouring phases (a healthy
+#: LV changes by under 15 % per frame at 20-30 frames per cycle).
+MAX_PHASE_CHANGE = 0.25
+#: More failed phases than this share end the segmentation.
+MAX_FAILED_SHARE = 0.25
+#: A basal section larger than this times the mean of the two below it has opened into
+#: the atrium or the outflow tract (the LV narrows or keeps its width towards the base):
+#: the slice is left out of that phase.
+MAX_BASAL_GROWTH = 1.3
+#: Fewest slices of an LV segmentation.
+MIN_SLICES = 3
+#: Gaussian smoothing of each slice before sampling, mm (the image noise, not anatomy).
+SMOOTHING_MM = 1.0
+
+
+@dataclass(frozen=True)
+class PhaseResult:
+    """The endocardium (and epicardium) of one phase, with its checks.
+
+    Attributes
+    ----------
+    phase : int
+        0-based phase.
+    endo : Evolution
+    epi : Evolution
+    volume_ml : float
+        Disc summation of the endocardial sections (area x slice step), ml.
+    problems : list of str
+        Why the phase failed; empty when it passed.
+    seconds : float
+        Run time of the phase's evolutions.
+    slices : ndarray of int
+        Volume slices of the contours, apex first.
+    dropped_basal : list of int
+        Basal slices left out because the cavity there opened into the atrium or the
+        outflow tract (:data:`MAX_BASAL_GROWTH`).
+    """
+
+    phase: int
+    endo: Evolution
+    epi: Evolution
+    volume_ml: float
+    problems: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+    slices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    dropped_basal: list[int] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """Whether the phase passed every check."""
+        return not self.problems
+
+
+@dataclass(frozen=True)
+class ActiveSegmentation(SunnybrookCase):
+    """Automatic contours of a cine study, in the form of an expert contour case.
+
+    ``contours`` holds the endocardium of every phase that passed its checks and the
+    epicardium at ED (``(phase, kind) -> [(slice, polygon)]``, world mm);
+    ``report`` the per-phase evolutions (iterations, convergence, volumes, failures),
+    JSON-ready.
+    """
+
+    report: dict[str, Any] = field(default_factory=dict)
+
+
+def _smoothed(image: Volume) -> Volume:
+    dy, dx = image.spacing[1:]
+    data = ndimage.gaussian_filter(np.asarray(image.data, dtype=np.float32),
+                                   (0, SMOOTHING_MM / dy, SMOOTHING_MM / dx))
+    return Volume(data, image.affine)
+
+
+def _axis_centres(volume: Volume, slices: FloatArray, point: FloatArray,
+                  direction: FloatArray) -> FloatArray:
+    """Where the long axis crosses each slice plane, (K, 3) world mm."""
+    normal = volume.slice_normal
+    out = []
+    for k in slices:
+        p0 = volume.index_to_world([float(k), 0.0, 0.0])
+        den = float(direction @ normal)
+        if abs(den) < 0.2:
+            raise InputError(f"the long axis lies within 12 degrees of the image slices "
+                             f"(cosine {den:.2f} with their normal); expected short-axis "
+                             "slices, roughly perpendicular to the LV's long axis")
+        out.append(point + direction * float((p0 - point) @ normal) / den)
+    return np.asarray(out)
+
+
+def _mask_radii(polar: PolarSlices, masks: np.ndarray, volume: Volume) -> FloatArray:
+    """Radius along each ray where the localisation mask ends, (K, M) mm."""
+    out = np.empty(polar.values.shape[:2])
+    for j, k in enumerate(polar.slices):
+        p = (polar.centres[j][None, None, :] + polar.radii_mm[None, :, None]
+             * polar.directions[:, None, :])                               # (M, S, 3)
+        idx = volume.world_to_index(p)
+        inside = ndimage.map_coordinates(masks[k].astype(np.float32), [idx[..., 1].ravel(),
+                                         idx[..., 2].ravel()], order=1, mode="constant"
+                                         ).reshape(p.shape[:2]) > 0.5
+        first_out = np.argmax(~inside, axis=1)
+        out[j] = polar.radii_mm[np.maximum(first_out - 1, 1)]
+    return out
+
+
+def _areas_mm2(radius: FloatArray) -> FloatArray:
+    """Polygon area of each slice's contour (rays at equal angles), (K,) mm^2."""
+    d_theta = 2 * np.pi / radius.shape[1]
+    return np.asarray(0.5 * np.sin(d_theta) * np.sum(radius * np.roll(radius, -1, axis=1),
+                                                     axis=1))
+
+
+def _basal_excess(radius: FloatArray) -> float:
+    """Area of the basal section over the mean of the two below it."""
+    a = _areas_mm2(radius)
+    return float(a[-1] / max(np.mean(a[-3:-1]), 1e-9)) if len(a) >= 3 else 1.0
+
+
+def wall_cover(polar: PolarSlices, endo: Evolution) -> FloatArray:
+    """Share of each slice's rays with myocardium just outside the endocardium, (K,).
+
+    A ray counts when the mean grey value 1-5 mm beyond the surface is below the midpoint
+    of the slice's blood and wall means: a cavity closed by its wall scores near 1, a
+    section through the valve plane, open to the atrium and the outflow tract, lower.
+    """
+    blood = np.asarray(endo.meta["blood_mean"], dtype=float)[:, None]
+    wall = np.asarray(endo.meta["wall_mean"], dtype=float)[:, None]
+    beyond = polar.band_mean(endo.radius + 1.0, endo.radius + 5.0)
+    return np.asarray(np.mean(np.abs(beyond - wall) < 0.3 * (blood - wall), axis=1))
+
+
+def _matching(values: FloatArray, have: np.ndarray, want: np.ndarray) -> FloatArray:
+    """Rows of ``values`` (on slices ``have``) for slices ``want``; the nearest where absent."""
+    pos = [int(np.argmin(np.abs(have - k))) for k in want]
+    return np.asarray(values[pos])
+
+
+def _disc_volume_ml(polar: PolarSlices, radius: FloatArray, step_mm: float) -> float:
+    """Sum of the contours' polygon areas times the slice step, ml."""
+    return float(np.sum(_areas_mm2(radius)) * step_mm / 1e3)
+
+
+def _problems(ev: Evolution, polar: PolarSlices, what: str) -> list[str]:
+    out = []
+    if not ev.converged:
+        out.append(f"the {what} did not converge in {ev.iterations} iterations (last step "
+                   f"{ev.history[-1]:.2f} mm)")
+    leave = polar.leaves_image(ev.radius + 1.0)
+    if np.any(leave):
+        out.append(f"the {what} leaves the field of view on {int(leave.sum())} of "
+                   f"{leave.size} rays")
+    return out
+
+
+def segment_cine(cine: Volume, seed: ArrayLike | None = None,
+                 options: ActiveOptions | None = None, *, n_angles: int = 64,
+                 phases: list[int] | None = None) -> ActiveSegmentation:
+    """Segment the LV endocardium and epicardium of every phase, ED first.
+
+    Parameters
+    ----------
+    cine : Volume
+        Short-axis cine MRI, (t, z, y, x), t > 1.
+    seed : array_like, shape (3,), optional
+        A world point inside the LV blood pool, as a hint for the localisation.
+    options : ActiveOptions, optional
+    n_angles : int
+        Rays per slice.
+    phases : list of int, optional
+        Only these phases (ED is always segmented first); default every phase.
+
+    Returns
+    -------
+    ActiveSegmentation
+
+    Raises
+    ------
+    FitError
+        The ED evolution failed, or more than ``MAX_FAILED_SHARE`` of the phases did.
+    """
+    from heartspline.imaging.localize import locate_lv
+
+    o = options or ActiveOptions()
+    t0 = time.perf_counter()
+    loc = locate_lv(cine, seed)
+    t_loc = time.perf_counter() - t0
+    slices = np.asarray(loc.slices)[::-1]                       # apex first
+    centres = _axis_centres(cine, slices, np.asarray(loc.axis_point),
+                            np.asarray(loc.axis_direction))
+    heights = (centres - centres[0]) @ np.asarray(loc.axis_direction)
+    step = float(np.median(np.diff(heights))) if len(heights) > 1 else cine.spacing[0]
+    n_t = cine.n_phases
+    ed = int(loc.ed_phase)
+    wanted = list(range(n_t)) if phases is None else sorted({*phases, ed})
+
+    def run(t: int, init: PhaseResult | None) -> tuple[PhaseResult, PolarSlices]:
+        s = time.perf_counter()
+        polar = sample_polar(_smoothed(cine.phase(t)), centres, slices, n_angles=n_angles,
+                             max_radius_mm=o.max_radius_mm)
+        keep = np.arange(len(slices))
+        if init is not None:           # the slices the neighbour phase kept
+            keep = np.flatnonzero(np.isin(slices, init.slices))
+        dropped: list[int] = []
+        while True:
+            pol = polar.subset(keep)
+            start = (_mask_radii(pol, loc.masks[t], cine) if init is None
+                     else _matching(init.endo.radius, init.slices, pol.slices))
+            endo = evolve_endo(pol, heights[keep], start, o)
+            basal = _basal_excess(endo.radius)
+            if basal <= MAX_BASAL_GROWTH or len(keep) <= MIN_SLICES:
+                break
+            dropped.append(int(pol.slices[-1]))
+            keep = keep[:-1]
+        thick = (None if init is None else
+                 _matching(init.epi.radius - init.endo.radius, init.slices, pol.slices))
+        epi = evolve_epi(pol, heights[keep], endo.radius, o, init_thickness_mm=thick)
+        probs = _problems(endo, pol, "endocardium") + _problems(epi, pol, "epicardium")
+        return PhaseResult(t, endo, epi, _disc_volume_ml(pol, endo.radius, step), probs,
+                           time.perf_counter() - s, pol.slices, dropped), pol
+
+    results: dict[int, PhaseResult] = {}
+    polars: dict[int, PolarSlices] = {}
+    results[ed], polars[ed] = run(ed, None)
+    if not results[ed].ok:
+        raise FitError("the active surface failed at end-diastole (phase "
+                       f"{ed}): {'; '.join(results[ed].problems)}; expected a short-axis "
+                       "cine with the LV inside the field of view")
+    half = n_t // 2
+    for direction, count in ((1, half), (-1, n_t - 1 - half)):
+        prev = results[ed]
+        for i in range(1, count + 1):
+            t = (ed + direction * i) % n_t
+            if t not in wanted:
+                continue
+            r, polars[t] = run(t, prev)
+            change = abs(r.volume_ml - prev.volume_ml) / max(prev.volume_ml, 1e-9)
+            if change > MAX_PHASE_CHANGE:
+                r.problems.append(f"the cavity changed by {100 * change:.0f} % from phase "
+                                  f"{prev.phase} ({prev.volume_ml:.1f} -> {r.volume_ml:.1f} "
+                                  f"ml; at most {100 * MAX_PHASE_CHANGE:.0f} % expected)")
+            results[t] = r
+            if r.ok:
+                prev = r
+    failed = [t for t, r in results.items() if not r.ok]
+    if len(failed) > MAX_FAILED_SHARE * len(results):
+        raise FitError(f"the active surface failed on {len(failed)} of {len(results)} phases "
+                       f"({', '.join(f'{t}: {results[t].problems[0]}' for t in failed[:3])}"
+                       f"{'...' if len(failed) > 3 else ''}); expected a short-axis cine "
+                       "of the LV; give expert contours or a label map instead")
+    contours: dict[tuple[int, str], list[tuple[int, FloatArray]]] = {}
+    for t, r in results.items():
+        if not r.ok:
+            continue
+        polar = polars[t]
+        for kind, ev in (("endo", r.endo), ("epi", r.epi)):
+            pts = polar.points(ev.radius)
+            contours[(t, kind)] = sorted((int(k), pts[j]) for j, k in enumerate(polar.slices))
+    report = {
+        "method": "active surface (BEAS)", "localisation": {
+            "slices_base_to_apex": [int(k) for k in loc.slices], "ed_phase": ed,
+            "quality": float(loc.quality), "seconds": t_loc},
+        "options": {k: v for k, v in vars(o).items()},
+        "phases": {int(t): {"volume_discs_ml": r.volume_ml, "ok": r.ok,
+                            "problems": r.problems, "seconds": r.seconds,
+                            "slices": [int(k) for k in r.slices],
+                            "dropped_basal_slices": r.dropped_basal,
+                            "endo_iterations": r.endo.iterations,
+                            "endo_converged": r.endo.converged,
+                            "epi_iterations": r.epi.iterations,
+                            "epi_converged": r.epi.converged}
+                   for t, r in sorted(results.items())},
+        "failed_phases": sorted(failed)}
+    meta = {**cine.meta, "segmentation": "active"}
+    vol = Volume(cine.data, cine.affine, None, cine.trigger_times_ms, meta)
+    return ActiveSegmentation(vol, contours, {}, report)

@@ -1,0 +1,63 @@
+"""Which method segments an intensity image, and running the active surface once per study.
+
+An input that already outlines its structures (contours, guide points, a label map, a
+mesh, points) is never segmented. An intensity image is segmented by the method that
+``FitOptions.method`` names, or for ``"auto"``:
+
+- a cine MRI series (MR modality, several phases): the B-spline explicit active surface
+  (:func:`heartspline.segment.cycle.segment_cine`): the LV is found in the images, the
+  endocardium and epicardium are evolved at every phase, and the study goes on with those
+  contours exactly as with expert ones;
+- anything else (CT, the paper's phantoms, one MRI volume): the paper's threshold and
+  grey-level slope pipeline (:func:`heartspline.imaging.extract`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from heartspline.errors import InputError
+from heartspline.imaging import Volume
+from heartspline.study.options import FitOptions
+from heartspline.study.progress import Progress, quiet
+
+__all__ = ["chosen_method", "segment_if_asked"]
+
+
+def _is_cine_mri(vol: Volume) -> bool:
+    return vol.n_phases > 1 and str(vol.meta.get("modality", "")).upper() == "MR"
+
+
+def chosen_method(data: Any, options: FitOptions) -> str | None:
+    """``"active"`` or ``"paper"`` for an intensity image, ``None`` for any other input."""
+    if not isinstance(data, Volume) or data.labels or data.meta.get("label_map"):
+        return None
+    if options.method != "auto":
+        return options.method
+    return "active" if _is_cine_mri(data) else "paper"
+
+
+def segment_if_asked(data: Any, options: FitOptions, progress: Progress = quiet) -> Any:
+    """The input itself, or for the active method its automatic contours.
+
+    Returns
+    -------
+    Volume, ActiveSegmentation or the input unchanged
+        An :class:`~heartspline.segment.cycle.ActiveSegmentation` behaves as a contour case
+        (:class:`~heartspline.io.contours.SunnybrookCase`) with every phase that passed its
+        checks.
+    """
+    if chosen_method(data, options) != "active":
+        return data
+    if data.n_phases < 2:
+        raise InputError("the active surface finds the LV by its motion over the cardiac "
+                         f"cycle and needs a cine series; this image has one phase (shape "
+                         f"{tuple(data.data.shape)}); give the whole cine series, or "
+                         "--method paper for one volume")
+    from heartspline.segment.cycle import segment_cine
+
+    progress(f"segmenting the LV in {data.n_phases} phases (B-spline active surface)")
+    seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
+    return segment_cine(data, seed, n_angles=max(options.n_angles, 64))
