@@ -98,6 +98,7 @@ class ActiveOptions:
     max_radius_mm: float = 80.0
     init_thickness_mm: float = 6.0
     convex: bool = True
+    wall_quantile: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -150,6 +151,21 @@ def _slice_means(polar: PolarSlices, radius: FloatArray) -> tuple[FloatArray, Fl
     return blood, wall
 
 
+def region_means(polar: PolarSlices, radius: FloatArray, wall_quantile: float = 0.5
+                 ) -> tuple[FloatArray, FloatArray]:
+    """Blood and wall medians per slice about a known blood-pool outline, (K,) each.
+
+    Blood: the samples inside ``0.8 radius``; wall: the ring 1-4 mm beyond ``radius``
+    (the compact myocardium, when ``radius`` is the blood pool's edge).
+    """
+    s = polar.radii_mm[None, None, :]
+    r = radius[..., None]
+    v = np.where(polar.inside, polar.values, np.nan)
+    blood = np.where(s < 0.8 * r, v, np.nan).reshape(len(v), -1)
+    wall = np.where((s > r + 1.0) & (s < r + 4.0), v, np.nan).reshape(len(v), -1)
+    return np.nanmedian(blood, axis=1), np.nanquantile(wall, wall_quantile, axis=1)
+
+
 def convex_radius(angles: FloatArray, radius: FloatArray) -> FloatArray:
     """Radius of each slice's convex hull along the same rays, shape (K, M).
 
@@ -192,7 +208,9 @@ def _run(field_: SplineField, control: FloatArray, force, opts: ActiveOptions,  
 
 
 def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatArray,
-                options: ActiveOptions | None = None, *, polarity: float = 1.0) -> Evolution:
+                options: ActiveOptions | None = None, *, polarity: float = 1.0,
+                bound_mm: FloatArray | None = None,
+                reference_mm: FloatArray | None = None) -> Evolution:
     """Evolve the endocardium from ``init_radius`` (K, M) mm on ``polar``'s rays.
 
     Parameters
@@ -206,6 +224,12 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     options : ActiveOptions, optional
     polarity : float
         ``+1`` when the blood pool is brighter than the myocardium.
+    bound_mm : ndarray, shape (K, M), optional
+        Largest radius of each ray (the end-diastolic surface, for a later phase).
+    reference_mm : ndarray, shape (K, M), optional
+        A rough outline of the blood pool in this image (a localisation), from which the
+        blood and wall grey levels are taken (:func:`region_means`); default: the two
+        Otsu classes about ``init_radius``.
 
     Returns
     -------
@@ -214,7 +238,8 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     o = options or ActiveOptions()
     fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=o.n_theta,
                               z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
-    blood, wall = _slice_means(polar, init_radius)
+    blood, wall = (_slice_means(polar, init_radius) if reference_mm is None
+                   else region_means(polar, reference_mm, o.wall_quantile))
     g_contrast = polarity * (blood - wall)
     g_mid = wall + o.edge_level * (blood - wall)
     eps = 0.25 * np.abs(g_contrast)[:, None]
@@ -229,11 +254,12 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
         g = (1 - o.global_weight) * local + o.global_weight * glob
         return np.where(polar.leaves_image(r), -1.0, g)
 
-    r, c, n, ok, hist = _run(fld, fld.project(init_radius), force, o, o.min_radius_mm,
-                             polar.max_radius_mm)
+    hi = polar.max_radius_mm if bound_mm is None else np.minimum(bound_mm, polar.max_radius_mm)
+    r, c, n, ok, hist = _run(fld, fld.project(np.minimum(init_radius, hi)), force, o,
+                             o.min_radius_mm, hi)
     if o.convex:
         c = fld.project(np.maximum(r, convex_radius(polar.angles, r)))
-        r = np.clip(fld.values(c), o.min_radius_mm, polar.max_radius_mm)
+        r = np.clip(fld.values(c), o.min_radius_mm, hi)
     return Evolution(r, c, n, ok, hist, {"blood_mean": blood.tolist(), "wall_mean": wall.tolist()})
 
 

@@ -39,10 +39,14 @@ __all__ = ["MAX_FAILED_SHARE", "MAX_PHASE_CHANGE", "ActiveSegmentation", "PhaseR
 MAX_PHASE_CHANGE = 0.25
 #: More failed phases than this share end the segmentation.
 MAX_FAILED_SHARE = 0.25
-#: A basal section larger than this times the mean of the two below it has opened into
-#: the atrium or the outflow tract (the LV narrows or keeps its width towards the base):
-#: the slice is left out of that phase.
+#: A basal section larger than this times the largest section below it has opened into
+#: the atrium or the outflow tract (the LV cavity is widest near the base, but not by
+#: this much): the slice is left out of that phase.
 MAX_BASAL_GROWTH = 1.3
+#: A later phase's endocardium stays within the end-diastolic one plus this margin, mm:
+#: the cavity is largest at ED, and a basal section that opens into the outflow tract or
+#: the atrium as the valve plane descends in systole cannot leak past it.
+ED_MARGIN_MM = 2.0
 #: Fewest slices of an LV segmentation.
 MIN_SLICES = 3
 #: Gaussian smoothing of each slice before sampling, mm (the image noise, not anatomy).
@@ -146,9 +150,9 @@ def _areas_mm2(radius: FloatArray) -> FloatArray:
 
 
 def _basal_excess(radius: FloatArray) -> float:
-    """Area of the basal section over the mean of the two below it."""
+    """Area of the basal section over the largest section below it."""
     a = _areas_mm2(radius)
-    return float(a[-1] / max(np.mean(a[-3:-1]), 1e-9)) if len(a) >= 3 else 1.0
+    return float(a[-1] / max(float(np.max(a[:-1])), 1e-9)) if len(a) >= 2 else 1.0
 
 
 def wall_cover(polar: PolarSlices, endo: Evolution) -> FloatArray:
@@ -168,6 +172,27 @@ def _matching(values: FloatArray, have: np.ndarray, want: np.ndarray) -> FloatAr
     """Rows of ``values`` (on slices ``have``) for slices ``want``; the nearest where absent."""
     pos = [int(np.argmin(np.abs(have - k))) for k in want]
     return np.asarray(values[pos])
+
+
+def _size_change(radii: FloatArray, t_from: int, t_to: int, slices: np.ndarray
+                 ) -> FloatArray:
+    """Ratio of the localised blood-pool radii of two phases on each slice, (K,).
+
+    The neighbour phase's surface gives the shape, the localisation of this phase its
+    size; 1 where either phase has no localisation on the slice, and at most 20 % either way.
+    """
+    ratio = np.asarray(radii)[t_to, slices] / np.asarray(radii)[t_from, slices]
+    return np.clip(np.where(np.isfinite(ratio), ratio, 1.0), 1 / 1.2, 1.2)
+
+
+def _common_change(a: PhaseResult, b: PhaseResult) -> float:
+    """Relative change of the summed section area from phase ``a`` to ``b``, common slices."""
+    both = np.intersect1d(a.slices, b.slices)
+    if len(both) == 0:
+        return float("inf")
+    area_a = _areas_mm2(a.endo.radius)[np.isin(a.slices, both)].sum()
+    area_b = _areas_mm2(b.endo.radius)[np.isin(b.slices, both)].sum()
+    return float(abs(area_b - area_a) / max(area_a, 1e-9))
 
 
 def _disc_volume_ml(polar: PolarSlices, radius: FloatArray, step_mm: float) -> float:
@@ -232,17 +257,29 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
         s = time.perf_counter()
         polar = sample_polar(_smoothed(cine.phase(t)), centres, slices, n_angles=n_angles,
                              max_radius_mm=o.max_radius_mm)
-        keep = np.arange(len(slices))
-        if init is not None:           # the slices the neighbour phase kept
-            keep = np.flatnonzero(np.isin(slices, init.slices))
+        # ED decides the slices; later phases keep them (a slice that comes and goes
+        # would make steps in the volume curve), bounded by the ED surface
+        keep = (np.arange(len(slices)) if init is None
+                else np.flatnonzero(np.isin(slices, results[ed].slices)))
         dropped: list[int] = []
         while True:
             pol = polar.subset(keep)
-            start = (_mask_radii(pol, loc.masks[t], cine) if init is None
-                     else _matching(init.endo.radius, init.slices, pol.slices))
-            endo = evolve_endo(pol, heights[keep], start, o)
+            located = _mask_radii(pol, loc.masks[t], cine)
+            start = located
+            bound = None
+            if init is not None:       # the neighbour phase's surface where it has the slice
+                near = _matching(init.endo.radius, init.slices, pol.slices) * _size_change(
+                    loc.radii, init.phase, t, pol.slices)[:, None]
+                start = np.where(np.isin(pol.slices, init.slices)[:, None], near, start)
+                ed_r = results[ed]
+                bound = np.where(np.isin(pol.slices, ed_r.slices)[:, None],
+                                 _matching(ed_r.endo.radius, ed_r.slices, pol.slices)
+                                 + ED_MARGIN_MM, np.inf)
+            endo = evolve_endo(pol, heights[keep], start, o, bound_mm=bound,
+                               reference_mm=located)
             basal = _basal_excess(endo.radius)
-            if basal <= MAX_BASAL_GROWTH or len(keep) <= MIN_SLICES:
+            if (init is not None or basal <= MAX_BASAL_GROWTH or len(keep) <= MIN_SLICES
+                    or dropped):
                 break
             dropped.append(int(pol.slices[-1]))
             keep = keep[:-1]
@@ -268,11 +305,11 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
             if t not in wanted:
                 continue
             r, polars[t] = run(t, prev)
-            change = abs(r.volume_ml - prev.volume_ml) / max(prev.volume_ml, 1e-9)
+            change = _common_change(prev, r)
             if change > MAX_PHASE_CHANGE:
                 r.problems.append(f"the cavity changed by {100 * change:.0f} % from phase "
-                                  f"{prev.phase} ({prev.volume_ml:.1f} -> {r.volume_ml:.1f} "
-                                  f"ml; at most {100 * MAX_PHASE_CHANGE:.0f} % expected)")
+                                  f"{prev.phase} on the slices both hold (at most "
+                                  f"{100 * MAX_PHASE_CHANGE:.0f} % expected)")
             results[t] = r
             if r.ok:
                 prev = r
@@ -298,6 +335,7 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
         "phases": {int(t): {"volume_discs_ml": r.volume_ml, "ok": r.ok,
                             "problems": r.problems, "seconds": r.seconds,
                             "slices": [int(k) for k in r.slices],
+                            "thick": np.mean(r.epi.radius - r.endo.radius >= 4.0, axis=1).tolist(),
                             "dropped_basal_slices": r.dropped_basal,
                             "endo_iterations": r.endo.iterations,
                             "endo_converged": r.endo.converged,
