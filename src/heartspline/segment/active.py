@@ -59,7 +59,10 @@ class ActiveOptions:
     global_weight : float
         Share of the slice-global term in the endocardial force, 0..1.
     step_mm : float
-        Largest radius change of one iteration.
+        Largest radius change of the first iteration.
+    step_decay : float
+        Factor on the step after each iteration (the surface travels at most
+        ``step_mm / (1 - step_decay)``, 25 mm by default).
     tol_mm : float
         Stop when no radius moves more than this in one iteration.
     max_iter : int
@@ -84,8 +87,9 @@ class ActiveOptions:
     epi_band_mm: float = 4.0
     global_weight: float = 0.7
     step_mm: float = 0.5
-    tol_mm: float = 0.02
-    max_iter: int = 300
+    tol_mm: float = 0.05
+    step_decay: float = 0.98
+    max_iter: int = 400
     n_theta: int = 12
     z_spacing_mm: float = 15.0
     smoothing: float = 0.05
@@ -98,7 +102,6 @@ class ActiveOptions:
     max_radius_mm: float = 80.0
     init_thickness_mm: float = 6.0
     convex: bool = True
-    wall_quantile: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -151,21 +154,6 @@ def _slice_means(polar: PolarSlices, radius: FloatArray) -> tuple[FloatArray, Fl
     return blood, wall
 
 
-def region_means(polar: PolarSlices, radius: FloatArray, wall_quantile: float = 0.5
-                 ) -> tuple[FloatArray, FloatArray]:
-    """Blood and wall medians per slice about a known blood-pool outline, (K,) each.
-
-    Blood: the samples inside ``0.8 radius``; wall: the ring 1-4 mm beyond ``radius``
-    (the compact myocardium, when ``radius`` is the blood pool's edge).
-    """
-    s = polar.radii_mm[None, None, :]
-    r = radius[..., None]
-    v = np.where(polar.inside, polar.values, np.nan)
-    blood = np.where(s < 0.8 * r, v, np.nan).reshape(len(v), -1)
-    wall = np.where((s > r + 1.0) & (s < r + 4.0), v, np.nan).reshape(len(v), -1)
-    return np.nanmedian(blood, axis=1), np.nanquantile(wall, wall_quantile, axis=1)
-
-
 def convex_radius(angles: FloatArray, radius: FloatArray) -> FloatArray:
     """Radius of each slice's convex hull along the same rays, shape (K, M).
 
@@ -196,12 +184,14 @@ def _run(field_: SplineField, control: FloatArray, force, opts: ActiveOptions,  
     step = opts.step_mm
     for it in range(1, opts.max_iter + 1):
         control = control + step * field_.project(force(r))
-        new = np.clip(field_.values(control), lo, hi)
+        free = field_.values(control)
+        new = np.clip(free, lo, hi)
+        if np.any(new != free):      # a bound holds some rays: the net follows them
+            control = field_.project(new)
         move = float(np.max(np.abs(new - r)))
-        if history and move >= history[-1]:
-            step *= 0.8              # the surface oscillates about the edge: damp it
         history.append(move)
         r = new
+        step *= opts.step_decay      # a decreasing step: the evolution settles
         if move < opts.tol_mm:
             return r, control, it, True, history
     return r, control, opts.max_iter, False, history
@@ -209,8 +199,7 @@ def _run(field_: SplineField, control: FloatArray, force, opts: ActiveOptions,  
 
 def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatArray,
                 options: ActiveOptions | None = None, *, polarity: float = 1.0,
-                bound_mm: FloatArray | None = None,
-                reference_mm: FloatArray | None = None) -> Evolution:
+                bound_mm: FloatArray | None = None) -> Evolution:
     """Evolve the endocardium from ``init_radius`` (K, M) mm on ``polar``'s rays.
 
     Parameters
@@ -226,10 +215,6 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
         ``+1`` when the blood pool is brighter than the myocardium.
     bound_mm : ndarray, shape (K, M), optional
         Largest radius of each ray (the end-diastolic surface, for a later phase).
-    reference_mm : ndarray, shape (K, M), optional
-        A rough outline of the blood pool in this image (a localisation), from which the
-        blood and wall grey levels are taken (:func:`region_means`); default: the two
-        Otsu classes about ``init_radius``.
 
     Returns
     -------
@@ -238,8 +223,7 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     o = options or ActiveOptions()
     fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=o.n_theta,
                               z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
-    blood, wall = (_slice_means(polar, init_radius) if reference_mm is None
-                   else region_means(polar, reference_mm, o.wall_quantile))
+    blood, wall = _slice_means(polar, init_radius)
     g_contrast = polarity * (blood - wall)
     g_mid = wall + o.edge_level * (blood - wall)
     eps = 0.25 * np.abs(g_contrast)[:, None]

@@ -41,8 +41,15 @@ MAX_PHASE_CHANGE = 0.25
 MAX_FAILED_SHARE = 0.25
 #: A basal section larger than this times the largest section below it has opened into
 #: the atrium or the outflow tract (the LV cavity is widest near the base, but not by
-#: this much): the slice is left out of that phase.
+#: this much) ...
 MAX_BASAL_GROWTH = 1.3
+#: ... and is evolved again no wider, ray by ray, than this times the section below it.
+MAX_BASAL_WIDENING = 1.1
+#: The ED endocardium stays within this scale of the localised blood pool plus this
+#: margin (mm) on each ray: the localisation is a convex outline of the bright pool, at most
+#: some 5 mm inside an expert's contour (trabeculae, partial volume at the apex).
+LOCATED_SCALE = 1.25
+LOCATED_MARGIN_MM = 3.0
 #: A later phase's endocardium stays within the end-diastolic one plus this margin, mm:
 #: the cavity is largest at ED, and a basal section that opens into the outflow tract or
 #: the atrium as the valve plane descends in systole cannot leak past it.
@@ -71,9 +78,9 @@ class PhaseResult:
         Run time of the phase's evolutions.
     slices : ndarray of int
         Volume slices of the contours, apex first.
-    dropped_basal : list of int
-        Basal slices left out because the cavity there opened into the atrium or the
-        outflow tract (:data:`MAX_BASAL_GROWTH`).
+    capped_basal : bool
+        Whether the basal section opened into the outflow tract or the atrium and was
+        closed no wider than the section below (:data:`MAX_BASAL_GROWTH`).
     """
 
     phase: int
@@ -83,7 +90,7 @@ class PhaseResult:
     problems: list[str] = field(default_factory=list)
     seconds: float = 0.0
     slices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
-    dropped_basal: list[int] = field(default_factory=list)
+    capped_basal: bool = False
 
     @property
     def ok(self) -> bool:
@@ -153,19 +160,6 @@ def _basal_excess(radius: FloatArray) -> float:
     """Area of the basal section over the largest section below it."""
     a = _areas_mm2(radius)
     return float(a[-1] / max(float(np.max(a[:-1])), 1e-9)) if len(a) >= 2 else 1.0
-
-
-def wall_cover(polar: PolarSlices, endo: Evolution) -> FloatArray:
-    """Share of each slice's rays with myocardium just outside the endocardium, (K,).
-
-    A ray counts when the mean grey value 1-5 mm beyond the surface is below the midpoint
-    of the slice's blood and wall means: a cavity closed by its wall scores near 1, a
-    section through the valve plane, open to the atrium and the outflow tract, lower.
-    """
-    blood = np.asarray(endo.meta["blood_mean"], dtype=float)[:, None]
-    wall = np.asarray(endo.meta["wall_mean"], dtype=float)[:, None]
-    beyond = polar.band_mean(endo.radius + 1.0, endo.radius + 5.0)
-    return np.asarray(np.mean(np.abs(beyond - wall) < 0.3 * (blood - wall), axis=1))
 
 
 def _matching(values: FloatArray, have: np.ndarray, want: np.ndarray) -> FloatArray:
@@ -261,34 +255,33 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
         # would make steps in the volume curve), bounded by the ED surface
         keep = (np.arange(len(slices)) if init is None
                 else np.flatnonzero(np.isin(slices, results[ed].slices)))
-        dropped: list[int] = []
-        while True:
-            pol = polar.subset(keep)
-            located = _mask_radii(pol, loc.masks[t], cine)
-            start = located
-            bound = None
-            if init is not None:       # the neighbour phase's surface where it has the slice
-                near = _matching(init.endo.radius, init.slices, pol.slices) * _size_change(
-                    loc.radii, init.phase, t, pol.slices)[:, None]
-                start = np.where(np.isin(pol.slices, init.slices)[:, None], near, start)
-                ed_r = results[ed]
-                bound = np.where(np.isin(pol.slices, ed_r.slices)[:, None],
-                                 _matching(ed_r.endo.radius, ed_r.slices, pol.slices)
-                                 + ED_MARGIN_MM, np.inf)
-            endo = evolve_endo(pol, heights[keep], start, o, bound_mm=bound,
-                               reference_mm=located)
-            basal = _basal_excess(endo.radius)
-            if (init is not None or basal <= MAX_BASAL_GROWTH or len(keep) <= MIN_SLICES
-                    or dropped):
-                break
-            dropped.append(int(pol.slices[-1]))
-            keep = keep[:-1]
+        pol = polar.subset(keep)
+        located = _mask_radii(pol, loc.masks[t], cine)
+        # the localisation bounds the ED surface: a gap in a thin wall or the apex cannot
+        # lead the surface far into a neighbour
+        start, bound = located, LOCATED_SCALE * located + LOCATED_MARGIN_MM
+        if init is not None:           # the neighbour phase's surface where it has the slice
+            near = _matching(init.endo.radius, init.slices, pol.slices) * _size_change(
+                loc.radii, init.phase, t, pol.slices)[:, None]
+            start = np.where(np.isin(pol.slices, init.slices)[:, None], near, start)
+            ed_r = results[ed]
+            bound = np.where(np.isin(pol.slices, ed_r.slices)[:, None],
+                             _matching(ed_r.endo.radius, ed_r.slices, pol.slices)
+                             + ED_MARGIN_MM, np.inf)
+        endo = evolve_endo(pol, heights[keep], start, o, bound_mm=bound)
+        capped = False
+        if init is None and len(keep) > 1 and _basal_excess(endo.radius) > MAX_BASAL_GROWTH:
+            # the basal section opened into the outflow tract or the atrium: close it as an
+            # expert does, no wider than the section below it
+            bound[-1] = np.minimum(bound[-1], MAX_BASAL_WIDENING * endo.radius[-2])
+            endo = evolve_endo(pol, heights[keep], np.minimum(start, bound), o, bound_mm=bound)
+            capped = True
         thick = (None if init is None else
                  _matching(init.epi.radius - init.endo.radius, init.slices, pol.slices))
         epi = evolve_epi(pol, heights[keep], endo.radius, o, init_thickness_mm=thick)
         probs = _problems(endo, pol, "endocardium") + _problems(epi, pol, "epicardium")
         return PhaseResult(t, endo, epi, _disc_volume_ml(pol, endo.radius, step), probs,
-                           time.perf_counter() - s, pol.slices, dropped), pol
+                           time.perf_counter() - s, pol.slices, capped), pol
 
     results: dict[int, PhaseResult] = {}
     polars: dict[int, PolarSlices] = {}
@@ -335,8 +328,7 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
         "phases": {int(t): {"volume_discs_ml": r.volume_ml, "ok": r.ok,
                             "problems": r.problems, "seconds": r.seconds,
                             "slices": [int(k) for k in r.slices],
-                            "thick": np.mean(r.epi.radius - r.endo.radius >= 4.0, axis=1).tolist(),
-                            "dropped_basal_slices": r.dropped_basal,
+                            "capped_basal_section": r.capped_basal,
                             "endo_iterations": r.endo.iterations,
                             "endo_converged": r.endo.converged,
                             "epi_iterations": r.epi.iterations,

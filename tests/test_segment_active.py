@@ -1,0 +1,145 @@
+"""The B-spline explicit active surface (heartspline.segment) against exact truth.
+
+Polar sampling and band means against naive numpy; the spline field's projection
+against a field it can represent; one evolution against a disc of known radius; the whole
+cycle against the synthetic cine of :mod:`heartspline.phantom.cine`, whose section areas
+are analytic; and the command line on that cine written as an MR DICOM series.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from heartspline.errors import FitError, InputError
+from heartspline.imaging.volume import Volume
+from heartspline.phantom.cine import cine_lv_phantom
+from heartspline.segment.active import ActiveOptions, evolve_endo
+from heartspline.segment.cycle import segment_cine
+from heartspline.segment.field import SplineField
+from heartspline.segment.polar import sample_polar
+
+
+def _disc_volume(radius_mm: float, n_slices: int = 3, size: int = 96, px: float = 1.0,
+                 inside: float = 300.0, outside: float = 100.0) -> Volume:
+    yy, xx = (np.mgrid[:size, :size] - (size - 1) / 2) * px
+    img = np.where(np.hypot(xx, yy) < radius_mm, inside, outside).astype(np.float32)
+    affine = np.diag([px, px, 10.0, 1.0])
+    affine[:3, 3] = [-(size - 1) / 2 * px, -(size - 1) / 2 * px, 0.0]
+    return Volume(np.repeat(img[None], n_slices, axis=0), affine)
+
+
+def _centres(n: int) -> np.ndarray:
+    return np.column_stack([np.zeros(n), np.zeros(n), 10.0 * np.arange(n)])
+
+
+def test_polar_samples_and_band_means_match_a_naive_computation() -> None:
+    vol = _disc_volume(20.0)
+    rng = np.random.default_rng(3)
+    vol = Volume(vol.data + rng.normal(0, 5, vol.data.shape).astype(np.float32), vol.affine)
+    pol = sample_polar(vol, _centres(3), [0, 1, 2], n_angles=16, max_radius_mm=30,
+                       step_mm=0.5)
+    # a ray along the column axis samples the image row through the centre
+    row = vol.data[1, 47:49, :].mean(axis=0)          # the centre lies between rows 47, 48
+    x = (np.arange(96) - 47.5)
+    naive = np.interp(pol.radii_mm, x, row)
+    assert np.allclose(pol.values[1, 0], naive, atol=1e-3)
+    lo, hi = np.full((3, 16), 4.2), np.full((3, 16), 11.7)
+    s = np.linspace(4.2, 11.7, 2001)
+    ref = np.array([[np.trapezoid(np.interp(s, pol.radii_mm, pol.values[k, m]), s) / 7.5
+                     for m in range(16)] for k in range(3)])
+    assert np.allclose(pol.band_mean(lo, hi), ref, rtol=1e-6)
+    pts = pol.points(np.full((3, 16), 20.0))
+    assert np.allclose(np.linalg.norm(pts[..., :2], axis=-1), 20.0)
+
+
+def test_spline_field_projection_reproduces_a_field_in_its_space() -> None:
+    heights = np.arange(7) * 10.0
+    fld = SplineField.on_grid(heights, 64, n_theta=12, z_spacing_mm=15.0, smoothing=0.0)
+    rng = np.random.default_rng(0)
+    control = rng.normal(20, 3, fld.shape)
+    values = fld.values(control)
+    assert np.allclose(fld.values(fld.project(values)), values, atol=1e-8)
+    # periodic: the field closes on itself around the axis
+    full = SplineField.on_grid(heights, 65, n_theta=12)
+    assert full.basis_theta.sum(axis=1) == pytest.approx(np.ones(65))
+
+
+@pytest.mark.parametrize("start", [8.0, 30.0])
+def test_endocardium_evolves_onto_a_disc_from_inside_and_outside(start: float) -> None:
+    vol = _disc_volume(20.0)
+    pol = sample_polar(vol, _centres(3), [0, 1, 2], n_angles=32, max_radius_mm=45)
+    ev = evolve_endo(pol, np.arange(3) * 10.0, np.full((3, 32), start),
+                     ActiveOptions(edge_level=0.5, global_weight=0.5))
+    assert ev.converged
+    # the edge of a pixelated disc (1 mm pixels, bilinear): within half a pixel
+    assert np.abs(ev.radius - 20.0).max() < 0.6
+
+
+@pytest.fixture(scope="module")
+def phantom():  # type: ignore[no-untyped-def]
+    return cine_lv_phantom()
+
+
+@pytest.fixture(scope="module")
+def segmented(phantom):  # type: ignore[no-untyped-def]
+    return segment_cine(phantom.volume)
+
+
+def test_cycle_finds_ed_and_es_and_every_phase_passes(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
+    rep = segmented.report
+    assert rep["failed_phases"] == []
+    vols = {t: p["volume_discs_ml"] for t, p in rep["phases"].items()}
+    assert max(vols, key=vols.__getitem__) in (0, 1, len(vols) - 1)
+    assert abs(min(vols, key=vols.__getitem__) - phantom.truth["es_phase"]) <= 1
+    assert all(p["endo_converged"] and p["epi_converged"] for p in rep["phases"].values())
+
+
+def test_cycle_volumes_and_ef_against_the_analytic_areas(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
+    """The endocardium sits at 15 % of the blood-muscle contrast (trabeculae inside, as
+    experts draw it): on the phantom's blurred step edge that is ~0.7 mm outwards, so
+    the cavity comes out 5-10 % large, at ED and ES alike (the EF within 2 points)."""
+    rep = segmented.report["phases"]
+    for t in (0, phantom.truth["es_phase"]):
+        truth = phantom.endo_area_mm2[t, rep[t]["slices"]].sum() * 10.0 / 1e3
+        assert 1.0 <= rep[t]["volume_discs_ml"] / truth <= 1.12
+    edv, esv = rep[0]["volume_discs_ml"], rep[phantom.truth["es_phase"]]["volume_discs_ml"]
+    assert 100 * (edv - esv) / edv == pytest.approx(phantom.truth["ef_percent"], abs=2.0)
+
+
+def test_epicardium_against_the_analytic_areas(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
+    from heartspline.analysis.baselines import polygon_area_mm2
+
+    for t in (0, phantom.truth["es_phase"]):
+        ratio = [polygon_area_mm2(p) / phantom.epi_area_mm2[t, z]
+                 for z, p in segmented.contours[(t, "epi")]]
+        # every slice but the apical one (a wall of 15 mm there, the prior holds it thinner)
+        assert np.all(np.abs(np.asarray(ratio[:-1]) - 1) < 0.05), ratio  # slice 0 basal
+
+
+def test_a_cine_without_a_heart_is_refused() -> None:
+    rng = np.random.default_rng(1)
+    noise = rng.normal(100, 20, (12, 8, 64, 64)).astype(np.float32)
+    vol = Volume(noise, np.diag([1.5, 1.5, 10.0, 1.0]), meta={"modality": "MR"})
+    with pytest.raises((InputError, FitError), match="LV|blood|active surface"):
+        segment_cine(vol)
+
+
+def test_ef_command_on_a_cine_mri_series_without_contours(phantom, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from heartspline.cli import main
+    from heartspline.imaging.writers import write_dicom_series
+
+    src = write_dicom_series(phantom.volume, tmp_path / "cine", modality="MR")
+    out = tmp_path / "ef"
+    assert main(["ef", str(src), "--out", str(out), "--no-figures", "-q"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["ed"]["surfaces"].keys() >= {"endo", "epi"}
+    assert json.loads((out / "ed" / "metrics.json").read_text())["method"] == "active"
+    assert m["ef_percent"] == pytest.approx(phantom.truth["ef_percent"], abs=3.0)
+    assert m["edv_ml"] == pytest.approx(phantom.truth["edv_ml"], rel=0.10)
+    # the paper's pipeline is still there when asked for
+    assert main(["fit", str(src), "--method", "paper", "--phase", "0", "--out",
+                 str(tmp_path / "paper"), "--no-figures", "-q"]) in (0, 3, 4)
