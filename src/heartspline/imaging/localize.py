@@ -1,0 +1,492 @@
+"""Find the left ventricle in short-axis cine MRI from the images alone.
+
+:func:`locate_lv` turns a cine stack (a :class:`~heartspline.imaging.volume.Volume` of
+several phases) into an :class:`LVLocation`: per slice and phase the blood-pool centre,
+its equivalent radius and a rough mask, the long axis through the centres, the slices
+where the LV begins (base) and ends (apex), and end-diastole / end-systole from the
+blood-pool area curve. It is the initialisation of an active surface, not a
+segmentation: the masks are convex, star-shaped regions of the bright blood pool.
+
+The method (no seed point needed; a seed is only a hint):
+
+1. **Heart region.** The first temporal harmonic of every pixel
+   (:func:`~heartspline.imaging.bloodpool.first_harmonic`) times its mean brightness,
+   smoothed by 8 mm and taken as the median over slices, peaks on the ventricles: they
+   are the only bright tissue whose intensity changes once per beat. A box of
+   75 mm half-width around the peak (or around the seed) is the region searched.
+2. **Candidates.** The bright class of a three-class Otsu split of each slice, cut into
+   connected components per phase, each with its roundness, the share of a myocardial
+   ring around it and its cycle variation
+   (:func:`~heartspline.imaging.bloodpool.find_candidates`).
+3. **One LV per slice.** A component's score is the product of its roundness, ring and
+   motion factors, its size (equivalent radius 5-40 mm) and a weak nearness to the
+   heart-region centre. Components of one slice that lie within half a radius of each
+   other over the phases form a track; a track's support is its best score per phase,
+   averaged over all phases: the LV is round, wrapped in muscle and present in every
+   phase, the RV is a crescent with a thin wall.
+4. **Across slices.** From the best-supported track (or the one nearest the seed) the
+   chain goes slice by slice towards both ends, taking in each the supported track
+   nearest the previous centre (within 20 mm); it stops where no track is within reach
+   or the support falls below a quarter of the anchor's. Its two ends are base and apex;
+   the base is the end with the larger blood pool.
+5. **Per phase.** On each slice of the chain, a local threshold halfway between the
+   blood and the myocardium levels around the track; the bright component at the centre,
+   holes filled, traced by 64 rays from its centroid; a circular median over the rays and
+   a cap of 1.4 times their median cut leaks into neighbours (the outflow tract, the
+   RV), and the convex hull of the ray ends holds papillary muscles and trabeculae inside
+   (the smooth-endocardium convention). The hull gives the mask, its centroid the centre
+   and sqrt(area / pi) the equivalent radius.
+6. **Cycle and axis.** The blood-pool area summed over the chain's slices is the area
+   curve; its maximum is ED, its minimum ES. The long axis is the total-least-squares
+   line through the ED centres, directed apex -> base.
+
+``docs/localization.md`` gives the measured accuracy against expert contours.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError
+from skimage.draw import polygon as fill_polygon
+
+from heartspline._typing import BoolArray, FloatArray, IntArray
+from heartspline.errors import InputError
+from heartspline.geometry.frames import AxisFrame
+from heartspline.imaging.bloodpool import (
+    Candidates,
+    find_candidates,
+    first_harmonic,
+    normalise_slices,
+)
+from heartspline.imaging.volume import Volume
+
+__all__ = ["LVLocation", "locate_lv"]
+
+_REGION_HALF_MM = 75.0      # heart-region box half-width (holds LV and RV of a dilated heart)
+_HEART_SMOOTH_MM = 8.0
+_RADIUS_MM = (5.0, 40.0)    # plausible LV blood-pool equivalent radii
+_NEAR_MM = 50.0             # scale of the weak nearness-to-the-heart-centre factor
+_STEP_MM = 20.0             # largest in-plane move of the LV centre between slices
+_MIN_SUPPORT = 0.08         # below this no track is taken for an LV
+_N_RAYS = 64
+_LEAK_CAP = 1.4
+
+
+@dataclass(frozen=True)
+class LVLocation:
+    """Where the LV blood pool is in a short-axis cine, per slice and phase.
+
+    Attributes
+    ----------
+    centres : ndarray, shape (t, z, 3)
+        Blood-pool centre (centroid of the mask) of each phase and slice, world mm; NaN
+        on slices outside :attr:`slices` (and on a phase where the pool was not found).
+    radii : ndarray, shape (t, z)
+        Equivalent radius sqrt(area / pi) of each mask, mm; NaN where no centre.
+    masks : ndarray of bool, shape (t, z, y, x)
+        A rough blood-pool region on the image grid (convex, papillary muscles inside).
+    slices : ndarray of int, shape (m,)
+        Volume slice indices holding the LV, ordered from base to apex.
+    ed_phase, es_phase : int
+        0-based phases of the largest and smallest blood-pool area.
+    areas : ndarray, shape (t,)
+        Blood-pool area summed over :attr:`slices`, mm^2 (times the slice step: a volume).
+    axis_point : ndarray, shape (3,)
+        A point of the long axis (the mean ED centre), world mm.
+    axis_direction : ndarray, shape (3,)
+        Unit direction of the long axis, apex -> base.
+    quality : float
+        0-1: the median LV score of the chosen components times the share of
+        (phase, slice) images of the chain where the pool was found. Below about 0.2 the
+        localisation is doubtful.
+    meta : dict
+        The heart-region centre, the thresholds and the per-slice supports (JSON-ready).
+    """
+
+    centres: FloatArray
+    radii: FloatArray
+    masks: BoolArray
+    slices: IntArray
+    ed_phase: int
+    es_phase: int
+    areas: FloatArray
+    axis_point: FloatArray
+    axis_direction: FloatArray
+    quality: float
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def base_slice(self) -> int:
+        """Volume slice index where the LV begins at the base."""
+        return int(self.slices[0])
+
+    @property
+    def apex_slice(self) -> int:
+        """Volume slice index of the last LV slice towards the apex."""
+        return int(self.slices[-1])
+
+    @property
+    def frame(self) -> AxisFrame:
+        """The long axis as an :class:`~heartspline.geometry.frames.AxisFrame` (apex -> base)."""
+        return AxisFrame(self.axis_point, self.axis_direction)
+
+
+@dataclass(frozen=True)
+class _Track:
+    """One blood-pool candidate of a slice followed over the phases."""
+
+    centre: FloatArray      # (row, col) pixels
+    radius: float           # median equivalent radius, mm
+    support: float          # mean over phases of the best member score
+    score: float            # median member score
+
+
+def _check(cine: Volume) -> None:
+    if cine.n_phases < 2 or cine.data.ndim != 4:
+        raise InputError(f"locate_lv needs a cine series (a 4-D volume with several phases); "
+                         f"got {cine.n_phases} phase(s) of shape {cine.data.shape}; read a "
+                         "cine DICOM folder (all phases) or give a 4-D NIfTI")
+    if cine.labels is not None:
+        raise InputError("locate_lv works on cine intensities; this volume is a label map "
+                         f"({sorted(cine.labels)}): read its structures with extract_labels")
+    if not np.all(np.isfinite(cine.data)):
+        raise InputError("the cine holds NaN or infinite values; expected finite "
+                         "intensities; check the reader's rescale tags")
+
+
+def _heart_centre(image: np.ndarray, harmonic: np.ndarray, dy: float, dx: float
+                  ) -> tuple[int, int]:
+    """Pixel (row, col) where the variation times brightness peaks (median over slices)."""
+    varying = ndimage.gaussian_filter(harmonic * image.mean(axis=0),
+                                      (0, _HEART_SMOOTH_MM / dy, _HEART_SMOOTH_MM / dx))
+    peak = np.median(varying, axis=0)
+    r, c = np.unravel_index(int(np.argmax(peak)), peak.shape)
+    return int(r), int(c)
+
+
+def _region(centre: tuple[int, int], shape: tuple[int, int], dy: float, dx: float
+            ) -> tuple[int, int, int, int]:
+    hr, hc = int(np.ceil(_REGION_HALF_MM / dy)), int(np.ceil(_REGION_HALF_MM / dx))
+    r, c = centre
+    return (max(r - hr, 0), min(r + hr + 1, shape[0]), max(c - hc, 0), min(c + hc + 1, shape[1]))
+
+
+def _ramp(x: FloatArray, lo: float, hi: float) -> FloatArray:
+    return np.asarray(np.clip((x - lo) / (hi - lo), 0.0, 1.0))
+
+
+def _scores(c: Candidates, centre: tuple[int, int], motion_ref: float,
+            spacing: tuple[float, float]) -> FloatArray:
+    """LV likeness of every candidate, 0-1 (module docstring, step 3)."""
+    lo, hi = _RADIUS_MM
+    size = _ramp(c.radius, lo / 2, lo) * (1.0 - _ramp(c.radius, hi, 1.5 * hi))
+    d = np.hypot((c.centre[:, 0] - centre[0]) * spacing[0], (c.centre[:, 1] - centre[1])
+                 * spacing[1])
+    near = np.exp(-0.5 * (d / _NEAR_MM) ** 2)
+    motion = c.motion / (c.motion + 3.0 * motion_ref)
+    return np.asarray(c.ratio * np.minimum(c.fill, 1.0) ** 2 * c.ring * motion * size * near)
+
+
+def _tracks(c: Candidates, score: FloatArray, z: int, n_phases: int,
+            spacing: tuple[float, float], keep: int = 4) -> list[_Track]:
+    """The best-supported candidate tracks of slice ``z`` (module docstring, step 3)."""
+    idx = np.flatnonzero((c.slice == z) & (score > 0))
+    if idx.size == 0:
+        return []
+    mm = c.centre[idx] * np.asarray(spacing)
+    dist = np.linalg.norm(mm[:, None, :] - mm[None, :, :], axis=2)
+    near = dist <= np.maximum(0.5 * c.radius[idx], 3.0)[:, None]
+    s, ph = score[idx], c.phase[idx]
+    best = np.zeros((idx.size, n_phases))
+    for p in range(n_phases):
+        on = ph == p
+        if on.any():
+            best[:, p] = np.max(np.where(near[:, on], s[on][None, :], 0.0), axis=1)
+    support = best.mean(axis=1)
+    tracks: list[_Track] = []
+    free = np.ones(idx.size, dtype=bool)
+    for i in np.argsort(-support):
+        if not free[i] or len(tracks) == keep:
+            continue
+        members = near[i] & free
+        w = s[members]
+        centre = (c.centre[idx][members] * w[:, None]).sum(axis=0) / w.sum()
+        tracks.append(_Track(centre, float(np.median(c.radius[idx][members])),
+                             float(support[i]), float(np.median(w))))
+        free &= dist[i] > np.maximum(c.radius[idx][i], 5.0)
+    return tracks
+
+
+def _anchor(tracks: list[list[_Track]], seed_rc: FloatArray | None,
+            spacing: tuple[float, float]) -> tuple[int, int]:
+    """(slice, track) where the chain starts: the best support, or the track at the seed."""
+    cand = [(z, k) for z, ts in enumerate(tracks) for k in range(len(ts))]
+    if seed_rc is None:
+        return max(cand, key=lambda zk: tracks[zk[0]][zk[1]].support)
+    sz, sr = int(round(seed_rc[0])), seed_rc[1:]
+
+    def closeness(zk: tuple[int, int]) -> float:
+        t = tracks[zk[0]][zk[1]]
+        d = float(np.linalg.norm((t.centre - sr) * np.asarray(spacing)))
+        return t.support * np.exp(-0.5 * (d / max(t.radius, 5.0)) ** 2 - abs(zk[0] - sz))
+
+    return max(cand, key=closeness)
+
+
+def _chain(tracks: list[list[_Track]], start: tuple[int, int], spacing: tuple[float, float]
+           ) -> dict[int, _Track]:
+    """Follow the LV from the anchor track to both ends of the stack (step 4)."""
+    z0, k0 = start
+    first = tracks[z0][k0]
+    chain = {z0: first}
+    for step in (-1, 1):
+        prev, z = first, z0 + step
+        while 0 <= z < len(tracks):
+            best, value = None, 0.0
+            for t in tracks[z]:
+                d = float(np.linalg.norm((t.centre - prev.centre) * np.asarray(spacing)))
+                v = t.support * np.exp(-0.5 * (d / (_STEP_MM / 2)) ** 2)
+                if d <= _STEP_MM and t.support >= 0.25 * first.support and v > value:
+                    best, value = t, v
+            if best is None:
+                break
+            chain[z] = prev = best
+            z += step
+    return chain
+
+
+def _level_threshold(smooth: np.ndarray, rc: FloatArray, radius_px: float, px_mm: float
+                     ) -> float:
+    """Halfway between the blood level (inner half) and the muscle ring 3-7 mm outside."""
+    ang = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
+    nt = smooth.shape[0]
+
+    def sample(rad: FloatArray) -> FloatArray:
+        py = rc[0] + rad[:, None] * np.sin(ang)[None, :]
+        px = rc[1] + rad[:, None] * np.cos(ang)[None, :]
+        shape = (nt, *py.shape)
+        pt = np.broadcast_to(np.arange(nt, dtype=float)[:, None, None], shape)
+        coords = [pt.ravel(), np.broadcast_to(py, shape).ravel(),
+                  np.broadcast_to(px, shape).ravel()]
+        return np.asarray(ndimage.map_coordinates(smooth, coords, order=1, mode="nearest"))
+
+    blood = float(np.median(sample(np.linspace(0.0, 0.5, 4) * radius_px)))
+    muscle = float(np.median(sample(radius_px + np.linspace(3.0, 7.0, 4) / px_mm)))
+    return 0.5 * (blood + muscle)
+
+
+def _trace(bright: np.ndarray, rc: FloatArray, cap_px: float
+           ) -> tuple[FloatArray, FloatArray] | None:
+    """Convex polygon (rows, cols) of the bright component at ``rc`` traced by rays."""
+    lab, _ = ndimage.label(bright)
+    r, c = int(round(rc[0])), int(round(rc[1]))
+    if not (0 <= r < bright.shape[0] and 0 <= c < bright.shape[1]) or lab[r, c] == 0:
+        return None
+    comp = ndimage.binary_fill_holes(lab == lab[r, c])
+    rows, cols = np.nonzero(comp)
+    cy, cx = rows.mean(), cols.mean()
+    ang = np.linspace(0.0, 2.0 * np.pi, _N_RAYS, endpoint=False)
+    steps = np.arange(0.0, cap_px * 2.0, 0.5)
+    py = cy + steps[None, :] * np.sin(ang)[:, None]
+    px = cx + steps[None, :] * np.cos(ang)[:, None]
+    inside = ndimage.map_coordinates(comp.astype(np.float32), [py, px], order=0, cval=0.0) > 0
+    out = np.argmin(inside, axis=1)
+    out[inside.all(axis=1)] = steps.size - 1
+    radius = steps[out]
+    radius = ndimage.median_filter(radius, size=7, mode="wrap")
+    radius = np.minimum(radius, _LEAK_CAP * float(np.median(radius)))
+    if np.median(radius) <= 0:
+        return None
+    pts = np.column_stack([cy + radius * np.sin(ang), cx + radius * np.cos(ang)])
+    try:
+        hull = pts[ConvexHull(pts).vertices]
+    except QhullError:
+        return None
+    return hull[:, 0], hull[:, 1]
+
+
+def _polygon_stats(rows: FloatArray, cols: FloatArray, dy: float, dx: float
+                   ) -> tuple[float, float, float]:
+    """Centroid (row, col) in pixels and area in mm^2 of a closed polygon."""
+    r2, c2 = np.roll(rows, -1), np.roll(cols, -1)
+    cross = cols * r2 - c2 * rows
+    a = 0.5 * cross.sum()
+    if abs(a) < 1e-9:
+        return float(rows.mean()), float(cols.mean()), 0.0
+    cr = ((rows + r2) * cross).sum() / (6.0 * a)
+    cc = ((cols + c2) * cross).sum() / (6.0 * a)
+    return float(cr), float(cc), abs(a) * dy * dx
+
+
+def _per_phase(smooth: np.ndarray, box: tuple[int, int, int, int], chain: dict[int, _Track],
+               shape: tuple[int, int, int, int], spacing: tuple[float, float]
+               ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, dict[int, float]]:
+    """Centre (row, col), area and mask of each (phase, slice) of the chain (step 5)."""
+    nt, nz, ny, nx = shape
+    dy, dx = spacing
+    r0, _, c0, _ = box
+    rows = np.full((nt, nz), np.nan)
+    cols = np.full((nt, nz), np.nan)
+    area = np.full((nt, nz), np.nan)
+    masks = np.zeros(shape, dtype=bool)
+    levels: dict[int, float] = {}
+    px = float(np.sqrt(dy * dx))
+    for z, track in chain.items():
+        local = track.centre - np.array([r0, c0])
+        level = _level_threshold(smooth[:, z], local, track.radius / px, px)
+        levels[z] = level
+        reach = 2.0 * track.radius / px + 10.0 / px
+        yy, xx = np.ogrid[0:smooth.shape[2], 0:smooth.shape[3]]
+        window = (yy - local[0]) ** 2 + (xx - local[1]) ** 2 <= reach ** 2
+        for t in range(nt):
+            bright = ndimage.binary_opening(smooth[t, z] > level) & window
+            poly = _trace(bright, local, track.radius / px * _LEAK_CAP)
+            if poly is None:
+                continue
+            pr, pc = poly[0] + r0, poly[1] + c0
+            cr, cc, a = _polygon_stats(pr, pc, dy, dx)
+            if a <= 0:
+                continue
+            rows[t, z], cols[t, z], area[t, z] = cr, cc, a
+            rr, ccs = fill_polygon(pr, pc, (ny, nx))
+            masks[t, z, rr, ccs] = True
+    return rows, cols, area, masks, levels
+
+
+def _axis(points: FloatArray, towards_base: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Mean point and principal direction of ``points`` (n, 3), signed towards the base."""
+    point = points.mean(axis=0)
+    if len(points) < 2:
+        direction = towards_base
+    else:
+        direction = np.linalg.svd(points - point)[2][0]
+    direction = direction / np.linalg.norm(direction)
+    if direction @ towards_base < 0:
+        direction = -direction
+    return np.asarray(point), np.asarray(direction)
+
+
+def _no_lv(cands: Candidates, score: FloatArray) -> InputError:
+    if score.size:
+        i = int(np.argmax(score))
+        found = (f"the most LV-like bright region (slice {int(cands.slice[i])}, phase "
+                 f"{int(cands.phase[i])}) has roundness {cands.ratio[i]:.2f}, muscle ring "
+                 f"{cands.ring[i]:.2f}, radius {cands.radius[i]:.1f} mm, score {score[i]:.3f}")
+    else:
+        found = "no bright region at all near the moving part of the image"
+    return InputError("no LV-like region found: expected a bright, round blood pool "
+                      f"({_RADIUS_MM[0]:.0f}-{_RADIUS_MM[1]:.0f} mm radius) that changes over "
+                      "the cycle with a ring of myocardium around it, on short-axis cine "
+                      f"slices; {found}; check that the input is a short-axis cine (SSFP) of "
+                      "the whole cycle, or pass seed= (a world point inside the LV)")
+
+
+def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
+    """Locate the LV blood pool, its long axis, base, apex, ED and ES in a short-axis cine.
+
+    Parameters
+    ----------
+    cine : Volume
+        Short-axis cine MRI, data (t, z, y, x) with ``t >= 2`` phases of one cycle and
+        ``z`` parallel slices (a DICOM cine folder as :func:`heartspline.read` gives it,
+        also a stack of single-slice series such as biv-me's).
+    seed : array_like, shape (3,), optional
+        A world point (x, y, z) mm in or near the LV blood pool: a hint that centres the
+        search and picks the LV track nearest to it. Not needed.
+
+    Returns
+    -------
+    LVLocation
+        Per (phase, slice) centres, radii and masks; slices base -> apex; ED, ES; long
+        axis; quality. See the module docstring for the method.
+
+    Raises
+    ------
+    InputError
+        The volume is not a cine (one phase, a label map, non-finite values), the seed is
+        not a finite point inside the image, or no region looks like an LV blood pool.
+    """
+    _check(cine)
+    nt, nz, ny, nx = cine.data.shape
+    _, dy, dx = cine.spacing
+    image = normalise_slices(cine.data)
+    harmonic = first_harmonic(image)
+    seed_rc: FloatArray | None = None
+    if seed is not None:
+        s = np.asarray(seed, dtype=float).reshape(-1)
+        if s.size != 3 or not np.all(np.isfinite(s)):
+            raise InputError(f"seed must be a finite world point (x, y, z) mm; got {seed!r}")
+        seed_rc = cine.world_to_index(s)
+        if not (-0.5 <= seed_rc[0] <= nz - 0.5 and 0 <= seed_rc[1] < ny
+                and 0 <= seed_rc[2] < nx):
+            raise InputError(f"seed {s.round(1).tolist()} mm lies outside the image (index "
+                             f"{seed_rc.round(1).tolist()} of shape {(nz, ny, nx)}); give a "
+                             "point inside the LV blood pool, in world mm")
+        centre = (int(round(seed_rc[1])), int(round(seed_rc[2])))
+    else:
+        centre = _heart_centre(image, harmonic, dy, dx)
+    box = _region(centre, (ny, nx), dy, dx)
+    cands, smooth = find_candidates(image, harmonic, box, (dy, dx))
+    motion_ref = float(np.median(harmonic[:, box[0]:box[1], box[2]:box[3]]))
+    score = _scores(cands, centre, motion_ref, (dy, dx))
+    tracks = [_tracks(cands, score, z, nt, (dy, dx)) for z in range(nz)]
+    if not any(t.support >= _MIN_SUPPORT for ts in tracks for t in ts):
+        raise _no_lv(cands, score)
+    chain = _chain(tracks, _anchor(tracks, seed_rc, (dy, dx)), (dy, dx))
+    rows, cols, area, masks, levels = _per_phase(smooth, box, chain, (nt, nz, ny, nx),
+                                                  (dy, dx))
+    zs = np.array(sorted(chain))
+    found = np.isfinite(area[:, zs])
+    if not found.any():
+        raise _no_lv(cands, score)
+    curve = _area_curve(area[:, zs])
+    ed, es = int(np.argmax(curve)), int(np.argmin(curve))
+    idx = np.stack([np.broadcast_to(np.arange(nz, dtype=float), rows.shape), rows, cols],
+                   axis=-1)
+    centres = cine.index_to_world(idx)
+    centres[~np.isfinite(area)] = np.nan
+    radii = np.sqrt(area / np.pi)
+    order = _base_to_apex(zs, area[ed, zs], cine)
+    ed_pts = centres[ed, order]
+    ed_pts = ed_pts[np.all(np.isfinite(ed_pts), axis=1)]
+    towards_base = cine.slice_normal * (1.0 if order[0] > order[-1] else -1.0)
+    if order.size == 1:
+        towards_base = cine.slice_normal
+    point, direction = _axis(ed_pts if len(ed_pts) else centres[np.isfinite(area)],
+                             towards_base)
+    quality = float(np.median([chain[z].score for z in zs]) ** 0.5 * found.mean())
+    meta = {"heart_centre_px": list(centre), "region_px": list(box), "seeded": seed is not None,
+            "support": {int(z): round(chain[int(z)].support, 4) for z in zs},
+            "levels": {int(z): round(v, 4) for z, v in levels.items()}}
+    return LVLocation(centres, radii, masks, order, ed, es, curve, point, direction,
+                      min(quality, 1.0), meta)
+
+
+def _area_curve(area: FloatArray) -> FloatArray:
+    """Sum over slices of the areas (t, m), a slice's missing phases interpolated in time."""
+    nt = area.shape[0]
+    filled = area.copy()
+    t = np.arange(nt)
+    for j in range(area.shape[1]):
+        ok = np.isfinite(area[:, j])
+        if not ok.any():
+            filled[:, j] = 0.0
+        elif not ok.all():
+            filled[~ok, j] = np.interp(t[~ok], t[ok], area[ok, j], period=nt)
+    return np.asarray(filled.sum(axis=1))
+
+
+def _base_to_apex(zs: IntArray, ed_area: FloatArray, cine: Volume) -> IntArray:
+    """The chain's slices ordered from the base (larger pools) to the apex."""
+    if zs.size < 2:
+        return zs
+    ok = np.isfinite(ed_area)
+    if ok.sum() < 2:
+        return zs
+    slope = np.polyfit(zs[ok].astype(float), ed_area[ok], 1)[0]
+    return zs if slope < 0 else zs[::-1]
