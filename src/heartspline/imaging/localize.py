@@ -73,8 +73,10 @@ _RADIUS_MM = (5.0, 40.0)    # plausible LV blood-pool equivalent radii
 _NEAR_MM = 50.0             # scale of the weak nearness-to-the-heart-centre factor
 _STEP_MM = 20.0             # largest in-plane move of the LV centre between slices
 _MIN_SUPPORT = 0.08         # below this no track is taken for an LV
+_WEAK_SUPPORT = 0.02       # a faint end slice is taken if right over the chain's end
 _N_RAYS = 64
 _LEAK_CAP = 1.4
+_LEVEL = 0.2               # blood-pool edge: this far from the muscle to the blood level
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,25 @@ def _chain(tracks: list[list[_Track]], start: tuple[int, int], spacing: tuple[fl
                 break
             chain[z] = prev = best
             z += step
+        weak = _weak_end(tracks[z] if 0 <= z < len(tracks) else [], prev, spacing)
+        if weak is not None:
+            chain[z] = weak
     return chain
+
+
+def _weak_end(tracks: list[_Track], end: _Track, spacing: tuple[float, float]
+              ) -> _Track | None:
+    """A faint track right over the chain's end (the apex's partial-volume slice)."""
+    reach = 0.5 * end.radius + 5.0
+    best = None
+    for t in tracks:
+        d = float(np.linalg.norm((t.centre - end.centre) * np.asarray(spacing)))
+        if d <= reach and t.support >= _WEAK_SUPPORT and (best is None
+                                                           or t.support > best.support):
+            best = t
+    if best is None:
+        return None
+    return _Track(best.centre, max(best.radius, _RADIUS_MM[0]), best.support, best.score)
 
 
 def _level_threshold(smooth: np.ndarray, rc: FloatArray, radius_px: float, px_mm: float
@@ -277,32 +297,53 @@ def _level_threshold(smooth: np.ndarray, rc: FloatArray, radius_px: float, px_mm
 
     blood = float(np.median(sample(np.linspace(0.0, 0.5, 4) * radius_px)))
     muscle = float(np.median(sample(radius_px + np.linspace(3.0, 7.0, 4) / px_mm)))
-    return 0.5 * (blood + muscle)
+    return muscle + _LEVEL * (blood - muscle)
 
 
-def _trace(bright: np.ndarray, rc: FloatArray, cap_px: float
+def _flatten_shading(sub: np.ndarray, rc: FloatArray, radius_px: float, level: float
+                     ) -> np.ndarray:
+    """Divide out the linear (coil) shading that the blood inside ``radius_px`` shows.
+
+    The blood pool is one tissue, so a gradient of its brightness across the slice is the
+    receiver coil's; a plane fitted to the log intensity of the bright pixels within the
+    radius over all phases, divided out of the window, leaves the pool level and the
+    threshold the same all round.
+    """
+    yy, xx = np.mgrid[0:sub.shape[1], 0:sub.shape[2]]
+    dy, dx = yy - rc[0], xx - rc[1]
+    inner = dy ** 2 + dx ** 2 <= (0.8 * radius_px) ** 2
+    vals = sub[:, inner]
+    ok = vals > level
+    if ok.sum() < 30:
+        return sub
+    design = np.column_stack([np.ones(ok.sum()),
+                              np.broadcast_to(dy[inner], vals.shape)[ok],
+                              np.broadcast_to(dx[inner], vals.shape)[ok]])
+    coef = np.linalg.lstsq(design, np.log(vals[ok]), rcond=None)[0]
+    return np.asarray(sub / np.exp(coef[1] * dy + coef[2] * dx)[None].astype(np.float32))
+
+
+def _trace(bright: np.ndarray, rc: FloatArray, reach_px: float
            ) -> tuple[FloatArray, FloatArray] | None:
-    """Convex polygon (rows, cols) of the bright component at ``rc`` traced by rays."""
+    """Convex polygon (rows, cols) of the bright component at ``rc`` traced by rays from it."""
     lab, _ = ndimage.label(bright)
-    r, c = int(round(rc[0])), int(round(rc[1]))
-    if not (0 <= r < bright.shape[0] and 0 <= c < bright.shape[1]) or lab[r, c] == 0:
+    near = lab[max(int(rc[0]) - 1, 0):int(rc[0]) + 3, max(int(rc[1]) - 1, 0):int(rc[1]) + 3]
+    near = near[near > 0]
+    if near.size == 0:
         return None
-    comp = ndimage.binary_fill_holes(lab == lab[r, c])
-    rows, cols = np.nonzero(comp)
-    cy, cx = rows.mean(), cols.mean()
+    comp = ndimage.binary_fill_holes(lab == np.bincount(near).argmax())
     ang = np.linspace(0.0, 2.0 * np.pi, _N_RAYS, endpoint=False)
-    steps = np.arange(0.0, cap_px * 2.0, 0.5)
-    py = cy + steps[None, :] * np.sin(ang)[:, None]
-    px = cx + steps[None, :] * np.cos(ang)[:, None]
-    inside = ndimage.map_coordinates(comp.astype(np.float32), [py, px], order=0, cval=0.0) > 0
+    steps = np.arange(0.0, reach_px, 0.5)
+    py = rc[0] + steps[None, :] * np.sin(ang)[:, None]
+    px = rc[1] + steps[None, :] * np.cos(ang)[:, None]
+    inside = ndimage.map_coordinates(comp, [py, px], order=0, cval=0) > 0
     out = np.argmin(inside, axis=1)
     out[inside.all(axis=1)] = steps.size - 1
-    radius = steps[out]
-    radius = ndimage.median_filter(radius, size=7, mode="wrap")
+    radius = ndimage.median_filter(steps[out], size=7, mode="wrap")
     radius = np.minimum(radius, _LEAK_CAP * float(np.median(radius)))
     if np.median(radius) <= 0:
         return None
-    pts = np.column_stack([cy + radius * np.sin(ang), cx + radius * np.cos(ang)])
+    pts = np.column_stack([rc[0] + radius * np.sin(ang), rc[1] + radius * np.cos(ang)])
     try:
         hull = pts[ConvexHull(pts).vertices]
     except QhullError:
@@ -337,18 +378,20 @@ def _per_phase(smooth: np.ndarray, box: tuple[int, int, int, int], chain: dict[i
     levels: dict[int, float] = {}
     px = float(np.sqrt(dy * dx))
     for z, track in chain.items():
-        local = track.centre - np.array([r0, c0])
-        level = _level_threshold(smooth[:, z], local, track.radius / px, px)
+        rad = track.radius / px
+        reach = 2.0 * rad + 10.0 / px
+        lo = np.maximum(np.floor(track.centre - np.array([r0, c0]) - reach), 0).astype(int)
+        sub = smooth[:, z, lo[0]:lo[0] + int(2 * reach) + 2, lo[1]:lo[1] + int(2 * reach) + 2]
+        local = track.centre - np.array([r0, c0]) - lo
+        sub = _flatten_shading(sub, local, rad, _level_threshold(sub, local, rad, px))
+        level = _level_threshold(sub, local, rad, px)
         levels[z] = level
-        reach = 2.0 * track.radius / px + 10.0 / px
-        yy, xx = np.ogrid[0:smooth.shape[2], 0:smooth.shape[3]]
-        window = (yy - local[0]) ** 2 + (xx - local[1]) ** 2 <= reach ** 2
+        bright = sub > level
         for t in range(nt):
-            bright = ndimage.binary_opening(smooth[t, z] > level) & window
-            poly = _trace(bright, local, track.radius / px * _LEAK_CAP)
+            poly = _trace(ndimage.binary_opening(bright[t]), local, min(reach, _LEAK_CAP * 2 * rad))
             if poly is None:
                 continue
-            pr, pc = poly[0] + r0, poly[1] + c0
+            pr, pc = poly[0] + r0 + lo[0], poly[1] + c0 + lo[1]
             cr, cc, a = _polygon_stats(pr, pc, dy, dx)
             if a <= 0:
                 continue
