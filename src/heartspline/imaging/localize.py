@@ -73,9 +73,8 @@ _RADIUS_MM = (5.0, 40.0)    # plausible LV blood-pool equivalent radii
 _NEAR_MM = 50.0             # scale of the weak nearness-to-the-heart-centre factor
 _STEP_MM = 20.0             # largest in-plane move of the LV centre between slices
 _MIN_SUPPORT = 0.08         # below this no track is taken for an LV
-_WEAK_SUPPORT = 0.02       # a faint end slice is taken if right over the chain's end
 _N_RAYS = 64
-_LEAK_CAP = 1.4
+_LEAK_CAP = 1.25
 _LEVEL = 0.2               # blood-pool edge: this far from the muscle to the blood level
 
 
@@ -259,25 +258,7 @@ def _chain(tracks: list[list[_Track]], start: tuple[int, int], spacing: tuple[fl
                 break
             chain[z] = prev = best
             z += step
-        weak = _weak_end(tracks[z] if 0 <= z < len(tracks) else [], prev, spacing)
-        if weak is not None:
-            chain[z] = weak
     return chain
-
-
-def _weak_end(tracks: list[_Track], end: _Track, spacing: tuple[float, float]
-              ) -> _Track | None:
-    """A faint track right over the chain's end (the apex's partial-volume slice)."""
-    reach = 0.5 * end.radius + 5.0
-    best = None
-    for t in tracks:
-        d = float(np.linalg.norm((t.centre - end.centre) * np.asarray(spacing)))
-        if d <= reach and t.support >= _WEAK_SUPPORT and (best is None
-                                                           or t.support > best.support):
-            best = t
-    if best is None:
-        return None
-    return _Track(best.centre, max(best.radius, _RADIUS_MM[0]), best.support, best.score)
 
 
 def _level_threshold(smooth: np.ndarray, rc: FloatArray, radius_px: float, px_mm: float
@@ -364,41 +345,84 @@ def _polygon_stats(rows: FloatArray, cols: FloatArray, dy: float, dx: float
     return float(cr), float(cc), abs(a) * dy * dx
 
 
-def _per_phase(smooth: np.ndarray, box: tuple[int, int, int, int], chain: dict[int, _Track],
-               shape: tuple[int, int, int, int], spacing: tuple[float, float]
-               ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, dict[int, float]]:
-    """Centre (row, col), area and mask of each (phase, slice) of the chain (step 5)."""
-    nt, nz, ny, nx = shape
+@dataclass(frozen=True)
+class _Pools:
+    """The traced blood pool of one slice over the phases (pixels of the full grid)."""
+
+    rows: FloatArray                            # (t,) centroid row, NaN where not found
+    cols: FloatArray                            # (t,) centroid column
+    area: FloatArray                            # (t,) mm^2
+    polygons: list[tuple[FloatArray, FloatArray] | None]
+    level: float
+
+    @property
+    def found(self) -> BoolArray:
+        return np.asarray(np.isfinite(self.area))
+
+
+def _slice_pools(smooth: np.ndarray, track: _Track, box: tuple[int, int, int, int],
+                 spacing: tuple[float, float]) -> _Pools:
+    """Centre, area and polygon of the blood pool of one slice in every phase (step 5).
+
+    ``smooth`` is the slice's smoothed region image, shape (t, h, w).
+    """
     dy, dx = spacing
-    r0, _, c0, _ = box
-    rows = np.full((nt, nz), np.nan)
-    cols = np.full((nt, nz), np.nan)
-    area = np.full((nt, nz), np.nan)
-    masks = np.zeros(shape, dtype=bool)
-    levels: dict[int, float] = {}
     px = float(np.sqrt(dy * dx))
-    for z, track in chain.items():
-        rad = track.radius / px
-        reach = 2.0 * rad + 10.0 / px
-        lo = np.maximum(np.floor(track.centre - np.array([r0, c0]) - reach), 0).astype(int)
-        sub = smooth[:, z, lo[0]:lo[0] + int(2 * reach) + 2, lo[1]:lo[1] + int(2 * reach) + 2]
-        local = track.centre - np.array([r0, c0]) - lo
-        sub = _flatten_shading(sub, local, rad, _level_threshold(sub, local, rad, px))
-        level = _level_threshold(sub, local, rad, px)
-        levels[z] = level
-        bright = sub > level
-        for t in range(nt):
-            poly = _trace(ndimage.binary_opening(bright[t]), local, min(reach, _LEAK_CAP * 2 * rad))
-            if poly is None:
-                continue
-            pr, pc = poly[0] + r0 + lo[0], poly[1] + c0 + lo[1]
-            cr, cc, a = _polygon_stats(pr, pc, dy, dx)
-            if a <= 0:
-                continue
-            rows[t, z], cols[t, z], area[t, z] = cr, cc, a
-            rr, ccs = fill_polygon(pr, pc, (ny, nx))
-            masks[t, z, rr, ccs] = True
-    return rows, cols, area, masks, levels
+    nt = smooth.shape[0]
+    rad = track.radius / px
+    reach = 2.0 * rad + 10.0 / px
+    origin = np.array([box[0], box[2]])
+    lo = np.maximum(np.floor(track.centre - origin - reach), 0).astype(int)
+    size = int(2 * reach) + 2
+    sub = smooth[:, lo[0]:lo[0] + size, lo[1]:lo[1] + size]
+    local = track.centre - origin - lo
+    sub = _flatten_shading(sub, local, rad, _level_threshold(sub, local, rad, px))
+    level = _level_threshold(sub, local, rad, px)
+    bright = sub > level
+    rows, cols, area = np.full(nt, np.nan), np.full(nt, np.nan), np.full(nt, np.nan)
+    polygons: list[tuple[FloatArray, FloatArray] | None] = [None] * nt
+    for t in range(nt):
+        poly = _trace(ndimage.binary_opening(bright[t]), local, min(reach, _LEAK_CAP * 2 * rad))
+        if poly is None:
+            continue
+        pr, pc = poly[0] + origin[0] + lo[0], poly[1] + origin[1] + lo[1]
+        cr, cc, a = _polygon_stats(pr, pc, dy, dx)
+        if a > 0:
+            rows[t], cols[t], area[t], polygons[t] = cr, cc, a, (pr, pc)
+    return _Pools(rows, cols, area, polygons, level)
+
+
+def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], pools: dict[int, _Pools],
+                box: tuple[int, int, int, int], spacing: tuple[float, float]
+                ) -> tuple[int, _Track, _Pools] | None:
+    """The faint slice just past the chain's apical end, traced locally, if the pool is there.
+
+    At the apex the blood pool is small and partial-volumed, so its bright class is
+    missed by the region's thresholds; traced with the end slice's centre and a smaller
+    radius, it is taken when found in at least half the phases, 3 mm or more in radius,
+    and within half a radius (+ 5 mm) of the end's centre. The apical end is the end with
+    the smaller pool (the base is where the chain meets the valve plane).
+    """
+    zs = sorted(chain)
+    if len(zs) < 2:
+        return None
+    lo_end, hi_end = chain[zs[0]], chain[zs[-1]]
+    z, end = (zs[0] - 1, lo_end) if lo_end.radius < hi_end.radius else (zs[-1] + 1, hi_end)
+    if not 0 <= z < smooth.shape[1]:
+        return None
+    guess = _Track(end.centre, max(0.6 * end.radius, _RADIUS_MM[0]), 0.0, 0.0)
+    for _ in range(2):  # traced from the end's centre, then again from its own
+        p = _slice_pools(smooth[:, z], guess, box, spacing)
+        if p.found.mean() < 0.5:
+            return None
+        radius = float(np.sqrt(np.nanmedian(p.area) / np.pi))
+        guess = _Track(np.array([np.nanmedian(p.rows), np.nanmedian(p.cols)]),
+                       max(radius, _RADIUS_MM[0]), 0.0, 0.0)
+    shift = np.hypot((np.nanmedian(p.rows) - end.centre[0]) * spacing[0],
+                     (np.nanmedian(p.cols) - end.centre[1]) * spacing[1])
+    if radius < 3.0 or shift > 0.5 * end.radius + 5.0:
+        return None
+    return z, guess, p
 
 
 def _axis(points: FloatArray, towards_base: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -475,14 +499,24 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
         centre = _heart_centre(image, harmonic, dy, dx)
     box = _region(centre, (ny, nx), dy, dx)
     cands, smooth = find_candidates(image, harmonic, box, (dy, dx))
-    motion_ref = float(np.median(harmonic[:, box[0]:box[1], box[2]:box[3]]))
+    motion_ref = max(float(np.median(harmonic[:, box[0]:box[1], box[2]:box[3]])), 1e-4)
     score = _scores(cands, centre, motion_ref, (dy, dx))
     tracks = [_tracks(cands, score, z, nt, (dy, dx)) for z in range(nz)]
     if not any(t.support >= _MIN_SUPPORT for ts in tracks for t in ts):
         raise _no_lv(cands, score)
     chain = _chain(tracks, _anchor(tracks, seed_rc, (dy, dx)), (dy, dx))
-    rows, cols, area, masks, levels = _per_phase(smooth, box, chain, (nt, nz, ny, nx),
-                                                  (dy, dx))
+    pools = {z: _slice_pools(smooth[:, z], t, box, (dy, dx)) for z, t in chain.items()}
+    apex = _apex_slice(smooth, chain, pools, box, (dy, dx))
+    if apex is not None:
+        chain[apex[0]], pools[apex[0]] = apex[1], apex[2]
+    rows, cols, area = (np.full((nt, nz), np.nan) for _ in range(3))
+    masks = np.zeros((nt, nz, ny, nx), dtype=bool)
+    for z, p in pools.items():
+        rows[:, z], cols[:, z], area[:, z] = p.rows, p.cols, p.area
+        for t, poly in enumerate(p.polygons):
+            if poly is not None:
+                rr, cc = fill_polygon(poly[0], poly[1], (ny, nx))
+                masks[t, z, rr, cc] = True
     zs = np.array(sorted(chain))
     found = np.isfinite(area[:, zs])
     if not found.any():
@@ -505,7 +539,7 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
     quality = float(np.median([chain[z].score for z in zs]) ** 0.5 * found.mean())
     meta = {"heart_centre_px": list(centre), "region_px": list(box), "seeded": seed is not None,
             "support": {int(z): round(chain[int(z)].support, 4) for z in zs},
-            "levels": {int(z): round(v, 4) for z, v in levels.items()}}
+            "levels": {int(z): round(p.level, 4) for z, p in pools.items()}}
     return LVLocation(centres, radii, masks, order, ed, es, curve, point, direction,
                       min(quality, 1.0), meta)
 
