@@ -74,6 +74,7 @@ _NEAR_MM = 50.0             # scale of the weak nearness-to-the-heart-centre fac
 _STEP_MM = 20.0             # largest in-plane move of the LV centre between slices
 _MIN_SUPPORT = 0.08         # below this no track is taken for an LV
 _N_RAYS = 64
+_ANGLES = np.linspace(0.0, 2.0 * np.pi, _N_RAYS, endpoint=False)
 _LEAK_CAP = 1.25
 _LEVEL = 0.2               # blood-pool edge: this far from the muscle to the blood level
 
@@ -304,27 +305,31 @@ def _flatten_shading(sub: np.ndarray, rc: FloatArray, radius_px: float, level: f
     return np.asarray(sub / np.exp(coef[1] * dy + coef[2] * dx)[None].astype(np.float32))
 
 
-def _trace(bright: np.ndarray, rc: FloatArray, reach_px: float
-           ) -> tuple[FloatArray, FloatArray] | None:
-    """Convex polygon (rows, cols) of the bright component at ``rc`` traced by rays from it."""
+def _trace(bright: np.ndarray, rc: FloatArray, reach_px: float) -> FloatArray | None:
+    """Ray radii (pixels, :data:`_N_RAYS`) of the bright component at ``rc``, leaks cut."""
     lab, _ = ndimage.label(bright)
     near = lab[max(int(rc[0]) - 1, 0):int(rc[0]) + 3, max(int(rc[1]) - 1, 0):int(rc[1]) + 3]
     near = near[near > 0]
     if near.size == 0:
         return None
     comp = ndimage.binary_fill_holes(lab == np.bincount(near).argmax())
-    ang = np.linspace(0.0, 2.0 * np.pi, _N_RAYS, endpoint=False)
     steps = np.arange(0.0, reach_px, 0.5)
-    py = rc[0] + steps[None, :] * np.sin(ang)[:, None]
-    px = rc[1] + steps[None, :] * np.cos(ang)[:, None]
+    py = rc[0] + steps[None, :] * np.sin(_ANGLES)[:, None]
+    px = rc[1] + steps[None, :] * np.cos(_ANGLES)[:, None]
     inside = ndimage.map_coordinates(comp, [py, px], order=0, cval=0) > 0
     out = np.argmin(inside, axis=1)
     out[inside.all(axis=1)] = steps.size - 1
     radius = ndimage.median_filter(steps[out], size=7, mode="wrap")
     radius = np.minimum(radius, _LEAK_CAP * float(np.median(radius)))
-    if np.median(radius) <= 0:
+    return radius if np.median(radius) > 0 else None
+
+
+def _outline(origin: FloatArray, radius: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+    """Convex hull (rows, cols) of the ray ends around ``origin``: trabeculae inside."""
+    if not np.all(np.isfinite(radius)):
         return None
-    pts = np.column_stack([rc[0] + radius * np.sin(ang), rc[1] + radius * np.cos(ang)])
+    pts = np.column_stack([origin[0] + radius * np.sin(_ANGLES),
+                           origin[1] + radius * np.cos(_ANGLES)])
     try:
         hull = pts[ConvexHull(pts).vertices]
     except QhullError:
@@ -347,22 +352,41 @@ def _polygon_stats(rows: FloatArray, cols: FloatArray, dy: float, dx: float
 
 @dataclass(frozen=True)
 class _Pools:
-    """The traced blood pool of one slice over the phases (pixels of the full grid)."""
+    """The traced blood pool of one slice over the phases.
 
-    rows: FloatArray                            # (t,) centroid row, NaN where not found
-    cols: FloatArray                            # (t,) centroid column
-    area: FloatArray                            # (t,) mm^2
-    polygons: list[tuple[FloatArray, FloatArray] | None]
+    ``radius`` (t, rays) in pixels from ``origin`` (row, col of the full grid), NaN rows
+    where no pool was found.
+    """
+
+    origin: FloatArray
+    radius: FloatArray
     level: float
 
     @property
     def found(self) -> BoolArray:
-        return np.asarray(np.isfinite(self.area))
+        return np.asarray(np.all(np.isfinite(self.radius), axis=1))
+
+    def shapes(self, spacing: tuple[float, float]
+               ) -> list[tuple[FloatArray, FloatArray, float, float, float] | None]:
+        """Per phase (hull rows, hull cols, centroid row, centroid col, area mm^2) or None."""
+        out: list[tuple[FloatArray, FloatArray, float, float, float] | None] = []
+        for r in self.radius:
+            poly = _outline(self.origin, r)
+            stats = None if poly is None else _polygon_stats(poly[0], poly[1], *spacing)
+            out.append(None if poly is None or stats is None or stats[2] <= 0
+                       else (poly[0], poly[1], *stats))
+        return out
+
+    def median_pool(self, spacing: tuple[float, float]) -> tuple[FloatArray, float]:
+        """Median centroid (row, col) and median equivalent radius (mm) over the phases."""
+        got = [s for s in self.shapes(spacing) if s is not None]
+        centre = np.median([[s[2], s[3]] for s in got], axis=0)
+        return np.asarray(centre), float(np.sqrt(np.median([s[4] for s in got]) / np.pi))
 
 
 def _slice_pools(smooth: np.ndarray, track: _Track, box: tuple[int, int, int, int],
                  spacing: tuple[float, float]) -> _Pools:
-    """Centre, area and polygon of the blood pool of one slice in every phase (step 5).
+    """Ray radii of the blood pool of one slice in every phase (step 5).
 
     ``smooth`` is the slice's smoothed region image, shape (t, h, w).
     """
@@ -379,17 +403,32 @@ def _slice_pools(smooth: np.ndarray, track: _Track, box: tuple[int, int, int, in
     sub = _flatten_shading(sub, local, rad, _level_threshold(sub, local, rad, px))
     level = _level_threshold(sub, local, rad, px)
     bright = sub > level
-    rows, cols, area = np.full(nt, np.nan), np.full(nt, np.nan), np.full(nt, np.nan)
-    polygons: list[tuple[FloatArray, FloatArray] | None] = [None] * nt
+    radius = np.full((nt, _N_RAYS), np.nan)
     for t in range(nt):
-        poly = _trace(ndimage.binary_opening(bright[t]), local, min(reach, _LEAK_CAP * 2 * rad))
-        if poly is None:
+        r = _trace(ndimage.binary_opening(bright[t]), local, min(reach, _LEAK_CAP * 2 * rad))
+        if r is not None:
+            radius[t] = r
+    return _Pools(np.asarray(track.centre, dtype=float), radius, level)
+
+
+def _clip_to_neighbours(pools: dict[int, _Pools], order: list[int], px_mm: float
+                        ) -> dict[int, _Pools]:
+    """Cap each slice's rays at 1.3 times its neighbour's (towards the anchor) + 3 mm.
+
+    The LV changes slowly from slice to slice; a pool that opens into the outflow tract or
+    the atrium at the base grows far beyond the slice next to it in those directions only.
+    ``order`` starts at the anchor slice and moves outwards.
+    """
+    out = {order[0]: pools[order[0]]}
+    for z in order[1:]:
+        ref = z + 1 if z + 1 in out and abs(z + 1 - order[0]) < abs(z - order[0]) else z - 1
+        if ref not in out:
+            out[z] = pools[z]
             continue
-        pr, pc = poly[0] + origin[0] + lo[0], poly[1] + origin[1] + lo[1]
-        cr, cc, a = _polygon_stats(pr, pc, dy, dx)
-        if a > 0:
-            rows[t], cols[t], area[t], polygons[t] = cr, cc, a, (pr, pc)
-    return _Pools(rows, cols, area, polygons, level)
+        cap = 1.3 * out[ref].radius + 3.0 / px_mm
+        radius = np.where(np.isfinite(cap), np.fmin(pools[z].radius, cap), pools[z].radius)
+        out[z] = _Pools(pools[z].origin, radius, pools[z].level)
+    return out
 
 
 def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], pools: dict[int, _Pools],
@@ -415,11 +454,10 @@ def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], pools: dict[int, _
         p = _slice_pools(smooth[:, z], guess, box, spacing)
         if p.found.mean() < 0.5:
             return None
-        radius = float(np.sqrt(np.nanmedian(p.area) / np.pi))
-        guess = _Track(np.array([np.nanmedian(p.rows), np.nanmedian(p.cols)]),
-                       max(radius, _RADIUS_MM[0]), 0.0, 0.0)
-    shift = np.hypot((np.nanmedian(p.rows) - end.centre[0]) * spacing[0],
-                     (np.nanmedian(p.cols) - end.centre[1]) * spacing[1])
+        centre, radius = p.median_pool(spacing)
+        guess = _Track(centre, max(radius, _RADIUS_MM[0]), 0.0, 0.0)
+    shift = np.hypot((centre[0] - end.centre[0]) * spacing[0],
+                     (centre[1] - end.centre[1]) * spacing[1])
     if radius < 3.0 or shift > 0.5 * end.radius + 5.0:
         return None
     return z, guess, p
@@ -497,25 +535,24 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
         centre = (int(round(seed_rc[1])), int(round(seed_rc[2])))
     else:
         centre = _heart_centre(image, harmonic, dy, dx)
-    box = _region(centre, (ny, nx), dy, dx)
-    cands, smooth = find_candidates(image, harmonic, box, (dy, dx))
-    motion_ref = max(float(np.median(harmonic[:, box[0]:box[1], box[2]:box[3]])), 1e-4)
-    score = _scores(cands, centre, motion_ref, (dy, dx))
-    tracks = [_tracks(cands, score, z, nt, (dy, dx)) for z in range(nz)]
-    if not any(t.support >= _MIN_SUPPORT for ts in tracks for t in ts):
-        raise _no_lv(cands, score)
-    chain = _chain(tracks, _anchor(tracks, seed_rc, (dy, dx)), (dy, dx))
+    # Pass 1 (every other phase) finds the LV near the moving region's peak; pass 2
+    # recentres the region on it, so that thresholds and scores depend on the LV only.
+    first = _search(image[::2], harmonic, centre, seed_rc, (dy, dx))
+    z0 = min(first[3], key=lambda z: abs(z - np.median(list(first[3]))))
+    recentred = (int(round(first[3][z0].centre[0])), int(round(first[3][z0].centre[1])))
+    box, cands, score, chain, smooth = _search(image, harmonic, recentred, seed_rc, (dy, dx))
     pools = {z: _slice_pools(smooth[:, z], t, box, (dy, dx)) for z, t in chain.items()}
     apex = _apex_slice(smooth, chain, pools, box, (dy, dx))
     if apex is not None:
         chain[apex[0]], pools[apex[0]] = apex[1], apex[2]
+    pools = _clip_to_neighbours(pools, list(chain), float(np.sqrt(dy * dx)))
     rows, cols, area = (np.full((nt, nz), np.nan) for _ in range(3))
     masks = np.zeros((nt, nz, ny, nx), dtype=bool)
     for z, p in pools.items():
-        rows[:, z], cols[:, z], area[:, z] = p.rows, p.cols, p.area
-        for t, poly in enumerate(p.polygons):
-            if poly is not None:
-                rr, cc = fill_polygon(poly[0], poly[1], (ny, nx))
+        for t, shape in enumerate(p.shapes((dy, dx))):
+            if shape is not None:
+                pr, pc, rows[t, z], cols[t, z], area[t, z] = shape
+                rr, cc = fill_polygon(pr, pc, (ny, nx))
                 masks[t, z, rr, cc] = True
     zs = np.array(sorted(chain))
     found = np.isfinite(area[:, zs])
@@ -542,6 +579,23 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
             "levels": {int(z): round(p.level, 4) for z, p in pools.items()}}
     return LVLocation(centres, radii, masks, order, ed, es, curve, point, direction,
                       min(quality, 1.0), meta)
+
+
+def _search(image: np.ndarray, harmonic: np.ndarray, centre: tuple[int, int],
+            seed_rc: FloatArray | None, spacing: tuple[float, float]
+            ) -> tuple[tuple[int, int, int, int], Candidates, FloatArray, dict[int, _Track],
+                       np.ndarray]:
+    """Region, candidates, scores and the slice chain of the LV around ``centre`` (steps 2-4)."""
+    nt, nz, ny, nx = image.shape
+    box = _region(centre, (ny, nx), *spacing)
+    cands, smooth = find_candidates(image, harmonic, box, spacing)
+    motion_ref = max(float(np.median(harmonic[:, box[0]:box[1], box[2]:box[3]])), 1e-4)
+    score = _scores(cands, centre, motion_ref, spacing)
+    tracks = [_tracks(cands, score, z, nt, spacing) for z in range(nz)]
+    if not any(t.support >= _MIN_SUPPORT for ts in tracks for t in ts):
+        raise _no_lv(cands, score)
+    chain = _chain(tracks, _anchor(tracks, seed_rc, spacing), spacing)
+    return box, cands, score, chain, smooth
 
 
 def _area_curve(area: FloatArray) -> FloatArray:
