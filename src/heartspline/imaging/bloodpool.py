@@ -142,7 +142,7 @@ def find_candidates(image: np.ndarray, harmonic: np.ndarray, box: tuple[int, int
     crop = image[:, :, r0:r1, c0:c1]
     nt, nz, h, w = crop.shape
     smooth = ndimage.gaussian_filter(crop, (0, 0, _SMOOTH_MM / dy, _SMOOTH_MM / dx))
-    rows, cols = np.mgrid[0:h, 0:w]
+    rows, cols = np.ogrid[0:h, 0:w]
     half = min(h * dy, w * dx) / 2.0
     disc = ((rows - (h - 1) / 2) * dy) ** 2 + ((cols - (w - 1) / 2) * dx) ** 2 <= half ** 2
     thr = np.array([threshold_multiotsu(smooth[::2, z][:, disc], classes=3, nbins=128)
@@ -152,11 +152,13 @@ def find_candidates(image: np.ndarray, harmonic: np.ndarray, box: tuple[int, int
     plane[1] = ndimage.generate_binary_structure(2, 1)
     bright = ndimage.binary_opening(bright.reshape(nt * nz, h, w), plane)
     lab, n = ndimage.label(bright, plane)
-    flat = lab.ravel()
+    on = np.flatnonzero(lab)                     # the bright pixels only: moments by bincount
+    flat = lab.ravel()[on]
     count = np.bincount(flat, minlength=n + 1).astype(float)
     keep = np.flatnonzero(count[1:] >= 3) + 1
-    ys = np.broadcast_to(rows * dy, lab.shape).ravel()
-    xs = np.broadcast_to(cols * dx, lab.shape).ravel()
+    img_of_pixel, pix = np.divmod(on, h * w)
+    ys = (pix // w) * dy
+    xs = (pix % w) * dx
 
     def mean(v: np.ndarray) -> FloatArray:
         return np.asarray(np.bincount(flat, v, n + 1)[keep] / count[keep])
@@ -168,9 +170,10 @@ def find_candidates(image: np.ndarray, harmonic: np.ndarray, box: tuple[int, int
     l1 = np.maximum(half_tr + root, 1e-9)
     l2 = np.maximum(half_tr - root, 1e-9)
     area = count[keep] * dy * dx
-    motion = mean(np.broadcast_to(harmonic[None, :, r0:r1, c0:c1], crop.shape).ravel())
+    z_of_pixel = img_of_pixel % nz
+    motion = mean(harmonic[:, r0:r1, c0:c1].reshape(nz, h * w)[z_of_pixel, pix])
     image_of = np.zeros(n + 1, dtype=np.intp)
-    image_of[flat] = np.repeat(np.arange(nt * nz), h * w)
+    image_of[flat] = img_of_pixel
     img = image_of[keep]
     radius = np.sqrt(area / np.pi)
     ring = _ring_share(smooth.reshape(nt * nz, h, w), img, my / dy, mx / dx, radius,
