@@ -34,7 +34,7 @@ from skimage.filters import threshold_multiotsu
 
 from heartspline._typing import FloatArray, IntArray
 
-__all__ = ["Candidates", "first_harmonic", "find_candidates", "normalise_slices"]
+__all__ = ["Candidates", "find_candidates", "first_harmonic", "normalise_slices"]
 
 _SMOOTH_MM = 0.8            # in-plane Gaussian before thresholding (noise, not edges)
 _RING_MM = (2.0, 7.0)       # the myocardial ring sampled outside the equivalent circle
@@ -84,7 +84,7 @@ def normalise_slices(data: np.ndarray) -> np.ndarray:
         Each slice divided by the 99th percentile of its pixels over all phases, so that
         a slice with its own receiver scaling (or a rescaled series) reads the same.
     """
-    t, z = data.shape[:2]
+    z = data.shape[1]
     step = max(1, int(np.sqrt(data.shape[2] * data.shape[3] / 4096)))
     sample = np.moveaxis(data[:, :, ::step, ::step], 1, 0).reshape(z, -1)
     scale = np.percentile(sample, 99, axis=1)
@@ -93,7 +93,7 @@ def normalise_slices(data: np.ndarray) -> np.ndarray:
 
 
 def first_harmonic(data: np.ndarray) -> np.ndarray:
-    """Amplitude of the first temporal harmonic of each pixel over the cardiac cycle.
+    r"""Amplitude of the first temporal harmonic of each pixel over the cardiac cycle.
 
     Parameters
     ----------
@@ -103,7 +103,7 @@ def first_harmonic(data: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray of float32, shape (z, y, x)
-        :math:`|\\frac{2}{T}\\sum_t I_t e^{-2\\pi i t/T}|`: large where the intensity
+        :math:`|\frac{2}{T}\sum_t I_t e^{-2\pi i t/T}|`: large where the intensity
         changes once per beat (the blood-muscle boundaries of the ventricles), small for
         static tissue and for noise.
     """

@@ -13,32 +13,39 @@ The method (no seed point needed; a seed is only a hint):
    (:func:`~heartspline.imaging.bloodpool.first_harmonic`) times its mean brightness,
    smoothed by 8 mm and taken as the median over slices, peaks on the ventricles: they
    are the only bright tissue whose intensity changes once per beat. A box of
-   75 mm half-width around the peak (or around the seed) is the region searched.
+   75 mm half-width around the peak (or around the seed) is the region searched. The
+   peak falls anywhere between LV and RV, so steps 2-4 run twice: on every other phase
+   around the peak, then on all phases around the LV that the first pass found (the
+   thresholds and scores then depend on the LV, not on where the peak fell).
 2. **Candidates.** The bright class of a three-class Otsu split of each slice, cut into
    connected components per phase, each with its roundness, the share of a myocardial
    ring around it and its cycle variation
    (:func:`~heartspline.imaging.bloodpool.find_candidates`).
 3. **One LV per slice.** A component's score is the product of its roundness, ring and
    motion factors, its size (equivalent radius 5-40 mm) and a weak nearness to the
-   heart-region centre. Components of one slice that lie within half a radius of each
-   other over the phases form a track; a track's support is its best score per phase,
-   averaged over all phases: the LV is round, wrapped in muscle and present in every
-   phase, the RV is a crescent with a thin wall.
+   region's centre. Components of one slice within half a radius of each other over the
+   phases form a track; a track's support is its best score per phase averaged over all
+   phases: the LV is round, wrapped in muscle and present in every phase, the RV is a
+   crescent with a thin wall, fat and the chest wall do not change over the cycle.
 4. **Across slices.** From the best-supported track (or the one nearest the seed) the
    chain goes slice by slice towards both ends, taking in each the supported track
    nearest the previous centre (within 20 mm); it stops where no track is within reach
-   or the support falls below a quarter of the anchor's. Its two ends are base and apex;
-   the base is the end with the larger blood pool.
-5. **Per phase.** On each slice of the chain, a local threshold halfway between the
-   blood and the myocardium levels around the track; the bright component at the centre,
-   holes filled, traced by 64 rays from its centroid; a circular median over the rays and
-   a cap of 1.4 times their median cut leaks into neighbours (the outflow tract, the
-   RV), and the convex hull of the ray ends holds papillary muscles and trabeculae inside
-   (the smooth-endocardium convention). The hull gives the mask, its centroid the centre
-   and sqrt(area / pi) the equivalent radius.
+   or the support falls below a quarter of the anchor's. Past the end with the smaller
+   pool (the apex) one more slice is traced locally (step 5) and kept if a pool is
+   there in half the phases: the apical pool is too faint for the region's thresholds.
+5. **Per phase.** On each slice of the chain the coil shading is flattened (a plane
+   fitted to the log intensity of the blood) and the edge level set 20 % of the way from
+   the myocardium level (3-7 mm outside the track) to the blood level, so that
+   trabeculae fall inside as experts draw them. The bright component at the track centre,
+   holes filled, is traced by 64 rays; a circular median over the rays, a cap of 1.25
+   times their median and a cap of 1.3 times the neighbouring slice's ray (+ 3 mm; slices
+   taken outwards from the anchor) cut leaks into the outflow tract, atrium or RV. The
+   convex hull of the ray ends gives the mask (papillary muscles inside: the
+   smooth-endocardium convention), its centroid the centre, sqrt(area / pi) the radius.
 6. **Cycle and axis.** The blood-pool area summed over the chain's slices is the area
-   curve; its maximum is ED, its minimum ES. The long axis is the total-least-squares
-   line through the ED centres, directed apex -> base.
+   curve; its maximum is ED, its minimum ES. The base is the end of the chain with the
+   larger ED pools. The long axis is the total-least-squares line through the ED
+   centres, directed apex -> base.
 
 ``docs/localization.md`` gives the measured accuracy against expert contours.
 """
@@ -230,7 +237,7 @@ def _anchor(tracks: list[list[_Track]], seed_rc: FloatArray | None,
     cand = [(z, k) for z, ts in enumerate(tracks) for k in range(len(ts))]
     if seed_rc is None:
         return max(cand, key=lambda zk: tracks[zk[0]][zk[1]].support)
-    sz, sr = int(round(seed_rc[0])), seed_rc[1:]
+    sz, sr = int(np.rint(seed_rc[0])), seed_rc[1:]
 
     def closeness(zk: tuple[int, int]) -> float:
         t = tracks[zk[0]][zk[1]]
@@ -431,9 +438,8 @@ def _clip_to_neighbours(pools: dict[int, _Pools], order: list[int], px_mm: float
     return out
 
 
-def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], pools: dict[int, _Pools],
-                box: tuple[int, int, int, int], spacing: tuple[float, float]
-                ) -> tuple[int, _Track, _Pools] | None:
+def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], box: tuple[int, int, int, int],
+                spacing: tuple[float, float]) -> tuple[int, _Track, _Pools] | None:
     """The faint slice just past the chain's apical end, traced locally, if the pool is there.
 
     At the apex the blood pool is small and partial-volumed, so its bright class is
@@ -521,39 +527,21 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
     _, dy, dx = cine.spacing
     image = normalise_slices(cine.data)
     harmonic = first_harmonic(image)
-    seed_rc: FloatArray | None = None
-    if seed is not None:
-        s = np.asarray(seed, dtype=float).reshape(-1)
-        if s.size != 3 or not np.all(np.isfinite(s)):
-            raise InputError(f"seed must be a finite world point (x, y, z) mm; got {seed!r}")
-        seed_rc = cine.world_to_index(s)
-        if not (-0.5 <= seed_rc[0] <= nz - 0.5 and 0 <= seed_rc[1] < ny
-                and 0 <= seed_rc[2] < nx):
-            raise InputError(f"seed {s.round(1).tolist()} mm lies outside the image (index "
-                             f"{seed_rc.round(1).tolist()} of shape {(nz, ny, nx)}); give a "
-                             "point inside the LV blood pool, in world mm")
-        centre = (int(round(seed_rc[1])), int(round(seed_rc[2])))
-    else:
-        centre = _heart_centre(image, harmonic, dy, dx)
+    seed_rc = None if seed is None else _seed_index(cine, seed)
+    centre = (_heart_centre(image, harmonic, dy, dx) if seed_rc is None
+              else (int(np.rint(seed_rc[1])), int(np.rint(seed_rc[2]))))
     # Pass 1 (every other phase) finds the LV near the moving region's peak; pass 2
     # recentres the region on it, so that thresholds and scores depend on the LV only.
-    first = _search(image[::2], harmonic, centre, seed_rc, (dy, dx))
-    z0 = min(first[3], key=lambda z: abs(z - np.median(list(first[3]))))
-    recentred = (int(round(first[3][z0].centre[0])), int(round(first[3][z0].centre[1])))
-    box, cands, score, chain, smooth = _search(image, harmonic, recentred, seed_rc, (dy, dx))
+    first = _search(image[::2], harmonic, centre, seed_rc, (dy, dx))[3]
+    mid = first[min(first, key=lambda z: abs(z - float(np.median(list(first)))))].centre
+    box, cands, score, chain, smooth = _search(
+        image, harmonic, (int(np.rint(mid[0])), int(np.rint(mid[1]))), seed_rc, (dy, dx))
     pools = {z: _slice_pools(smooth[:, z], t, box, (dy, dx)) for z, t in chain.items()}
-    apex = _apex_slice(smooth, chain, pools, box, (dy, dx))
+    apex = _apex_slice(smooth, chain, box, (dy, dx))
     if apex is not None:
         chain[apex[0]], pools[apex[0]] = apex[1], apex[2]
     pools = _clip_to_neighbours(pools, list(chain), float(np.sqrt(dy * dx)))
-    rows, cols, area = (np.full((nt, nz), np.nan) for _ in range(3))
-    masks = np.zeros((nt, nz, ny, nx), dtype=bool)
-    for z, p in pools.items():
-        for t, shape in enumerate(p.shapes((dy, dx))):
-            if shape is not None:
-                pr, pc, rows[t, z], cols[t, z], area[t, z] = shape
-                rr, cc = fill_polygon(pr, pc, (ny, nx))
-                masks[t, z, rr, cc] = True
+    rows, cols, area, masks = _rasterise(pools, (nt, nz, ny, nx), (dy, dx))
     zs = np.array(sorted(chain))
     found = np.isfinite(area[:, zs])
     if not found.any():
@@ -564,21 +552,46 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
                    axis=-1)
     centres = cine.index_to_world(idx)
     centres[~np.isfinite(area)] = np.nan
-    radii = np.sqrt(area / np.pi)
-    order = _base_to_apex(zs, area[ed, zs], cine)
+    order = _base_to_apex(zs, area[ed, zs])
+    towards_base = cine.slice_normal * (-1.0 if order[0] < order[-1] else 1.0)
     ed_pts = centres[ed, order]
-    ed_pts = ed_pts[np.all(np.isfinite(ed_pts), axis=1)]
-    towards_base = cine.slice_normal * (1.0 if order[0] > order[-1] else -1.0)
-    if order.size == 1:
-        towards_base = cine.slice_normal
-    point, direction = _axis(ed_pts if len(ed_pts) else centres[np.isfinite(area)],
-                             towards_base)
+    point, direction = _axis(ed_pts[np.all(np.isfinite(ed_pts), axis=1)], towards_base)
     quality = float(np.median([chain[z].score for z in zs]) ** 0.5 * found.mean())
     meta = {"heart_centre_px": list(centre), "region_px": list(box), "seeded": seed is not None,
             "support": {int(z): round(chain[int(z)].support, 4) for z in zs},
             "levels": {int(z): round(p.level, 4) for z, p in pools.items()}}
-    return LVLocation(centres, radii, masks, order, ed, es, curve, point, direction,
-                      min(quality, 1.0), meta)
+    return LVLocation(centres, np.sqrt(area / np.pi), masks, order, ed, es, curve, point,
+                      direction, min(quality, 1.0), meta)
+
+
+def _seed_index(cine: Volume, seed: ArrayLike) -> FloatArray:
+    """Fractional (slice, row, col) index of a seed point, refused outside the image."""
+    s = np.asarray(seed, dtype=float).reshape(-1)
+    if s.size != 3 or not np.all(np.isfinite(s)):
+        raise InputError(f"seed must be a finite world point (x, y, z) mm; got {seed!r}")
+    idx = cine.world_to_index(s)
+    nz, ny, nx = cine.shape
+    if not (-0.5 <= idx[0] <= nz - 0.5 and 0 <= idx[1] < ny and 0 <= idx[2] < nx):
+        raise InputError(f"seed {s.round(1).tolist()} mm lies outside the image (index "
+                         f"{idx.round(1).tolist()} of shape {(nz, ny, nx)}); give a point "
+                         "inside the LV blood pool, in world mm")
+    return idx
+
+
+def _rasterise(pools: dict[int, _Pools], shape: tuple[int, int, int, int],
+               spacing: tuple[float, float]
+               ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+    """Centroid rows, cols, areas (t, z) (NaN where none) and masks (t, z, y, x)."""
+    nt, nz, ny, nx = shape
+    rows, cols, area = (np.full((nt, nz), np.nan) for _ in range(3))
+    masks = np.zeros(shape, dtype=bool)
+    for z, p in pools.items():
+        for t, got in enumerate(p.shapes(spacing)):
+            if got is not None:
+                pr, pc, rows[t, z], cols[t, z], area[t, z] = got
+                rr, cc = fill_polygon(pr, pc, (ny, nx))
+                masks[t, z, rr, cc] = True
+    return rows, cols, area, masks
 
 
 def _search(image: np.ndarray, harmonic: np.ndarray, centre: tuple[int, int],
@@ -612,7 +625,7 @@ def _area_curve(area: FloatArray) -> FloatArray:
     return np.asarray(filled.sum(axis=1))
 
 
-def _base_to_apex(zs: IntArray, ed_area: FloatArray, cine: Volume) -> IntArray:
+def _base_to_apex(zs: IntArray, ed_area: FloatArray) -> IntArray:
     """The chain's slices ordered from the base (larger pools) to the apex."""
     if zs.size < 2:
         return zs
