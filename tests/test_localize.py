@@ -211,10 +211,23 @@ def test_bivme_centres_lie_inside_the_guide_point_rings() -> None:
             inside += ok
             if t in (loc.ed_phase, loc.es_phase) and z > 0:
                 assert ok, (t, z)
-    # 113 of 119 rings: the apical ring at ES-side frames (no bright pool found) and two
-    # frames where the basal slice joins the atrium (docs/localization.md).
-    assert inside >= 0.9 * total
+    # 118 of 119 rings: at frame 6 the basal slice's pool joins the atrium
+    # (docs/localization.md).
+    assert inside >= 0.95 * total
     assert abs(loc.ed_phase - 24) <= 1 and abs(loc.es_phase - 9) <= 1
+
+
+def test_noise_leaves_the_lv_in_place(case, loc) -> None:  # type: ignore[no-untyped-def]
+    vol = case.volume
+    rng = np.random.default_rng(7)
+    noisy = vol.data + rng.normal(0.0, 0.05 * float(np.percentile(vol.data, 99)), vol.data.shape)
+    other = locate_lv(_transformed(vol, noisy.astype(np.float32), vol.affine))
+    assert abs(other.base_slice - loc.base_slice) <= 1
+    assert abs(other.apex_slice - loc.apex_slice) <= 1
+    assert abs(other.ed_phase - loc.ed_phase) <= 1 and abs(other.es_phase - loc.es_phase) <= 1
+    z = np.intersect1d(other.slices, loc.slices)
+    d = np.linalg.norm(other.centres[:, z] - loc.centres[:, z], axis=-1)
+    assert np.nanmedian(d) < 1.5 and np.nanmax(d) < 5.0
 
 
 def test_a_single_phase_is_refused(case) -> None:  # type: ignore[no-untyped-def]
