@@ -155,21 +155,50 @@ def _crop(vol: Volume) -> Volume:
     return _transformed(vol, vol.data[:, :, 60:220, 50:230], aff)
 
 
+def _rotated(vol: Volume, degrees: float = 30.0) -> Volume:
+    """The in-plane grid turned about the image centre; the affine keeps the world."""
+    from scipy import ndimage
+
+    th = np.deg2rad(degrees)
+    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    centre = (np.array(vol.shape[1:]) - 1) / 2.0
+    offset = centre - rot @ centre  # output pixel p (row, col) reads input rot @ p + offset
+    data = np.empty_like(vol.data)
+    for t in range(vol.n_phases):
+        for z in range(vol.shape[0]):
+            data[t, z] = ndimage.affine_transform(vol.data[t, z], rot, offset, order=1)
+    step = np.eye(4)
+    step[:2, :2], step[:2, 3] = rot[::-1, ::-1], offset[::-1]  # in (col, row) index order
+    return _transformed(vol, data, vol.affine @ step)
+
+
 def _scaled(vol: Volume) -> Volume:
     return _transformed(vol, vol.data * 37.5, vol.affine)
 
 
-@pytest.mark.parametrize("change", [_flip_cols, _transpose, _crop, _scaled],
-                         ids=["flip", "transpose", "crop", "scale"])
+@pytest.mark.parametrize("change", [_flip_cols, _transpose, _rotated, _crop, _scaled],
+                         ids=["flip", "transpose", "rotate30", "crop", "scale"])
 def test_same_world_result_when_the_grid_is_flipped_rotated_cropped_or_rescaled(
         case, loc, change) -> None:  # type: ignore[no-untyped-def]
     other = locate_lv(change(case.volume))
     assert list(other.slices) == list(loc.slices)
-    assert (other.ed_phase, other.es_phase) == (loc.ed_phase, loc.es_phase)
+    # ED: phases 18 and 19 differ by 0.5 % in area, so resampling may swap them
+    assert abs(other.ed_phase - loc.ed_phase) <= 1 and other.es_phase == loc.es_phase
     z = loc.slices
     d = np.linalg.norm(other.centres[:, z] - loc.centres[:, z], axis=-1)
     assert np.nanmax(d) < 2.0
     assert np.nanmax(np.abs(other.radii[:, z] / loc.radii[:, z] - 1.0)) < 0.15
+
+
+def test_reversed_slice_order_swaps_base_and_apex_indices(case, loc) -> None:  # type: ignore[no-untyped-def]
+    vol = case.volume
+    nz = vol.shape[0]
+    aff = vol.affine.copy()
+    aff[:3, 3] = vol.index_to_world(np.array([nz - 1.0, 0.0, 0.0]))
+    aff[:3, 2] = -vol.affine[:3, 2]
+    other = locate_lv(_transformed(vol, vol.data[:, ::-1], aff))
+    assert list(other.slices) == [nz - 1 - z for z in loc.slices]
+    assert other.axis_direction @ loc.axis_direction > 0.999
 
 
 def test_slices_removed_at_the_base_leave_the_rest(case, loc) -> None:  # type: ignore[no-untyped-def]
