@@ -73,23 +73,16 @@ def test_centres_within_5mm_of_the_expert_centroid(case, loc, phase) -> None:  #
     for z, _, centroid, _ in experts:
         d = float(np.linalg.norm((_pixel(case.volume, loc.centres[phase, z]) - centroid)
                                  * [dy, dx]))
-        # The most basal contour (the outflow tract opens beside it) misses the 5 mm target:
-        # 5.3 mm at ES, 5.9 mm at ED (docs/localization.md).
+        # The most basal contour (the outflow tract opens beside it) misses the 5 mm target
+        # at ES: 5.7 mm (docs/localization.md).
         assert d <= (6.5 if z == base else 5.0), (z, d)
 
 
 @pytest.mark.parametrize("phase", [18, 7])
 def test_equivalent_radius_within_25_percent_of_the_expert(case, loc, phase) -> None:  # type: ignore[no-untyped-def]
-    experts = _expert(case, phase)
-    apical = sorted(z for z, *_ in experts)[-2:]
-    for z, _, _, radius in experts:
+    for z, _, _, radius in _expert(case, phase):
         err = loc.radii[phase, z] / radius - 1.0
-        if z in apical:
-            # Trabeculated apex: the expert draws round the trabeculae, the bright pool is
-            # smaller (-21 % to -28 %, docs/localization.md); never larger, never absent.
-            assert -0.35 <= err <= 0.0, (z, err)
-        else:
-            assert abs(err) <= 0.25, (z, err)
+        assert abs(err) <= 0.25, (z, err)
 
 
 def test_ed_and_es_phases_match_the_experts(loc) -> None:  # type: ignore[no-untyped-def]
@@ -240,8 +233,8 @@ def test_bivme_centres_lie_inside_the_guide_point_rings() -> None:
             inside += ok
             if t in (loc.ed_phase, loc.es_phase) and z > 0:
                 assert ok, (t, z)
-    # 118 of 119 rings: at frame 6 the basal slice's pool joins the atrium
-    # (docs/localization.md).
+    # 117 of 119 rings: at frame 6 the basal slice's pool joins the atrium, at frame 10
+    # the apical centre falls just outside its small ring (docs/localization.md).
     assert inside >= 0.95 * total
     assert abs(loc.ed_phase - 24) <= 1 and abs(loc.es_phase - 9) <= 1
 

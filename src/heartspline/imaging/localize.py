@@ -34,13 +34,17 @@ The method (no seed point needed; a seed is only a hint):
    pool (the apex) one more slice is traced locally (step 5) and kept if a pool is
    there in half the phases: the apical pool is too faint for the region's thresholds.
 5. **Per phase.** On each slice of the chain the coil shading is flattened (a plane
-   fitted to the log intensity of the blood) and the edge level set 20 % of the way from
-   the myocardium level (3-7 mm outside the track) to the blood level, so that
-   trabeculae fall inside as experts draw them. The bright component at the track centre,
-   holes filled, is traced by 64 rays; a circular median over the rays, a cap of 1.25
-   times their median and a cap of 1.3 times the neighbouring slice's ray (+ 3 mm; slices
-   taken outwards from the anchor) cut leaks into the outflow tract, atrium or RV. The
-   convex hull of the ray ends gives the mask (papillary muscles inside: the
+   fitted to the log intensity of the blood) and two levels are set from the blood level
+   (inner half of the track) and the compact-muscle level (30th percentile of a ring
+   3-7 mm outside): the edge level 20 % of the way from muscle to blood, so that
+   trabeculae fall inside as experts draw them, and the halfway level. The bright
+   component at the track centre, holes filled, is traced by 64 rays; a ray ends where
+   it leaves the edge level's component but at most 4 mm past where it leaves the
+   halfway level's (partial volume and trabeculae at the wall are a few millimetres
+   thick, an opening into the outflow tract or atrium is not). A circular median over
+   the rays, a cap of 1.25 times their median and a cap of 1.3 times the neighbouring
+   slice's ray (+ 3 mm; slices taken outwards from the anchor) cut the remaining leaks.
+   The convex hull of the ray ends gives the mask (papillary muscles inside: the
    smooth-endocardium convention), its centroid the centre, sqrt(area / pi) the radius.
 6. **Cycle and axis.** The blood-pool area summed over the chain's slices is the area
    curve; its maximum is ED, its minimum ES. The base is the end of the chain with the
@@ -81,6 +85,7 @@ _NEAR_MM = 50.0             # scale of the weak nearness-to-the-heart-centre fac
 _STEP_MM = 20.0             # largest in-plane move of the LV centre between slices
 _MIN_SUPPORT = 0.08         # below this no track is taken for an LV
 _N_RAYS = 64
+_MARGIN_MM = 4.0            # an edge lies at most this far past the halfway level's
 _ANGLES = np.linspace(0.0, 2.0 * np.pi, _N_RAYS, endpoint=False)
 _LEAK_CAP = 1.25
 _LEVEL = 0.2               # blood-pool edge: this far from the muscle to the blood level
@@ -269,9 +274,14 @@ def _chain(tracks: list[list[_Track]], start: tuple[int, int], spacing: tuple[fl
     return chain
 
 
-def _level_threshold(smooth: np.ndarray, rc: FloatArray, radius_px: float, px_mm: float
-                     ) -> float:
-    """Halfway between the blood level (inner half) and the muscle ring 3-7 mm outside."""
+def _levels(smooth: np.ndarray, rc: FloatArray, radius_px: float, px_mm: float
+            ) -> tuple[float, float]:
+    """Compact-muscle level (30th percentile of the ring 3-7 mm outside) and blood level.
+
+    The blood level is the median over the inner half radius. The ring's lower values
+    are taken because around a trabeculated pool its inner part is trabeculae (between
+    blood and muscle); the compact myocardium is the darker part.
+    """
     ang = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
     nt = smooth.shape[0]
 
@@ -285,8 +295,8 @@ def _level_threshold(smooth: np.ndarray, rc: FloatArray, radius_px: float, px_mm
         return np.asarray(ndimage.map_coordinates(smooth, coords, order=1, mode="nearest"))
 
     blood = float(np.median(sample(np.linspace(0.0, 0.5, 4) * radius_px)))
-    muscle = float(np.median(sample(radius_px + np.linspace(3.0, 7.0, 4) / px_mm)))
-    return muscle + _LEVEL * (blood - muscle)
+    muscle = float(np.percentile(sample(radius_px + np.linspace(3.0, 7.0, 4) / px_mm), 30))
+    return muscle, blood
 
 
 def _flatten_shading(sub: np.ndarray, rc: FloatArray, radius_px: float, level: float
@@ -312,21 +322,40 @@ def _flatten_shading(sub: np.ndarray, rc: FloatArray, radius_px: float, level: f
     return np.asarray(sub / np.exp(coef[1] * dy + coef[2] * dx)[None].astype(np.float32))
 
 
-def _trace(bright: np.ndarray, rc: FloatArray, reach_px: float) -> FloatArray | None:
-    """Ray radii (pixels, :data:`_N_RAYS`) of the bright component at ``rc``, leaks cut."""
+def _exits(bright: np.ndarray, rc: FloatArray, steps: FloatArray) -> FloatArray | None:
+    """Where each of the :data:`_N_RAYS` rays from ``rc`` leaves the bright component there."""
     lab, _ = ndimage.label(bright)
     near = lab[max(int(rc[0]) - 1, 0):int(rc[0]) + 3, max(int(rc[1]) - 1, 0):int(rc[1]) + 3]
     near = near[near > 0]
     if near.size == 0:
         return None
     comp = ndimage.binary_fill_holes(lab == np.bincount(near).argmax())
-    steps = np.arange(0.0, reach_px, 0.5)
     py = rc[0] + steps[None, :] * np.sin(_ANGLES)[:, None]
     px = rc[1] + steps[None, :] * np.cos(_ANGLES)[:, None]
     inside = ndimage.map_coordinates(comp, [py, px], order=0, cval=0) > 0
     out = np.argmin(inside, axis=1)
     out[inside.all(axis=1)] = steps.size - 1
-    radius = ndimage.median_filter(steps[out], size=7, mode="wrap")
+    return np.asarray(steps[out])
+
+
+def _trace(low: np.ndarray, high: np.ndarray, rc: FloatArray, reach_px: float,
+           margin_px: float) -> FloatArray | None:
+    """Ray radii (pixels) of the blood pool at ``rc``, leaks cut.
+
+    ``low`` is bright above the edge level (near the muscle), ``high`` above the halfway
+    level. A ray's edge is where it leaves ``low``, but at most ``margin_px`` beyond
+    where it leaves ``high``: trabeculae and partial volume at the wall lie between the
+    two levels for a few millimetres, an opening into the outflow tract or the atrium
+    for much longer.
+    """
+    steps = np.arange(0.0, reach_px, 0.5)
+    r_low = _exits(low, rc, steps)
+    if r_low is None:
+        return None
+    r_high = _exits(high, rc, steps)
+    if r_high is not None:
+        r_low = np.minimum(r_low, r_high + margin_px)
+    radius = ndimage.median_filter(r_low, size=7, mode="wrap")
     radius = np.minimum(radius, _LEAK_CAP * float(np.median(radius)))
     return radius if np.median(radius) > 0 else None
 
@@ -407,12 +436,15 @@ def _slice_pools(smooth: np.ndarray, track: _Track, box: tuple[int, int, int, in
     size = int(2 * reach) + 2
     sub = smooth[:, lo[0]:lo[0] + size, lo[1]:lo[1] + size]
     local = track.centre - origin - lo
-    sub = _flatten_shading(sub, local, rad, _level_threshold(sub, local, rad, px))
-    level = _level_threshold(sub, local, rad, px)
-    bright = sub > level
+    muscle, blood = _levels(sub, local, rad, px)
+    sub = _flatten_shading(sub, local, rad, muscle + _LEVEL * (blood - muscle))
+    muscle, blood = _levels(sub, local, rad, px)
+    level = muscle + _LEVEL * (blood - muscle)
+    low, high = sub > level, sub > 0.5 * (muscle + blood)
     radius = np.full((nt, _N_RAYS), np.nan)
     for t in range(nt):
-        r = _trace(ndimage.binary_opening(bright[t]), local, min(reach, _LEAK_CAP * 2 * rad))
+        r = _trace(ndimage.binary_opening(low[t]), ndimage.binary_opening(high[t]), local,
+                   min(reach, _LEAK_CAP * 2 * rad), _MARGIN_MM / px)
         if r is not None:
             radius[t] = r
     return _Pools(np.asarray(track.centre, dtype=float), radius, level)
