@@ -33,19 +33,14 @@ The method (no seed point needed; a seed is only a hint):
    or the support falls below a quarter of the anchor's. Past the end with the smaller
    pool (the apex) one more slice is traced locally (step 5) and kept if a pool is
    there in half the phases: the apical pool is too faint for the region's thresholds.
-5. **Per phase.** On each slice of the chain the coil shading is flattened (a plane
-   fitted to the log intensity of the blood) and two levels are set from the blood level
-   (inner half of the track) and the compact-muscle level (30th percentile of a ring
-   3-7 mm outside): the edge level 20 % of the way from muscle to blood, so that
-   trabeculae fall inside as experts draw them, and the halfway level. The bright
-   component at the track centre, holes filled, is traced by 64 rays; a ray ends where
-   it leaves the edge level's component but at most 4 mm past where it leaves the
-   halfway level's (partial volume and trabeculae at the wall are a few millimetres
-   thick, an opening into the outflow tract or atrium is not). A circular median over
-   the rays, a cap of 1.25 times their median and a cap of 1.3 times the neighbouring
-   slice's ray (+ 3 mm; slices taken outwards from the anchor) cut the remaining leaks.
-   The convex hull of the ray ends gives the mask (papillary muscles inside: the
-   smooth-endocardium convention), its centroid the centre, sqrt(area / pi) the radius.
+5. **Per phase.** Each slice of the chain is traced by rays from its track centre
+   (:func:`~heartspline.imaging.pooltrace.trace_slice`: coil shading flattened, an edge
+   level near the compact muscle so that trabeculae fall inside, rays stopped 4 mm past
+   the halfway level against openings into the outflow tract or atrium), each slice's
+   rays capped by its neighbour's, outwards from the anchor
+   (:func:`~heartspline.imaging.pooltrace.clip_to_neighbours`). The convex hull of the
+   ray ends gives the mask (papillary muscles inside: the smooth-endocardium
+   convention), its centroid the centre, sqrt(area / pi) the equivalent radius.
 6. **Cycle and axis.** The blood-pool area summed over the chain's slices is the area
    curve; its maximum is ED, its minimum ES. The base is the end of the chain with the
    larger ED pools. The long axis is the total-least-squares line through the ED
@@ -62,7 +57,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage
-from scipy.spatial import ConvexHull, QhullError
 from skimage.draw import polygon as fill_polygon
 
 from heartspline._typing import BoolArray, FloatArray, IntArray
@@ -74,6 +68,7 @@ from heartspline.imaging.bloodpool import (
     first_harmonic,
     normalise_slices,
 )
+from heartspline.imaging.pooltrace import RayPools, clip_to_neighbours, trace_slice
 from heartspline.imaging.volume import Volume
 
 __all__ = ["LVLocation", "locate_lv"]
@@ -84,11 +79,6 @@ _RADIUS_MM = (5.0, 40.0)    # plausible LV blood-pool equivalent radii
 _NEAR_MM = 50.0             # scale of the weak nearness-to-the-heart-centre factor
 _STEP_MM = 20.0             # largest in-plane move of the LV centre between slices
 _MIN_SUPPORT = 0.08         # below this no track is taken for an LV
-_N_RAYS = 64
-_MARGIN_MM = 4.0            # an edge lies at most this far past the halfway level's
-_ANGLES = np.linspace(0.0, 2.0 * np.pi, _N_RAYS, endpoint=False)
-_LEAK_CAP = 1.25
-_LEVEL = 0.2               # blood-pool edge: this far from the muscle to the blood level
 
 
 @dataclass(frozen=True)
@@ -115,9 +105,9 @@ class LVLocation:
     axis_direction : ndarray, shape (3,)
         Unit direction of the long axis, apex -> base.
     quality : float
-        0-1: the median LV score of the chosen components times the share of
-        (phase, slice) images of the chain where the pool was found. Below about 0.2 the
-        localisation is doubtful.
+        0-1: the square root of the median score of the chain's tracks times the share of
+        its (phase, slice) images where a pool was traced (0.69 on Sunnybrook SC-HF-I-1,
+        0.47 on biv-me patient 1). Below about 0.2 the localisation is doubtful.
     meta : dict
         The heart-region centre, the thresholds and the per-slice supports (JSON-ready).
     """
@@ -274,204 +264,8 @@ def _chain(tracks: list[list[_Track]], start: tuple[int, int], spacing: tuple[fl
     return chain
 
 
-def _levels(smooth: np.ndarray, rc: FloatArray, radius_px: float, px_mm: float
-            ) -> tuple[float, float]:
-    """Compact-muscle level (30th percentile of the ring 3-7 mm outside) and blood level.
-
-    The blood level is the median over the inner half radius. The ring's lower values
-    are taken because around a trabeculated pool its inner part is trabeculae (between
-    blood and muscle); the compact myocardium is the darker part.
-    """
-    ang = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
-    nt = smooth.shape[0]
-
-    def sample(rad: FloatArray) -> FloatArray:
-        py = rc[0] + rad[:, None] * np.sin(ang)[None, :]
-        px = rc[1] + rad[:, None] * np.cos(ang)[None, :]
-        shape = (nt, *py.shape)
-        pt = np.broadcast_to(np.arange(nt, dtype=float)[:, None, None], shape)
-        coords = [pt.ravel(), np.broadcast_to(py, shape).ravel(),
-                  np.broadcast_to(px, shape).ravel()]
-        return np.asarray(ndimage.map_coordinates(smooth, coords, order=1, mode="nearest"))
-
-    blood = float(np.median(sample(np.linspace(0.0, 0.5, 4) * radius_px)))
-    muscle = float(np.percentile(sample(radius_px + np.linspace(3.0, 7.0, 4) / px_mm), 30))
-    return muscle, blood
-
-
-def _flatten_shading(sub: np.ndarray, rc: FloatArray, radius_px: float, level: float
-                     ) -> np.ndarray:
-    """Divide out the linear (coil) shading that the blood inside ``radius_px`` shows.
-
-    The blood pool is one tissue, so a gradient of its brightness across the slice is the
-    receiver coil's; a plane fitted to the log intensity of the bright pixels within the
-    radius over all phases, divided out of the window, leaves the pool level and the
-    threshold the same all round.
-    """
-    yy, xx = np.mgrid[0:sub.shape[1], 0:sub.shape[2]]
-    dy, dx = yy - rc[0], xx - rc[1]
-    inner = dy ** 2 + dx ** 2 <= (0.8 * radius_px) ** 2
-    vals = sub[:, inner]
-    ok = vals > level
-    if ok.sum() < 30:
-        return sub
-    design = np.column_stack([np.ones(ok.sum()),
-                              np.broadcast_to(dy[inner], vals.shape)[ok],
-                              np.broadcast_to(dx[inner], vals.shape)[ok]])
-    coef = np.linalg.lstsq(design, np.log(vals[ok]), rcond=None)[0]
-    return np.asarray(sub / np.exp(coef[1] * dy + coef[2] * dx)[None].astype(np.float32))
-
-
-def _exits(bright: np.ndarray, rc: FloatArray, steps: FloatArray) -> FloatArray | None:
-    """Where each of the :data:`_N_RAYS` rays from ``rc`` leaves the bright component there."""
-    lab, _ = ndimage.label(bright)
-    near = lab[max(int(rc[0]) - 1, 0):int(rc[0]) + 3, max(int(rc[1]) - 1, 0):int(rc[1]) + 3]
-    near = near[near > 0]
-    if near.size == 0:
-        return None
-    comp = ndimage.binary_fill_holes(lab == np.bincount(near).argmax())
-    py = rc[0] + steps[None, :] * np.sin(_ANGLES)[:, None]
-    px = rc[1] + steps[None, :] * np.cos(_ANGLES)[:, None]
-    inside = ndimage.map_coordinates(comp, [py, px], order=0, cval=0) > 0
-    out = np.argmin(inside, axis=1)
-    out[inside.all(axis=1)] = steps.size - 1
-    return np.asarray(steps[out])
-
-
-def _trace(low: np.ndarray, high: np.ndarray, rc: FloatArray, reach_px: float,
-           margin_px: float) -> FloatArray | None:
-    """Ray radii (pixels) of the blood pool at ``rc``, leaks cut.
-
-    ``low`` is bright above the edge level (near the muscle), ``high`` above the halfway
-    level. A ray's edge is where it leaves ``low``, but at most ``margin_px`` beyond
-    where it leaves ``high``: trabeculae and partial volume at the wall lie between the
-    two levels for a few millimetres, an opening into the outflow tract or the atrium
-    for much longer.
-    """
-    steps = np.arange(0.0, reach_px, 0.5)
-    r_low = _exits(low, rc, steps)
-    if r_low is None:
-        return None
-    r_high = _exits(high, rc, steps)
-    if r_high is not None:
-        r_low = np.minimum(r_low, r_high + margin_px)
-    radius = ndimage.median_filter(r_low, size=7, mode="wrap")
-    radius = np.minimum(radius, _LEAK_CAP * float(np.median(radius)))
-    return radius if np.median(radius) > 0 else None
-
-
-def _outline(origin: FloatArray, radius: FloatArray) -> tuple[FloatArray, FloatArray] | None:
-    """Convex hull (rows, cols) of the ray ends around ``origin``: trabeculae inside."""
-    if not np.all(np.isfinite(radius)):
-        return None
-    pts = np.column_stack([origin[0] + radius * np.sin(_ANGLES),
-                           origin[1] + radius * np.cos(_ANGLES)])
-    try:
-        hull = pts[ConvexHull(pts).vertices]
-    except QhullError:
-        return None
-    return hull[:, 0], hull[:, 1]
-
-
-def _polygon_stats(rows: FloatArray, cols: FloatArray, dy: float, dx: float
-                   ) -> tuple[float, float, float]:
-    """Centroid (row, col) in pixels and area in mm^2 of a closed polygon."""
-    r2, c2 = np.roll(rows, -1), np.roll(cols, -1)
-    cross = cols * r2 - c2 * rows
-    a = 0.5 * cross.sum()
-    if abs(a) < 1e-9:
-        return float(rows.mean()), float(cols.mean()), 0.0
-    cr = ((rows + r2) * cross).sum() / (6.0 * a)
-    cc = ((cols + c2) * cross).sum() / (6.0 * a)
-    return float(cr), float(cc), abs(a) * dy * dx
-
-
-@dataclass(frozen=True)
-class _Pools:
-    """The traced blood pool of one slice over the phases.
-
-    ``radius`` (t, rays) in pixels from ``origin`` (row, col of the full grid), NaN rows
-    where no pool was found.
-    """
-
-    origin: FloatArray
-    radius: FloatArray
-    level: float
-
-    @property
-    def found(self) -> BoolArray:
-        return np.asarray(np.all(np.isfinite(self.radius), axis=1))
-
-    def shapes(self, spacing: tuple[float, float]
-               ) -> list[tuple[FloatArray, FloatArray, float, float, float] | None]:
-        """Per phase (hull rows, hull cols, centroid row, centroid col, area mm^2) or None."""
-        out: list[tuple[FloatArray, FloatArray, float, float, float] | None] = []
-        for r in self.radius:
-            poly = _outline(self.origin, r)
-            stats = None if poly is None else _polygon_stats(poly[0], poly[1], *spacing)
-            out.append(None if poly is None or stats is None or stats[2] <= 0
-                       else (poly[0], poly[1], *stats))
-        return out
-
-    def median_pool(self, spacing: tuple[float, float]) -> tuple[FloatArray, float]:
-        """Median centroid (row, col) and median equivalent radius (mm) over the phases."""
-        got = [s for s in self.shapes(spacing) if s is not None]
-        centre = np.median([[s[2], s[3]] for s in got], axis=0)
-        return np.asarray(centre), float(np.sqrt(np.median([s[4] for s in got]) / np.pi))
-
-
-def _slice_pools(smooth: np.ndarray, track: _Track, box: tuple[int, int, int, int],
-                 spacing: tuple[float, float]) -> _Pools:
-    """Ray radii of the blood pool of one slice in every phase (step 5).
-
-    ``smooth`` is the slice's smoothed region image, shape (t, h, w).
-    """
-    dy, dx = spacing
-    px = float(np.sqrt(dy * dx))
-    nt = smooth.shape[0]
-    rad = track.radius / px
-    reach = 2.0 * rad + 10.0 / px
-    origin = np.array([box[0], box[2]])
-    lo = np.maximum(np.floor(track.centre - origin - reach), 0).astype(int)
-    size = int(2 * reach) + 2
-    sub = smooth[:, lo[0]:lo[0] + size, lo[1]:lo[1] + size]
-    local = track.centre - origin - lo
-    muscle, blood = _levels(sub, local, rad, px)
-    sub = _flatten_shading(sub, local, rad, muscle + _LEVEL * (blood - muscle))
-    muscle, blood = _levels(sub, local, rad, px)
-    level = muscle + _LEVEL * (blood - muscle)
-    low, high = sub > level, sub > 0.5 * (muscle + blood)
-    radius = np.full((nt, _N_RAYS), np.nan)
-    for t in range(nt):
-        r = _trace(ndimage.binary_opening(low[t]), ndimage.binary_opening(high[t]), local,
-                   min(reach, _LEAK_CAP * 2 * rad), _MARGIN_MM / px)
-        if r is not None:
-            radius[t] = r
-    return _Pools(np.asarray(track.centre, dtype=float), radius, level)
-
-
-def _clip_to_neighbours(pools: dict[int, _Pools], order: list[int], px_mm: float
-                        ) -> dict[int, _Pools]:
-    """Cap each slice's rays at 1.3 times its neighbour's (towards the anchor) + 3 mm.
-
-    The LV changes slowly from slice to slice; a pool that opens into the outflow tract or
-    the atrium at the base grows far beyond the slice next to it in those directions only.
-    ``order`` starts at the anchor slice and moves outwards.
-    """
-    out = {order[0]: pools[order[0]]}
-    for z in order[1:]:
-        ref = z + 1 if z + 1 in out and abs(z + 1 - order[0]) < abs(z - order[0]) else z - 1
-        if ref not in out:
-            out[z] = pools[z]
-            continue
-        cap = 1.3 * out[ref].radius + 3.0 / px_mm
-        radius = np.where(np.isfinite(cap), np.fmin(pools[z].radius, cap), pools[z].radius)
-        out[z] = _Pools(pools[z].origin, radius, pools[z].level)
-    return out
-
-
 def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], box: tuple[int, int, int, int],
-                spacing: tuple[float, float]) -> tuple[int, _Track, _Pools] | None:
+                spacing: tuple[float, float]) -> tuple[int, _Track, RayPools] | None:
     """The faint slice just past the chain's apical end, traced locally, if the pool is there.
 
     At the apex the blood pool is small and partial-volumed, so its bright class is
@@ -489,7 +283,7 @@ def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], box: tuple[int, in
         return None
     guess = _Track(end.centre, max(0.6 * end.radius, _RADIUS_MM[0]), 0.0, 0.0)
     for _ in range(2):  # traced from the end's centre, then again from its own
-        p = _slice_pools(smooth[:, z], guess, box, spacing)
+        p = trace_slice(smooth[:, z], guess.centre, guess.radius, (box[0], box[2]), spacing)
         if p.found.mean() < 0.5:
             return None
         centre, radius = p.median_pool(spacing)
@@ -568,11 +362,12 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
     mid = first[min(first, key=lambda z: abs(z - float(np.median(list(first)))))].centre
     box, cands, score, chain, smooth = _search(
         image, harmonic, (int(np.rint(mid[0])), int(np.rint(mid[1]))), seed_rc, (dy, dx))
-    pools = {z: _slice_pools(smooth[:, z], t, box, (dy, dx)) for z, t in chain.items()}
+    pools = {z: trace_slice(smooth[:, z], t.centre, t.radius, (box[0], box[2]), (dy, dx))
+             for z, t in chain.items()}
     apex = _apex_slice(smooth, chain, box, (dy, dx))
     if apex is not None:
         chain[apex[0]], pools[apex[0]] = apex[1], apex[2]
-    pools = _clip_to_neighbours(pools, list(chain), float(np.sqrt(dy * dx)))
+    pools = clip_to_neighbours(pools, list(chain), float(np.sqrt(dy * dx)))
     rows, cols, area, masks = _rasterise(pools, (nt, nz, ny, nx), (dy, dx))
     zs = np.array(sorted(chain))
     found = np.isfinite(area[:, zs])
@@ -610,7 +405,7 @@ def _seed_index(cine: Volume, seed: ArrayLike) -> FloatArray:
     return idx
 
 
-def _rasterise(pools: dict[int, _Pools], shape: tuple[int, int, int, int],
+def _rasterise(pools: dict[int, RayPools], shape: tuple[int, int, int, int],
                spacing: tuple[float, float]
                ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
     """Centroid rows, cols, areas (t, z) (NaN where none) and masks (t, z, y, x)."""
