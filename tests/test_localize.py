@@ -252,6 +252,17 @@ def test_noise_leaves_the_lv_in_place(case, loc) -> None:  # type: ignore[no-unt
     assert np.nanmedian(d) < 1.5 and np.nanmax(d) < 5.0
 
 
+def test_one_slice_is_enough() -> None:
+    vol = read(_need(BIVME) / "dicoms")
+    aff = vol.affine.copy()
+    aff[:3, 3] = vol.index_to_world(np.array([2.0, 0.0, 0.0]))
+    one = locate_lv(_transformed(vol, vol.data[:, 2:3], aff))
+    assert one.slices.tolist() == [0]
+    assert abs(one.axis_direction @ vol.slice_normal) > 0.999
+    assert abs(one.ed_phase - 24) <= 1 and abs(one.es_phase - 9) <= 1
+    assert one.radii[one.ed_phase, 0] > 1.5 * one.radii[one.es_phase, 0]
+
+
 def test_a_single_phase_is_refused(case) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(InputError, match="needs a cine series"):
         locate_lv(case.volume.phase(0))

@@ -296,7 +296,10 @@ def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], box: tuple[int, in
 
 
 def _axis(points: FloatArray, towards_base: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Mean point and principal direction of ``points`` (n, 3), signed towards the base."""
+    """Mean point and principal direction of ``points`` (n >= 1, 3), signed towards the base.
+
+    One point: the direction is ``towards_base`` (the slice normal, signed).
+    """
     point = points.mean(axis=0)
     if len(points) < 2:
         direction = towards_base
@@ -381,8 +384,10 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
     centres[~np.isfinite(area)] = np.nan
     order = _base_to_apex(zs, area[ed, zs])
     towards_base = cine.slice_normal * (-1.0 if order[0] < order[-1] else 1.0)
-    ed_pts = centres[ed, order]
-    point, direction = _axis(ed_pts[np.all(np.isfinite(ed_pts), axis=1)], towards_base)
+    pts = centres[ed, order]
+    if np.isfinite(pts[:, 0]).sum() < min(2, order.size):  # ED pools missing: the medians
+        pts = np.nanmedian(centres[:, order], axis=0)
+    point, direction = _axis(pts[np.isfinite(pts[:, 0])], towards_base)
     quality = float(np.median([chain[z].score for z in zs]) ** 0.5 * found.mean())
     meta = {"heart_centre_px": list(centre), "region_px": list(box), "seeded": seed is not None,
             "support": {int(z): round(chain[int(z)].support, 4) for z in zs},
