@@ -284,9 +284,10 @@ def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], box: tuple[int, in
     guess = _Track(end.centre, max(0.6 * end.radius, _RADIUS_MM[0]), 0.0, 0.0)
     for _ in range(2):  # traced from the end's centre, then again from its own
         p = trace_slice(smooth[:, z], guess.centre, guess.radius, (box[0], box[2]), spacing)
-        if p.found.mean() < 0.5:
+        pool = p.median_pool(spacing)
+        if p.found.mean() < 0.5 or pool is None:
             return None
-        centre, radius = p.median_pool(spacing)
+        centre, radius = pool
         guess = _Track(centre, max(radius, _RADIUS_MM[0]), 0.0, 0.0)
     shift = np.hypot((centre[0] - end.centre[0]) * spacing[0],
                      (centre[1] - end.centre[1]) * spacing[1])

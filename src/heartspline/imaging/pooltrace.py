@@ -77,7 +77,7 @@ def _flatten_shading(sub: np.ndarray, rc: FloatArray, radius_px: float, level: f
     dy, dx = yy - rc[0], xx - rc[1]
     inner = dy ** 2 + dx ** 2 <= (0.8 * radius_px) ** 2
     vals = sub[:, inner]
-    ok = vals > level
+    ok = vals > max(level, 1e-6)  # positive: the log is taken
     if ok.sum() < 30:
         return sub
     design = np.column_stack([np.ones(ok.sum()),
@@ -186,9 +186,11 @@ class RayPools:
                        else (poly[0], poly[1], *stats))
         return out
 
-    def median_pool(self, spacing: tuple[float, float]) -> tuple[FloatArray, float]:
-        """Median centroid (row, col) and median equivalent radius (mm) over the phases."""
+    def median_pool(self, spacing: tuple[float, float]) -> tuple[FloatArray, float] | None:
+        """Median centroid (row, col) and equivalent radius (mm) over the phases, or None."""
         got = [s for s in self.shapes(spacing) if s is not None]
+        if not got:
+            return None
         centre = np.median([[s[2], s[3]] for s in got], axis=0)
         return np.asarray(centre), float(np.sqrt(np.median([s[4] for s in got]) / np.pi))
 
