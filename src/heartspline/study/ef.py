@@ -17,6 +17,7 @@ import numpy as np
 from heartspline._atomic import write_json
 from heartspline.errors import InputError
 from heartspline.imaging import Volume
+from heartspline.segment.cycle import ActiveSegmentation
 from heartspline.study import metrics as M
 from heartspline.study.folder import output_run
 from heartspline.study.inputs import cine_phases, stacks_from_input, trigger_time
@@ -74,8 +75,9 @@ def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Pat
 
     With two inputs each is fitted (every structure it holds) into ``out/ed`` and
     ``out/es``. With one cine input (a 4-D image or label map, or contours over several
-    phases) the cavity is fitted at every phase with data, ED is the largest and ES the
-    smallest volume, and both are then fitted in full. Writes ``metrics.json`` with
+    phases) the cavity is fitted at every phase with data (a cine MRI segmented by the
+    active surface gives the disc volumes of its contours instead), ED is the largest and
+    ES the smallest volume, and both are then fitted in full. Writes ``metrics.json`` with
     ``edv_ml``, ``esv_ml``, ``sv_ml``, ``ef_percent``, ``lv_mass_g`` (ED) and
     ``lv_mass_es_g`` when the myocardium is there, ``co_l_per_min`` with a heart rate,
     indexed values with height and weight, the phase numbers and trigger times, the
@@ -114,12 +116,15 @@ def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
         cavity = replace(_ef_options(data, options), target="endo", figures=False)
         volumes, times = [], []
         for t in phases:
+            times.append(trigger_time(data, t))
+            if isinstance(data, ActiveSegmentation):   # its disc volumes pick ED and ES
+                volumes.append(float(data.report["phases"][t]["volume_discs_ml"]))
+                continue
             progress(f"fitting the cavity at phase {t}")
             stacks, geometry = stacks_from_input(data, replace(cavity, phase=t))
             _, per = fit_stacks(stacks, cavity)
             volumes.append(_cavity_volume(Analysis(StudyResult({"surfaces": per}, {}, stacks),
                                                     geometry, None, None), sources[0]))
-            times.append(trigger_time(data, t))
         curve = volume_curve_summary(np.asarray(volumes))
         analysed = {}
         for label, index in (("ED", curve["ed_index"]), ("ES", curve["es_index"])):

@@ -1,0 +1,245 @@
+"""From the images alone: the active surface against experts (issue 12, item 5).
+
+Not a test (``tests/test_segment_realdata.py`` asserts bounds on the same numbers).
+
+1. *Sunnybrook SC-HF-I-1* (MICCAI 2009 LV challenge, expert contours): the cine MRI is
+   segmented with no contour and no seed (:func:`heartspline.segment.cycle.segment_cine`),
+   and on every slice with an expert contour the automatic contour is scored as the
+   challenge did: the average perpendicular distance (APD, automatic to expert, mm) and
+   the Dice overlap of the filled contours, for the endocardium at the experts' ED and ES
+   and the epicardium at ED; the share of "good" contours (APD < 5 mm); then
+   ``heartspline ef`` on the image folder gives EDV, ESV, EF and mass beside the expert
+   disc figures; and the run time per phase.
+2. *biv-me patient 1* (automatic guide points, no expert contours): the distance of each
+   guide point of the LV endocardium and epicardium to the segmented contour of its
+   slice, at ED and ES; and the volumes beside biv-me's own meshes.
+
+Usage::
+
+    .venv/bin/python bench/segmentation_study.py [--data ../shared/data] \
+        [--out docs/accuracy_segmentation.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from heartspline.analysis.baselines import polygon_area_mm2
+from heartspline.analysis.segmentation_metrics import (
+    average_perpendicular_distance_mm,
+    dice,
+    point_to_polyline_mm,
+    polygon_mask,
+)
+from heartspline.io.contours import SunnybrookCase, read_guidepoints, read_sunnybrook
+from heartspline.segment.cycle import ActiveSegmentation, segment_cine
+
+SUNNYBROOK = "sunnybrook-SC-HF-I-1"
+BIVME = "bivme-patient1"
+ED, ES = 18, 7                      # the experts' phases (0-based)
+REFERENCE = {"edv_ml": 191.3, "esv_ml": 141.3, "ef_pct": 26.2, "mass_g": 116.7}
+BIVME_REFERENCE = {"edv_ml": 179.0, "esv_ml": 72.0, "ef_pct": 59.8, "ed": 24, "es": 9}
+GOOD_APD_MM = 5.0
+
+
+def score_slices(case: SunnybrookCase, seg: ActiveSegmentation, phase: int, kind: str
+                 ) -> list[dict[str, Any]]:
+    """APD and Dice of the automatic contour on each slice with an expert contour."""
+    vol = case.volume
+    shape = vol.shape[1:]
+    auto = dict(seg.contours.get((phase, kind), []))
+    rows = []
+    for z, expert in case.contours[(phase, kind)]:
+        row: dict[str, Any] = {"slice": int(z), "expert_area_mm2": polygon_area_mm2(expert)}
+        if z not in auto:
+            row.update({"apd_mm": float("nan"), "dice": 0.0, "missing": True})
+        else:
+            a = auto[z]
+            row.update({
+                "apd_mm": average_perpendicular_distance_mm(a, expert),
+                "dice": dice(polygon_mask(vol.world_to_index(a)[:, 1:], shape),
+                             polygon_mask(vol.world_to_index(expert)[:, 1:], shape)),
+                "area_ratio": polygon_area_mm2(a) / polygon_area_mm2(expert)})
+        rows.append(row)
+    return rows
+
+
+def summary(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Mean APD and Dice over the slices, and the share of good contours."""
+    apd = np.array([r["apd_mm"] for r in rows], dtype=float)
+    return {"apd_mm": float(np.nanmean(apd)), "dice": float(np.mean([r["dice"] for r in rows])),
+            "good_share": float(np.mean(np.nan_to_num(apd, nan=np.inf) < GOOD_APD_MM)),
+            "n_slices": len(rows)}
+
+
+def sunnybrook_study(root: Path) -> dict[str, Any]:
+    """Segment, score per slice, and run ``heartspline ef`` on the image folder."""
+    from heartspline.study.ef import run_ef
+    from heartspline.study.options import FitOptions
+
+    case = read_sunnybrook(root / SUNNYBROOK)
+    t0 = time.perf_counter()
+    seg = segment_cine(case.volume)
+    seconds = time.perf_counter() - t0
+    out: dict[str, Any] = {"segment_seconds": seconds, "report": seg.report, "slices": {}}
+    for name, (phase, kind) in {"ED endo": (ED, "endo"), "ES endo": (ES, "endo"),
+                                "ED epi": (ED, "epi")}.items():
+        rows = score_slices(case, seg, phase, kind)
+        out["slices"][name] = {"rows": rows, **summary(rows)}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        m = run_ef(root / SUNNYBROOK / "images", None, Path(tmp) / "ef",
+                   FitOptions(figures=False))
+        out["ef_seconds"] = time.perf_counter() - t0
+    out["ef"] = {k: m.get(k) for k in ("edv_ml", "esv_ml", "ef_percent", "lv_mass_g",
+                                       "ed_phase", "es_phase", "edv_discs_ml",
+                                       "esv_discs_ml", "lv_mass_discs_g", "convention",
+                                       "warnings")}
+    return out
+
+
+def _guide_distances(seg: ActiveSegmentation, gp: Any, phase: int, kind: str,
+                     types: tuple[str, ...]) -> np.ndarray:
+    """Distance of each guide point to the automatic contour of the nearest slice, mm."""
+    contours = seg.contours.get((phase, kind), [])
+    if not contours:
+        return np.array([])
+    normal = seg.volume.slice_normal
+    heights = np.array([float(p.mean(axis=0) @ normal) for _, p in contours])
+    pts = np.concatenate([gp.of_type(t) for t in types if t in gp.types])
+    h = pts @ normal
+    nearest = np.argmin(np.abs(heights[None, :] - h[:, None]), axis=1)
+    on_slice = np.abs(heights[nearest] - h) < 3.0          # the point lies on that slice
+    out = [point_to_polyline_mm(np.vstack([pts[sel], pts[sel][:1]]), contours[j][1])[:-1]
+           for j in np.unique(nearest[on_slice])
+           if len(sel := np.flatnonzero(on_slice & (nearest == j)))]
+    return np.concatenate(out) if out else np.array([])
+
+
+def bivme_study(root: Path) -> dict[str, Any]:
+    """Segment biv-me's cine and measure against its guide points and meshes."""
+    from heartspline.io import read
+
+    vol = read(root / BIVME / "dicoms")
+    t0 = time.perf_counter()
+    seg = segment_cine(vol)
+    seconds = time.perf_counter() - t0
+    rep = seg.report
+    vols = {int(t): p["volume_discs_ml"] for t, p in rep["phases"].items() if p["ok"]}
+    ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+    out: dict[str, Any] = {"segment_seconds": seconds, "n_phases": len(rep["phases"]),
+                           "failed_phases": rep["failed_phases"], "ed_phase": ed,
+                           "es_phase": es, "edv_discs_ml": vols[ed], "esv_discs_ml": vols[es],
+                           "ef_discs_pct": 100 * (vols[ed] - vols[es]) / vols[ed],
+                           "distances": {}}
+    for label, phase in (("ED", BIVME_REFERENCE["ed"]), ("ES", BIVME_REFERENCE["es"])):
+        gp = read_guidepoints(root / BIVME / "guidepoints" / f"GPFile_{phase:03d}.txt")
+        for kind, types in (("endo", ("SAX_LV_ENDOCARDIAL",)),
+                            ("epi", ("SAX_LV_EPICARDIAL", "SAX_RV_SEPTUM"))):
+            d = _guide_distances(seg, gp, phase, kind, types)
+            out["distances"][f"{label} {kind}"] = {
+                "n": len(d), "mean_mm": float(d.mean()) if len(d) else float("nan"),
+                "median_mm": float(np.median(d)) if len(d) else float("nan"),
+                "p95_mm": float(np.percentile(d, 95)) if len(d) else float("nan")}
+    return out
+
+
+def _f(x: Any, nd: int = 2) -> str:
+    return "—" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{nd}f}"
+
+
+def report(sb: dict[str, Any], bv: dict[str, Any] | None) -> str:
+    """The markdown of docs/accuracy_segmentation.md."""
+    load = os.getloadavg()
+    L = ["# Segmentation from the images alone: the active surface against experts",
+         "", "Generated by `.venv/bin/python bench/segmentation_study.py` (issue 12, item 5) "
+         f"on {platform.node() or 'this machine'}, Python {platform.python_version()}, "
+         f"load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (2 cores, shared).",
+         "Method: `heartspline.segment` (B-spline explicit active surface; "
+         "`docs/conventions.md` for the smooth-endocardium convention). No contour and no "
+         "seed point is given; the LV is found by `heartspline.imaging.localize.locate_lv`.",
+         "", "## Sunnybrook SC-HF-I-1 (MICCAI 2009 challenge case, heart failure with infarct)",
+         "", "Per slice with an expert contour, scored as the challenge did (APD: every point "
+         "of the automatic contour to the expert polyline; Dice of the filled contours on "
+         f"the image grid; \"good\": APD < {GOOD_APD_MM:g} mm). Targets: endocardium APD "
+         "<= 2.0 mm and Dice >= 0.90, epicardium APD <= 2.2 mm and Dice >= 0.93, every "
+         "slice good.", "",
+         "| contour | slices | APD mean (mm) | Dice mean | good share | APD per slice (mm, basal first) |",
+         "|---|---|---|---|---|---|"]
+    for name, s in sb["slices"].items():
+        per = ", ".join(_f(r["apd_mm"], 1) for r in s["rows"])
+        L.append(f"| {name} | {s['n_slices']} | {_f(s['apd_mm'])} | {_f(s['dice'], 3)} | "
+                 f"{_f(s['good_share'])} | {per} |")
+    e = sb["ef"]
+    L += ["", "Clinical figures of `heartspline ef images/` (fully automatic; slab "
+          "convention; the experts' figures are disc sums of their contours):", "",
+          "| quantity | heartspline (model) | heartspline (its own discs) | experts | difference |",
+          "|---|---|---|---|---|",
+          f"| EDV (ml) | {_f(e['edv_ml'], 1)} | {_f(e.get('edv_discs_ml'), 1)} | "
+          f"{REFERENCE['edv_ml']} | {100 * (e['edv_ml'] / REFERENCE['edv_ml'] - 1):+.1f} % |",
+          f"| ESV (ml) | {_f(e['esv_ml'], 1)} | {_f(e.get('esv_discs_ml'), 1)} | "
+          f"{REFERENCE['esv_ml']} | {100 * (e['esv_ml'] / REFERENCE['esv_ml'] - 1):+.1f} % |",
+          f"| EF (%) | {_f(e['ef_percent'], 1)} | — | {REFERENCE['ef_pct']} | "
+          f"{e['ef_percent'] - REFERENCE['ef_pct']:+.1f} points |",
+          f"| LV mass (g) | {_f(e.get('lv_mass_g'), 1)} | {_f(e.get('lv_mass_discs_g'), 1)} | "
+          f"{REFERENCE['mass_g']} | "
+          + (f"{100 * (e['lv_mass_g'] / REFERENCE['mass_g'] - 1):+.1f} % |"
+             if e.get("lv_mass_g") else "— |"),
+          f"| ED / ES phase | {e['ed_phase']} / {e['es_phase']} | — | {ED} / {ES} | |", "",
+          f"Warnings printed: {e['warnings'] or 'none'}.", ""]
+    rep = sb["report"]["phases"]
+    secs = np.array([p["seconds"] for p in rep.values()])
+    L += [f"Run time: the whole cine ({len(rep)} phases, localisation included) "
+          f"{sb['segment_seconds']:.2f} s; per phase median {np.median(secs):.2f} s, max "
+          f"{secs.max():.2f} s (target <= 5 s per phase); `heartspline ef` end to end "
+          f"(segmentation, one fit per phase for the volume curve, full fits at ED and ES, "
+          f"files) {sb['ef_seconds']:.1f} s.", ""]
+    if bv is not None:
+        L += ["## biv-me patient 1 (normal function; guide points produced automatically)",
+              "", "Distance of each short-axis guide point to the segmented contour of its "
+              "slice (the guide points are biv-me's automatic preprocessing, not an "
+              "expert's):", "", "| surface | points | mean (mm) | median (mm) | 95th pct (mm) |",
+              "|---|---|---|---|---|"]
+        for name, d in bv["distances"].items():
+            L.append(f"| {name} | {d['n']} | {_f(d['mean_mm'])} | {_f(d['median_mm'])} | "
+                     f"{_f(d['p95_mm'])} |")
+        L += ["", f"Disc volumes of the segmentation: EDV {bv['edv_discs_ml']:.1f} ml (phase "
+              f"{bv['ed_phase']}), ESV {bv['esv_discs_ml']:.1f} ml (phase {bv['es_phase']}), "
+              f"EF {bv['ef_discs_pct']:.1f} %; biv-me's own meshes (valves capped, the base "
+              f"above the short-axis stack included): {BIVME_REFERENCE['edv_ml']} / "
+              f"{BIVME_REFERENCE['esv_ml']} ml, EF {BIVME_REFERENCE['ef_pct']} %. Failed "
+              f"phases: {bv['failed_phases'] or 'none'}; run time {bv['segment_seconds']:.2f} s "
+              f"for {bv['n_phases']} phases.", ""]
+    return "\n".join(L)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=Path("../shared/data"))
+    ap.add_argument("--out", type=Path, default=Path("docs/accuracy_segmentation.md"))
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args()
+    if not (args.data / SUNNYBROOK).is_dir():
+        sys.exit(f"{args.data / SUNNYBROOK} not found: give --data")
+    sb = sunnybrook_study(args.data)
+    bv = bivme_study(args.data) if (args.data / BIVME).is_dir() else None
+    text = report(sb, bv)
+    args.out.write_text(text + "\n")
+    if args.json:
+        args.json.write_text(json.dumps({"sunnybrook": sb, "bivme": bv}, default=float,
+                                        indent=1))
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

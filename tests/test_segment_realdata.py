@@ -1,0 +1,57 @@
+"""The active surface on real cine MRI with no contour and no seed (issue 12, item 5).
+
+Bounds at the measured values of ``docs/accuracy_segmentation.md`` with a small margin
+(a regression guard; the issue's targets are stated there, with what falls short), from
+``bench/segmentation_study.py``'s own functions. Skips when ``../shared/data`` is absent.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
+sys.path.insert(0, str(ROOT / "bench"))
+
+pytestmark = pytest.mark.skipif(not (DATA / "sunnybrook-SC-HF-I-1").is_dir(),
+                                reason=f"real data not found at {DATA}")
+
+
+@pytest.fixture(scope="module")
+def sunnybrook():  # type: ignore[no-untyped-def]
+    import segmentation_study as S
+
+    return S.sunnybrook_study(DATA)
+
+
+def test_endocardium_and_epicardium_against_the_experts(sunnybrook) -> None:  # type: ignore[no-untyped-def]
+    s = sunnybrook["slices"]
+    assert s["ED endo"]["apd_mm"] < 2.7 and s["ED endo"]["dice"] > 0.87
+    assert s["ES endo"]["apd_mm"] < 2.7 and s["ES endo"]["dice"] > 0.86
+    assert s["ED epi"]["apd_mm"] < 2.4 and s["ED epi"]["dice"] > 0.92
+    assert all(v["good_share"] == 1.0 for v in s.values())
+
+
+def test_clinical_figures_against_the_experts(sunnybrook) -> None:  # type: ignore[no-untyped-def]
+    import segmentation_study as S
+
+    e = sunnybrook["ef"]
+    assert e["edv_ml"] == pytest.approx(S.REFERENCE["edv_ml"], rel=0.04)
+    assert e["esv_ml"] == pytest.approx(S.REFERENCE["esv_ml"], rel=0.08)
+    assert abs(e["ef_percent"] - S.REFERENCE["ef_pct"]) < 5.0
+    assert e["lv_mass_g"] == pytest.approx(S.REFERENCE["mass_g"], rel=0.12)
+    assert e["es_phase"] == S.ES and (e["ed_phase"] - S.ED) % 20 in (0, 1, 2, 18, 19)
+
+
+@pytest.mark.skipif(not (DATA / "bivme-patient1").is_dir(), reason="biv-me case absent")
+def test_bivme_guide_points_lie_near_the_segmented_contours() -> None:
+    import segmentation_study as S
+
+    bv = S.bivme_study(DATA)
+    assert bv["failed_phases"] == []
+    assert bv["es_phase"] == S.BIVME_REFERENCE["es"]
+    assert bv["distances"]["ED endo"]["median_mm"] < 2.5
+    assert bv["distances"]["ED epi"]["median_mm"] < 2.5
