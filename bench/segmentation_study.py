@@ -174,7 +174,8 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None) -> str:
          f"the image grid; \"good\": APD < {GOOD_APD_MM:g} mm). Targets: endocardium APD "
          "<= 2.0 mm and Dice >= 0.90, epicardium APD <= 2.2 mm and Dice >= 0.93, every "
          "slice good.", "",
-         "| contour | slices | APD mean (mm) | Dice mean | good share | APD per slice (mm, basal first) |",
+         "| contour | slices | APD mean (mm) | Dice mean | good share "
+         "| APD per slice (mm, basal first) |",
          "|---|---|---|---|---|---|"]
     for name, s in sb["slices"].items():
         per = ", ".join(_f(r["apd_mm"], 1) for r in s["rows"])

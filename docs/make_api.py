@@ -15,6 +15,8 @@ MODULES = [
     "heartspline",
     "heartspline.spline", "heartspline.geometry", "heartspline.models",
     "heartspline.fitting", "heartspline.imaging", "heartspline.imaging.labels",
+    "heartspline.imaging.localize", "heartspline.segment.polar", "heartspline.segment.field",
+    "heartspline.segment.active", "heartspline.segment.cycle", "heartspline.phantom.cine",
     "heartspline.analysis", "heartspline.analysis.baselines", "heartspline.analysis.regional",
     "heartspline.analysis.slabs", "heartspline.analysis.wall",
     "heartspline.phantom", "heartspline.io", "heartspline.io.mesh", "heartspline.io.iges",
@@ -22,7 +24,7 @@ MODULES = [
     "heartspline.viz.paper_figures", "heartspline.viz.fit_figures",
     "heartspline.viz.clinical_figures", "heartspline.viz.viewer", "heartspline.viz.report",
     "heartspline.study", "heartspline.study.options", "heartspline.study.inputs",
-    "heartspline.study.metrics", "heartspline.study.truth", "heartspline.study.compare",
+    "heartspline.study.segmentation", "heartspline.study.metrics", "heartspline.study.truth", "heartspline.study.compare",
     "heartspline.study.batch",
     "heartspline.errors",
 ]

@@ -124,7 +124,7 @@ def test_a_cine_without_a_heart_is_refused() -> None:
     rng = np.random.default_rng(1)
     noise = rng.normal(100, 20, (12, 8, 64, 64)).astype(np.float32)
     vol = Volume(noise, np.diag([1.5, 1.5, 10.0, 1.0]), meta={"modality": "MR"})
-    with pytest.raises((InputError, FitError), match="LV|blood|active surface"):
+    with pytest.raises((InputError, FitError), match=r"LV|blood|active surface"):
         segment_cine(vol)
 
 

@@ -60,7 +60,7 @@ def cine_lv_phantom(*, n_phases: int = 16, n_slices: int = 10, slice_step_mm: fl
                     pixel_mm: float = 1.5, size: int = 128, a_ed_mm: float = 28.0,
                     a_es_mm: float = 20.0, wall_mm: float = 22.0, noise: float = 10.0,
                     seed: int = 0) -> CinePhantom:
-    """Build the phantom (see the module docstring).
+    r"""Build the phantom (see the module docstring).
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ def cine_lv_phantom(*, n_phases: int = 16, n_slices: int = 10, slice_step_mm: fl
     a_ed_mm, a_es_mm : float
         Basal blood-pool radius at ED and ES, mm.
     wall_mm : float
-        :math:`w`: the myocardial ring's area is :math:`\\pi w^2` (about 8 mm thick at
+        :math:`w`: the myocardial ring's area is :math:`\pi w^2` (about 8 mm thick at
         the base at ED).
     noise : float
         Gaussian noise sigma (the blood is 300, the muscle 100).
@@ -117,7 +117,7 @@ def cine_lv_phantom(*, n_phases: int = 16, n_slices: int = 10, slice_step_mm: fl
             data[i, k] = img * gain + rng.normal(0, noise, img.shape)
     affine = np.diag([pixel_mm, pixel_mm, -slice_step_mm, 1.0])
     affine[:3, 3] = [-(size - 1) / 2 * pixel_mm, -(size - 1) / 2 * pixel_mm, h]
-    vol = Volume(data, affine, trigger_times_ms=40.0 * t,
+    vol = Volume(data, affine, trigger_times_ms=40.0 * t.astype(float),
                  meta={"modality": "MR", "source": "cine_lv_phantom", "reader": "phantom"})
     endo_a = np.pi * r_endo ** 2 * (r_endo > 0)
     epi_a = np.pi * r_epi ** 2

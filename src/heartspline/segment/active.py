@@ -35,6 +35,7 @@ evolution that reaches ``max_iter`` is reported as not converged).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -177,8 +178,10 @@ def convex_radius(angles: FloatArray, radius: FloatArray) -> FloatArray:
     return np.where(np.isfinite(out), np.maximum(out, radius), radius)
 
 
-def _run(field_: SplineField, control: FloatArray, force, opts: ActiveOptions,  # type: ignore[no-untyped-def]
-         lo: FloatArray | float, hi: FloatArray | float) -> tuple[FloatArray, FloatArray, int, bool, list[float]]:
+def _run(field_: SplineField, control: FloatArray, force: Callable[[FloatArray], FloatArray],
+         opts: ActiveOptions, lo: FloatArray | float, hi: FloatArray | float
+         ) -> tuple[FloatArray, FloatArray, int, bool, list[float]]:
+    """Move the control values by the projected force until the step is below tol."""
     r = np.clip(field_.values(control), lo, hi)
     history: list[float] = []
     step = opts.step_mm

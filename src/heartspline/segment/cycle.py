@@ -118,7 +118,7 @@ def _smoothed(image: Volume) -> Volume:
     return Volume(data, image.affine)
 
 
-def _axis_centres(volume: Volume, slices: FloatArray, point: FloatArray,
+def _axis_centres(volume: Volume, slices: np.ndarray, point: FloatArray,
                   direction: FloatArray) -> FloatArray:
     """Where the long axis crosses each slice plane, (K, 3) world mm."""
     normal = volume.slice_normal

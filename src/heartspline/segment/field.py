@@ -52,7 +52,7 @@ def _smoother(b: FloatArray, lam: float, periodic: bool) -> FloatArray:
 
 @dataclass(frozen=True)
 class SplineField:
-    """A scalar B-spline field on the (slice, angle) sampling grid.
+    r"""A scalar B-spline field on the (slice, angle) sampling grid.
 
     Attributes
     ----------
@@ -63,7 +63,7 @@ class SplineField:
     filter_z : ndarray, shape (n_z, K)
         Regularised least squares :math:`A_z`.
     filter_theta : ndarray, shape (n_theta, M)
-        Regularised least squares :math:`A_\\theta`.
+        Regularised least squares :math:`A_\theta`.
     """
 
     basis_z: FloatArray
@@ -74,7 +74,7 @@ class SplineField:
     @classmethod
     def on_grid(cls, heights_mm: ArrayLike, n_angles: int, *, n_theta: int = 12,
                 z_spacing_mm: float = 15.0, smoothing: float = 0.1) -> SplineField:
-        """Build the field for slices at ``heights_mm`` and ``n_angles`` equal angles.
+        r"""Build the field for slices at ``heights_mm`` and ``n_angles`` equal angles.
 
         Parameters
         ----------
@@ -88,7 +88,7 @@ class SplineField:
             About this many mm between control rows along the axis (at least 1 row per
             slice is never exceeded; one slice gives a single row, a constant in z).
         smoothing : float
-            :math:`\\lambda`, relative to the mean diagonal of :math:`B^T B`.
+            :math:`\lambda`, relative to the mean diagonal of :math:`B^T B`.
         """
         h = np.asarray(heights_mm, dtype=float).ravel()
         if len(h) < 1 or np.any(np.diff(h) <= 0):

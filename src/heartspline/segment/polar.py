@@ -182,7 +182,7 @@ def sample_polar(image: Volume, centres: ArrayLike, slices: ArrayLike, *, n_angl
         len(c), n_angles, len(radii)).astype(float)
     shape = np.asarray(image.shape[1:], dtype=float)
     inside = np.all((coords[..., 1:] >= -0.5) & (coords[..., 1:] <= shape - 0.5), axis=-1)
-    cum = np.concatenate([np.zeros(vals.shape[:2] + (1,)),
+    cum = np.concatenate([np.zeros((*vals.shape[:2], 1)),
                           np.cumsum(0.5 * step_mm * (vals[..., 1:] + vals[..., :-1]), axis=-1)],
                          axis=-1)
     centres_w = image.index_to_world(idx_c)
