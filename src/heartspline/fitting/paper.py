@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError, InputError
 from heartspline.fitting.channels import assemble_model
-from heartspline.fitting.lsq import _dense_basis
+from heartspline.fitting.grid import _dense_basis
 from heartspline.fitting.prepare import prepare
 from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame

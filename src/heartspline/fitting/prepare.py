@@ -21,7 +21,8 @@ from heartspline.fitting._threads import single_threaded_blas
 from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
 from heartspline.fitting.graph import check_single_valued
-from heartspline.fitting.lsq import fit_grid, fit_scattered
+from heartspline.fitting.grid import fit_grid
+from heartspline.fitting.lsq import fit_scattered
 from heartspline.fitting.parametrize import MeridianParametrization, meridian_parametrization
 from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame
@@ -191,7 +192,7 @@ def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
 
     ``grid_shape = (n, m)`` declares that the data are an n x m grid (angle-major) with
     one u per angle and one v per slice; it is then solved separably
-    (:func:`~heartspline.fitting.lsq.fit_grid`, smoothing along v only).
+    (:func:`~heartspline.fitting.grid.fit_grid`, smoothing along v only).
     """
     deg = (int(degree[0]), int(degree[1]))
     check_count(prep, knots_u, knots_v, deg, smoothing)
