@@ -9,13 +9,16 @@ result (:func:`fit_grid`). Pole rules as in :mod:`heartspline.fitting.lsq`.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
 
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError
-from heartspline.fitting.lsq import RowRules
+from heartspline.fitting._threads import single_threaded_blas
+from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.spline.basis import basis_values, find_spans
 from heartspline.spline.knots import n_basis
 
@@ -35,6 +38,109 @@ def _dense_basis(x: FloatArray, knots: FloatArray, degree: int, periodic: bool) 
     return out
 
 
+def _frozen(a: FloatArray) -> FloatArray:
+    a.flags.writeable = False
+    return a
+
+
+@lru_cache(maxsize=32)
+def _u_solver(u: bytes, knots: bytes, degree: int, periodic: bool) -> FloatArray:
+    """Pseudo-inverse (n, M) of the u basis at the grid's angles, once per grid and knots."""
+    bu = _dense_basis(np.frombuffer(u), np.frombuffer(knots), degree, periodic)
+    if bu.shape[0] < bu.shape[1]:
+        raise FitError(f"a control net of {bu.shape[1]} columns around needs at least as "
+                       f"many grid angles; got {bu.shape[0]}")
+    _require_support(bu, "u")
+    return _frozen(np.linalg.pinv(bu))  # well conditioned: every u span holds data
+
+
+@dataclass(frozen=True)
+class _VSolver:
+    r"""One channel's fit along v as linear maps of its data rows (see :func:`fit_grid`).
+
+    The channel's rows ``X`` (M_u, M_v) give ``Y = X A^T + \sum_c r_c H_c - a G`` (M_u,
+    n_free): ``A`` the data part of :math:`B_1^+`, ``H_c`` the (row-constant) effect of
+    a row fixed to ``r_c``, and the shared pole value ``a = \bar x \cdot w + \sum_c r_c
+    s_c`` taken off with ``G = B_1^+ b_0``.
+    """
+
+    free: np.ndarray          # (nv,) bool: columns solved for
+    fixed: tuple[int, ...]    # columns fixed to a value (the rule's)
+    shared: int | None        # the column tied to one shared value, if any
+    a: FloatArray             # (n_free, Mv)
+    h: FloatArray             # (len(fixed), n_free)
+    w: FloatArray | None      # (Mv,) weights of the mean data row in the shared value
+    s: FloatArray | None      # (len(fixed),) effect of the fixed values on it
+    g: FloatArray | None      # (n_free,)
+
+
+@lru_cache(maxsize=64)
+def _v_solver(v: bytes, knots: bytes, degree: int, scale: float,
+              shape: tuple[str, str], nv_check: bool) -> _VSolver:
+    r"""Factorise one channel's v problem, once per slice heights, knots and row rules.
+
+    ``shape`` gives the kind of each end rule (``"free"``, ``"shared"`` or ``"value"``);
+    ``scale`` is :math:`\sqrt{\lambda M_v n_u}`; ``nv_check`` asks for the support test
+    (no smoothing).
+    """
+    bv = _dense_basis(np.frombuffer(v), np.frombuffer(knots), degree, False)
+    mv, nv = bv.shape
+    if mv < nv:
+        # fewer slices than control rows: the v-penalty alone would shape the rows
+        raise FitError(f"a control net of {nv} rows along needs at least as many grid "
+                       f"slices; got {mv}")
+    penalty = scale * np.diff(np.eye(nv), n=2, axis=0)  # (nv - 2, nv)
+    stacked = np.vstack([bv, penalty])
+    free = np.ones(nv, dtype=bool)
+    fixed: list[int] = []
+    shared = None
+    for col, kind in ((0, shape[0]), (nv - 1, shape[1])):
+        if kind == "free":
+            continue
+        free[col] = False
+        if kind == "shared":
+            shared = col
+        else:
+            fixed.append(col)
+    if nv_check:
+        used = free.copy()
+        if shared is not None:
+            used[shared] = True
+        _require_support(bv[:, used], "v")
+    pinv = _pinv(stacked[:, free])  # (n_free, Mv + nv - 2)
+    # a fixed row r_c moves -r_c S[:, c] to the data side, the same in every data row
+    h = -(stacked[:, fixed].T @ pinv.T) if fixed else np.zeros((0, int(free.sum())))
+    w = s = g = None
+    if shared is not None:
+        b0 = stacked[:, shared]
+        qb0 = b0 - stacked[:, free] @ (pinv @ b0)
+        den = float(b0 @ qb0)
+        if den <= 1e-12 * float(b0 @ b0):
+            raise FitError("no data near the apex pole: the pole value is undetermined; "
+                           "use smoothing or fewer control points in v")
+        wq = qb0 / den
+        w = _frozen(wq[:mv].copy())
+        s = _frozen(-(stacked[:, fixed].T @ wq)) if fixed else _frozen(np.zeros(0))
+        g = _frozen(pinv @ b0)
+    return _VSolver(_frozen(free), tuple(fixed), shared, _frozen(pinv[:, :mv].copy()),
+                    _frozen(np.ascontiguousarray(h)), w, s, g)
+
+
+def _pinv(b: FloatArray) -> FloatArray:
+    """Pseudo-inverse of a full-column-rank matrix by QR; refuse a rank-deficient one."""
+    q, r = np.linalg.qr(b)
+    d = np.abs(np.diag(r))
+    if d.min(initial=np.inf) <= 1e-10 * d.max(initial=0.0):
+        rank = int(np.sum(d > 1e-10 * d.max()))
+        raise FitError(f"the least-squares system is rank deficient ({rank} of {b.shape[1]}): "
+                       "some knot spans hold no data. Use fewer control points.")
+    return np.asarray(scipy.linalg.solve_triangular(r, q.T, check_finite=False))
+
+
+def _rule_kind(rule: PoleRule) -> str:
+    return rule if isinstance(rule, str) else "value"
+
+
 def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
              knots_v: FloatArray, degree: tuple[int, int], periodic_u: bool,
              pole: Sequence[RowRules], smoothing: float = 0.0) -> FloatArray:
@@ -47,7 +153,7 @@ def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     values : ndarray, shape (Mu, Mv, d)
         ``values[a, b]`` is the datum at ``(u[a], v[b])``.
     knots_u, knots_v, degree, periodic_u, pole
-        As in :func:`fit_scattered`.
+        As in :func:`heartspline.fitting.lsq.fit_scattered`.
     smoothing : float
         Weight :math:`\lambda` of a second-difference penalty along v (see Notes).
 
@@ -60,60 +166,53 @@ def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     The tensor problem :math:`\min |B_u P B_v^T - X|^2 + \lambda M_v n_u |B_u P D_v^T|^2`
     (the penalty is the v-roughness of the surface at the data angles, scaled by the
     number of slices :math:`M_v` and of control columns :math:`n_u` so that its weight
-    per data point and per control row matches :func:`fit_scattered`'s) has the
+    per data point and per control row matches ``fit_scattered``'s) has the
     normal matrix :math:`B_u^T B_u \otimes (B_v^T B_v + \lambda M_v n_u D_v^T D_v)`,
-    so it separates: each data row is fitted along v (a small QR solve of the stacked
-    system :math:`[B_v; \sqrt{\lambda M_v n_u} D_v]`), then :math:`P = B_u^+ Y`. The penalty
-    bridges the slices-free gap between the lowest contour and the apex pole. Rows
-    fixed to a value move to the data side. A row tied to one shared value ``a`` keeps
-    the separation: with :math:`b_0` its (stacked) column, :math:`B_1` the free ones
-    and :math:`Q = I - B_1 B_1^+`, partition of unity in u gives
-    :math:`a = ar x^T Q b_0 / (b_0^T Q b_0)` (:math:`ar x` the mean data row).
+    so it separates: each data row is fitted along v (the stacked system
+    :math:`[B_v; \sqrt{\lambda M_v n_u} D_v]`, by QR), then :math:`P = B_u^+ Y`. The
+    penalty bridges the slices-free gap between the lowest contour and the apex pole.
+    Rows fixed to a value move to the data side. A row tied to one shared value ``a``
+    keeps the separation: with :math:`b_0` its (stacked) column, :math:`B_1` the free
+    ones and :math:`Q = I - B_1 B_1^+`, partition of unity in u gives
+    :math:`a = \bar x^T Q b_0 / (b_0^T Q b_0)` (:math:`\bar x` the mean data row).
+
+    Every step is linear in the data, so the factorisations (the pseudo-inverses of
+    :math:`B_u` and :math:`B_1`, per grid, knots and kind of row rules) are cached and a
+    fit is a few small matrix products; BLAS runs in one thread.
     """
     p, q = degree
-    bu = _dense_basis(u, knots_u, p, periodic_u)
-    bv = _dense_basis(v, knots_v, q, False)
-    if bu.shape[0] < bu.shape[1] or bv.shape[0] < bv.shape[1]:
-        # fewer slices than control rows: the v-penalty alone would shape the rows
-        raise FitError(f"a {bu.shape[1]} x {bv.shape[1]} control net needs at least as many "
-                       f"grid rows and columns; got {bu.shape[0]} x {bv.shape[0]}")
-    mu, mv, d = values.shape
-    nu, nv = bu.shape[1], bv.shape[1]
-    _require_support(bu, "u")
-    pinv_u = np.linalg.pinv(bu)  # well conditioned: every u span holds data
-    penalty = np.sqrt(smoothing * mv * nu) * np.diff(np.eye(nv), n=2, axis=0)  # (nv-2, nv)
-    stacked = np.vstack([bv, penalty])
-    out = np.empty((nu, nv, d))
-    for ch, rules in enumerate(pole):
-        x = np.hstack([values[:, :, ch], np.zeros((mu, len(penalty)))])
-        free = np.ones(nv, dtype=bool)
-        shared_col = None
-        for col, rule in ((0, rules[0]), (nv - 1, rules[1])):
-            if rule == "free":
-                continue
-            free[col] = False
-            if rule == "shared":
-                shared_col = col
-            else:
-                out[:, col, ch] = float(rule)
-                x -= float(rule) * stacked[None, :, col]
-        b1 = stacked[:, free]
-        if smoothing == 0:
-            used = free.copy()
-            if shared_col is not None:
-                used[shared_col] = True
-            _require_support(bv[:, used], "v")
-        if shared_col is not None:
-            b0 = stacked[:, shared_col]
-            qb0 = b0 - b1 @ _lstsq(b1, b0)
-            den = float(b0 @ qb0)
-            if den <= 1e-12 * float(b0 @ b0):
-                raise FitError("no data near the apex pole: the pole value is undetermined; "
-                               "use smoothing or fewer control points in v")
-            a = float(x.mean(axis=0) @ qb0) / den
-            out[:, shared_col, ch] = a
-            x -= a * b0[None, :]
-        out[:, free, ch] = pinv_u @ _lstsq(b1, x.T).T
+    u = np.ascontiguousarray(u, dtype=float)
+    v = np.ascontiguousarray(v, dtype=float)
+    _, mv, d = values.shape
+    with single_threaded_blas():
+        pinv_u = _u_solver(u.tobytes(), np.ascontiguousarray(knots_u, float).tobytes(), p,
+                           periodic_u)
+        nu = pinv_u.shape[0]
+        kv = np.ascontiguousarray(knots_v, float).tobytes()
+        scale = float(np.sqrt(smoothing * mv * nu))
+        nv = n_basis(knots_v, q)
+        out = np.empty((nu, nv, d))
+        rows = []
+        for ch, rules in enumerate(pole):
+            sol = _v_solver(v.tobytes(), kv, q, scale, (_rule_kind(rules[0]),
+                                                        _rule_kind(rules[1])), smoothing == 0)
+            x = values[:, :, ch]
+            y = x @ sol.a.T
+            vals = np.array([float(rules[0 if c == 0 else 1]) for c in sol.fixed])
+            if sol.fixed:
+                y += vals @ sol.h
+                out[:, list(sol.fixed), ch] = vals
+            if sol.shared is not None:
+                assert sol.w is not None and sol.s is not None and sol.g is not None
+                a = float(x.mean(axis=0) @ sol.w + vals @ sol.s)
+                out[:, sol.shared, ch] = a
+                y -= a * sol.g
+            rows.append((ch, sol.free, y))
+        sols = pinv_u @ np.hstack([y for _, _, y in rows])
+    start = 0
+    for ch, free, y in rows:
+        out[:, free, ch] = sols[:, start:start + y.shape[1]]
+        start += y.shape[1]
     return out
 
 
@@ -133,11 +232,3 @@ def _require_support(b: FloatArray, direction: str) -> None:
         raise FitError(f"some control points in {direction} have (almost) no data under their "
                        "basis functions, so least squares cannot place them; use smoothing > 0 "
                        "to bridge the gap, or fewer control points")
-
-
-def _lstsq(a: FloatArray, b: FloatArray) -> FloatArray:
-    sol, _, rank, _ = scipy.linalg.lstsq(a, b, check_finite=False, lapack_driver="gelsy")
-    if rank < a.shape[1]:
-        raise FitError(f"the least-squares system is rank deficient ({rank} of {a.shape[1]}): "
-                       "some knot spans hold no data. Use fewer control points.")
-    return np.asarray(sol)
