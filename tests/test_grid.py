@@ -13,10 +13,24 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from heartspline.analysis.measure import (
+    measure,
+    model_area_cm2,
+    model_volume_ml,
+    radial_volume_ml,
+)
 from heartspline.errors import FitError
+from heartspline.fitting import fit
 from heartspline.fitting.grid import _dense_basis, fit_grid
 from heartspline.fitting.prepare import knots_for
-from heartspline.spline.knots import clamped_uniform, periodic_uniform
+from heartspline.geometry import AxisFrame, ContourStack
+from heartspline.models import CartesianModel, CylindricalModel, ModelBase, RadialModel
+from heartspline.spline.basis import design_matrix
+from heartspline.spline.curve import gauss_nodes
+from heartspline.spline.knots import averaging, clamped_uniform, periodic_uniform
+from heartspline.spline.surface import BSplineSurface
+
+from shapes import prolate
 
 RULES = [("free", "free"), ("shared", "free"), (1.5, "free"), (0.0, 2.0), ("shared", 3.0),
          ("free", -1.0)]
@@ -120,3 +134,137 @@ def test_fit_grid_refuses_what_it_cannot_place() -> None:
     high = np.linspace(0.5, 1.0, 40)  # no data below v = 0.5, no smoothing
     with pytest.raises(FitError, match="no data"):
         fit_grid(u, high, values, ku, kv, (3, 3), True, RULES, 0.0)
+
+
+# -- evaluation -------------------------------------------------------------------------
+def _naive_surface(s: BSplineSurface, u: np.ndarray, v: np.ndarray, du: int, dv: int
+                   ) -> np.ndarray:
+    """Sum of P_ij N_i(u) N_j(v) point by point from design matrices, plus the lift."""
+    uu = np.mod(u, 1.0) if s.periodic_u else u
+    bu = design_matrix(uu, s.knots_u, s.degree_u, deriv=du, periodic=s.periodic_u).toarray()
+    bv = design_matrix(v, s.knots_v, s.degree_v, deriv=dv).toarray()
+    out = np.einsum("ni,ijd,nj->nd", bu, s.control_points, bv)
+    if s.lift_u is not None and dv == 0:
+        ext = design_matrix(uu, s.knots_u, s.degree_u, deriv=du).toarray()  # unwrapped
+        out += (ext @ (np.arange(ext.shape[1]) // s.shape[0]))[:, None] * s.lift_u
+    return np.asarray(out)
+
+
+def _surfaces() -> list[BSplineSurface]:
+    rng = np.random.default_rng(11)
+    ku, kv = periodic_uniform(16, 3), clamped_uniform(12, 3)
+    net = rng.normal(size=(16, 12, 3))
+    return [BSplineSurface(ku, kv, net, 3, 3, True),
+            BSplineSurface(ku, kv, net, 3, 3, True, np.array([0.0, 2 * np.pi, 0.0])),
+            BSplineSurface(clamped_uniform(9, 2), averaging(np.sort(rng.uniform(size=7)), 7, 3),
+                           rng.normal(size=(9, 7, 2)), 2, 3),
+            BSplineSurface(periodic_uniform(7, 2), clamped_uniform(5, 1),
+                           rng.normal(size=(7, 5, 1)), 2, 1, True)]
+
+
+@pytest.mark.parametrize("index", range(4))
+@pytest.mark.parametrize("deriv", [(0, 0), (1, 0), (0, 1), (2, 1)])
+def test_surface_evaluation_matches_the_naive_sum(index: int, deriv: tuple[int, int]) -> None:
+    s = _surfaces()[index]
+    rng = np.random.default_rng(index)
+    u = rng.uniform(-0.5, 1.5, 5000) if s.periodic_u else rng.uniform(0, 1, 5000)
+    v = np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 4998)])
+    ref = _naive_surface(s, u, v, *deriv)
+    tol = 1e-12 * max(1.0, np.abs(ref).max())
+    np.testing.assert_allclose(s.evaluate(u, v, *deriv), ref, rtol=0, atol=tol)
+    ug, vg = u[:60], np.sort(v[:45])
+    grid = s.evaluate_grid(ug, vg, *deriv)
+    uu, vv = np.meshgrid(ug, vg, indexing="ij")
+    ref_grid = _naive_surface(s, uu.ravel(), vv.ravel(), *deriv).reshape(grid.shape)
+    np.testing.assert_allclose(grid, ref_grid, rtol=0, atol=tol)
+
+
+ROTATED = AxisFrame(origin=[10.0, -4.0, 2.5], axis=[0.3, -0.2, 1.0], reference=[1.0, 0.4, 0.0])
+
+
+def _models() -> list[ModelBase]:
+    """Fitted models of all kinds, in an oblique frame, plus edited cylindrical ones."""
+    th = np.arange(25) / 25 * 2 * np.pi
+    z = np.linspace(2.0, 70.0, 40)
+    grid = ROTATED.to_world(prolate(th[:, None] + 0 * z[None, :], z[None, :] + 0 * th[:, None]))
+    stack = ContourStack.from_grid(grid, ROTATED)
+    models = [fit(stack, kind, n_ctrl=(16, 12)) for kind in ("cylindrical", "cartesian",
+                                                              "radial")]
+    cyl = models[0]
+    for shift in (3e-5, 0.4):  # small (Taylor path) and large (numpy's trig) theta offsets
+        net = cyl.surface.control_points.copy()
+        net[:, :, 1] += shift * np.sin(np.arange(16))[:, None]
+        surf = BSplineSurface(cyl.surface.knots_u, cyl.surface.knots_v, net, 3, 3, True,
+                              cyl.surface.lift_u)
+        models.append(CylindricalModel(surf, cyl.frame, True, {}))
+    models.append(fit(stack, "cylindrical", n_ctrl=(16, 12), method="paper"))  # open
+    return models
+
+
+def _naive_model(m: ModelBase, u: np.ndarray, v: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World points and first derivatives by the naive surface sum and the chain rule."""
+    s = m.surface
+    val, vu, vv = (_naive_surface(s, u, v, *d) for d in ((0, 0), (1, 0), (0, 1)))
+    uu = np.mod(u, 1.0) if s.periodic_u else u
+    if isinstance(m, CartesianModel):
+        loc, lu, lv = val, vu, vv
+    else:
+        r = val[:, 0]
+        t = val[:, 1] if isinstance(m, CylindricalModel) else 2 * np.pi * uu
+        dt_u = vu[:, 1] if isinstance(m, CylindricalModel) else 2 * np.pi + 0 * r
+        dt_v = vv[:, 1] if isinstance(m, CylindricalModel) else 0 * r
+        if isinstance(m, CylindricalModel):
+            z, zu, zv = val[:, 2], vu[:, 2], vv[:, 2]
+        else:
+            assert isinstance(m, RadialModel)
+            z, zu, zv = m.z_apex + m.height * v * v, 0 * r, 2 * m.height * v
+        c, sn = np.cos(t), np.sin(t)
+        loc = np.stack([r * c, r * sn, z], 1)
+        lu = np.stack([vu[:, 0] * c - r * sn * dt_u, vu[:, 0] * sn + r * c * dt_u, zu], 1)
+        lv = np.stack([vv[:, 0] * c - r * sn * dt_v, vv[:, 0] * sn + r * c * dt_v, zv], 1)
+    rot, o = m.frame.rotation, m.frame.origin
+    return loc @ rot + o, lu @ rot, lv @ rot
+
+
+@pytest.mark.parametrize("index", range(6))
+def test_model_evaluation_matches_the_naive_chain_rule(index: int) -> None:
+    m = _models()[index]
+    rng = np.random.default_rng(20 + index)
+    u, v = rng.uniform(0, 1, 3000), rng.uniform(0, 1, 3000)
+    ref = _naive_model(m, u, v)
+    scale = max(np.abs(r).max() for r in ref)
+    for got, want in zip(m.derivatives(u, v), ref, strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(m.evaluate(u, v), ref[0], rtol=0, atol=1e-12 * scale)
+    ug, vg = np.linspace(0, 1, 70), np.linspace(0, 1, 50)
+    uu, vv = np.meshgrid(ug, vg, indexing="ij")
+    ref_grid = _naive_model(m, uu.ravel(), vv.ravel())
+    np.testing.assert_allclose(m.evaluate_grid(ug, vg), ref_grid[0].reshape(70, 50, 3),
+                               rtol=0, atol=1e-12 * scale)
+    for got, want in zip(m.derivatives_grid(ug, vg), ref_grid, strict=True):
+        np.testing.assert_allclose(got, want.reshape(70, 50, 3), rtol=0, atol=1e-12 * scale)
+
+
+@pytest.mark.parametrize("index", [0, 1, 2, 3, 4])
+def test_measure_on_the_grid_path_matches_scattered_quadrature(index: int) -> None:
+    m = _models()[index]
+    bu, bv = m.surface.breakpoints
+    xu, wu = gauss_nodes(bu, 12)
+    xv, wv = gauss_nodes(bv, 12)
+    uu, vv = (a.ravel() for a in np.meshgrid(xu, xv, indexing="ij"))
+    w = np.outer(wu, wv).ravel()
+    s, su, sv = _naive_model(m, uu, vv)
+    ring, ring_u, _ = _naive_model(m, *gauss_nodes(bu, 12)[:1], np.ones(len(xu)))
+    length = np.linalg.norm(ring_u, axis=1) * wu
+    c = (ring * length[:, None]).sum(axis=0) / length.sum()
+    n = np.cross(su, sv)
+    volume = np.sum(w * np.einsum("ij,ij->i", s - c, n)) / 3000.0
+    area = np.sum(w * np.linalg.norm(n, axis=1)) / 100.0
+    got = measure(m)
+    assert abs(got["volume_ml"] - volume) <= 1e-12 * volume
+    assert abs(got["surface_area_cm2"] - area) <= 1e-12 * area
+    assert abs(model_volume_ml(m) - volume) <= 1e-12 * volume
+    assert abs(model_area_cm2(m) - area) <= 1e-12 * area
+    if isinstance(m, RadialModel):
+        assert abs(radial_volume_ml(m) - volume) <= 1e-9 * volume

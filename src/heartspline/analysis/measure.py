@@ -39,14 +39,13 @@ def _require_closed(model: ModelBase) -> None:
 
 
 def _nodes(model: ModelBase, n_gauss: int | None) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Tensor Gauss nodes (u, v flattened) and weights over all knot spans."""
+    """Gauss nodes in u (Mu,) and v (Mv,) over all knot spans, and the weights (Mu, Mv)."""
     bu, bv = model.surface.breakpoints
     k = max(model.surface.degree_u, model.surface.degree_v)
     n = n_gauss or (3 * k + 3)
     xu, wu = gauss_nodes(bu, n)
     xv, wv = gauss_nodes(bv, n)
-    uu, vv = np.meshgrid(xu, xv, indexing="ij")
-    return uu.ravel(), vv.ravel(), np.outer(wu, wv).ravel()
+    return xu, xv, np.outer(wu, wv)
 
 
 def base_ring(model: ModelBase, n: int = 720) -> FloatArray:
@@ -63,10 +62,25 @@ def _ring_quadrature(model: ModelBase, n_gauss: int) -> tuple[FloatArray, FloatA
     return s, su, wu
 
 
-def _centroid(model: ModelBase, n_gauss: int) -> FloatArray:
+def _ring(model: ModelBase, n_gauss: int) -> tuple[FloatArray, float]:
+    """Centroid of the base ring (by arc length), world mm, and the cone cap's area, mm^2."""
     s, su, w = _ring_quadrature(model, n_gauss)
     length = np.linalg.norm(su, axis=1) * w
-    return np.asarray((s * length[:, None]).sum(axis=0) / length.sum())
+    c = np.asarray((s * length[:, None]).sum(axis=0) / length.sum())
+    return c, float(0.5 * np.sum(w * np.linalg.norm(np.cross(s - c, su), axis=1)))
+
+
+def _flux_and_area(model: ModelBase, n_gauss: int | None, centre: FloatArray
+                   ) -> tuple[float, float]:
+    r"""Integrals of :math:`(S - c) \cdot (S_u \times S_v)`, mm^3, and of its normal's length, mm^2.
+
+    On the tensor grid of Gauss nodes, separably (:meth:`ModelBase.derivatives_grid`).
+    """
+    u, v, w = _nodes(model, n_gauss)
+    s, su, sv = model.derivatives_grid(u, v)
+    n = np.cross(su, sv)
+    flux = np.einsum("ijk,ijk->ij", s - centre, n)
+    return float(np.sum(w * flux)), float(np.sum(w * np.sqrt(np.einsum("ijk,ijk->ij", n, n))))
 
 
 def model_volume_ml(model: ModelBase, n_gauss: int | None = None) -> float:
@@ -85,11 +99,8 @@ def model_volume_ml(model: ModelBase, n_gauss: int | None = None) -> float:
         Volume in ml (1 ml = 1000 mm^3).
     """
     _require_closed(model)
-    u, v, w = _nodes(model, n_gauss)
-    c = _centroid(model, n_gauss or 12)
-    s, su, sv = model.derivatives(u, v)
-    flux = np.einsum("ij,ij->i", s - c, np.cross(su, sv))
-    return float(np.sum(w * flux) / 3.0 / 1000.0)
+    flux, _ = _flux_and_area(model, n_gauss, _ring(model, n_gauss or 12)[0])
+    return flux / 3.0 / 1000.0
 
 
 def radial_volume_ml(model: RadialModel, n_gauss: int | None = None) -> float:
@@ -101,8 +112,8 @@ def radial_volume_ml(model: RadialModel, n_gauss: int | None = None) -> float:
     if not isinstance(model, RadialModel):
         raise InputError("radial_volume_ml needs a RadialModel")
     u, v, w = _nodes(model, n_gauss)
-    r = model.surface.evaluate(u, v)[:, 0]
-    return float(np.sum(w * 0.5 * r * r * 2 * np.pi * 2 * model.height * v) / 1000.0)
+    r = model.surface.evaluate_grid(u, v)[:, :, 0]
+    return float(np.sum(w * 0.5 * r * r * 2 * np.pi * 2 * model.height * v[None, :]) / 1000.0)
 
 
 def model_area_cm2(model: ModelBase, include_cap: bool = False,
@@ -112,18 +123,10 @@ def model_area_cm2(model: ModelBase, include_cap: bool = False,
     The cap is the cone from the ring centroid (the flat cap of a planar ring).
     """
     _require_closed(model)
-    u, v, w = _nodes(model, n_gauss)
-    _, su, sv = model.derivatives(u, v)
-    area = float(np.sum(w * np.linalg.norm(np.cross(su, sv), axis=1)))
+    _, area = _flux_and_area(model, n_gauss, np.zeros(3))
     if include_cap:
-        area += _cap_area_mm2(model, n_gauss or 12)
+        area += _ring(model, n_gauss or 12)[1]
     return area / 100.0
-
-
-def _cap_area_mm2(model: ModelBase, n_gauss: int) -> float:
-    s, su, w = _ring_quadrature(model, n_gauss)
-    c = _centroid(model, n_gauss)
-    return float(0.5 * np.sum(w * np.linalg.norm(np.cross(s - c, su), axis=1)))
 
 
 def measure(model: ModelBase) -> dict[str, Any]:
@@ -138,12 +141,13 @@ def measure(model: ModelBase) -> dict[str, Any]:
     """
     _require_closed(model)
     apex = model.evaluate([0.0], [0.0])[0]
-    c = _centroid(model, 12)
+    c, cap_mm2 = _ring(model, 12)
+    cap = cap_mm2 / 100.0
+    flux, area = _flux_and_area(model, None, c)
+    lateral = area / 100.0
     s = model.surface
-    lateral = model_area_cm2(model)
-    cap = _cap_area_mm2(model, 12) / 100.0
     return {
-        "volume_ml": model_volume_ml(model),
+        "volume_ml": flux / 3.0 / 1000.0,
         "surface_area_cm2": lateral,
         "surface_area_with_cap_cm2": lateral + cap,
         "base_area_cm2": cap,

@@ -19,9 +19,12 @@ from heartspline.errors import InputError
 from heartspline.geometry.frames import AxisFrame
 from heartspline.spline.surface import BSplineSurface
 
-__all__ = ["SCHEMA_VERSION", "ModelBase", "SurfaceModel", "grid_mesh"]
+__all__ = ["SCHEMA_VERSION", "Components", "ModelBase", "SurfaceModel", "grid_mesh"]
 
 SCHEMA_VERSION = 1
+
+Components = tuple[FloatArray, FloatArray, FloatArray]
+"""Local x, y, z (mm, or mm per unit parameter), arrays broadcasting to one shape."""
 
 
 @runtime_checkable
@@ -109,12 +112,35 @@ def grid_mesh(points: FloatArray, closed_u: bool, pole_v0: bool, cap_v1: bool
     return np.concatenate(verts), np.concatenate(faces).astype(np.intp)
 
 
+def _to_world(frame: AxisFrame, local: Components, translate: bool) -> FloatArray:
+    """Local coordinates (3, ...) -> world (..., 3): ``x R + origin`` component by component.
+
+    Zero entries of the rotation are skipped (an axis-aligned frame costs three scaled
+    copies), so no BLAS call and no (N, 3) temporary is made.
+    """
+    parts = np.broadcast_arrays(*local)
+    rot, origin = frame.rotation, frame.origin
+    out = np.empty((*parts[0].shape, 3))
+    for k in range(3):
+        col = out[..., k]
+        terms = [(parts[j], float(rot[j, k])) for j in range(3) if rot[j, k] != 0.0]
+        if not terms:
+            col.fill(0.0)
+        else:
+            np.multiply(terms[0][0], terms[0][1], out=col)
+            for part, weight in terms[1:]:
+                col += part * weight
+        if translate and origin[k] != 0.0:
+            col += origin[k]
+    return out
+
+
 @dataclass(frozen=True)
 class ModelBase(abc.ABC):
     """Shared behaviour: a B-spline surface in a long-axis frame, with provenance.
 
     Subclasses define how the surface's control values map to local Cartesian points
-    (:meth:`_local` and :meth:`_local_derivatives`).
+    (:meth:`_to_local` and :meth:`_local_derivatives`).
     """
 
     surface: BSplineSurface
@@ -125,15 +151,24 @@ class ModelBase(abc.ABC):
     kind: ClassVar[str] = "base"
 
     @abc.abstractmethod
-    def _local(self, values: FloatArray) -> FloatArray:
-        """Surface values (N, d) -> local Cartesian points (N, 3)."""
+    def _to_local(self, values: FloatArray, u: FloatArray, v: FloatArray) -> Components:
+        """Surface values, channel first (d, ...), -> local Cartesian x, y, z (each ...).
+
+        ``u`` and ``v`` (the parameters, u taken modulo 1 when periodic) broadcast to
+        the trailing shape: (N,) each at scattered points, (Mu, 1) and (1, Mv) on a grid.
+        """
 
     @abc.abstractmethod
-    def _local_derivatives(self, values: FloatArray, du: FloatArray, dv: FloatArray
-                           ) -> tuple[FloatArray, FloatArray]:
-        """Chain rule: value derivatives (N, d) -> local Cartesian derivatives (N, 3)."""
+    def _local_derivatives(self, values: FloatArray, du: FloatArray, dv: FloatArray,
+                           u: FloatArray, v: FloatArray) -> tuple[Components, Components]:
+        """Chain rule: value derivatives (d, ...) -> local Cartesian derivatives (3, ...)."""
 
     # -- evaluation -------------------------------------------------------------------
+    def _params(self, u: ArrayLike, v: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        uu = np.atleast_1d(np.asarray(u, float)).ravel()
+        vv = np.atleast_1d(np.asarray(v, float)).ravel()
+        return (np.mod(uu, 1.0) if self.surface.periodic_u else uu), vv
+
     def evaluate(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         """World points at scattered parameters.
 
@@ -147,26 +182,52 @@ class ModelBase(abc.ABC):
         ndarray, shape (N, 3)
             World mm.
         """
-        uu = np.atleast_1d(np.asarray(u, float)).ravel()
-        vv = np.atleast_1d(np.asarray(v, float)).ravel()
-        return self.frame.to_world(self._local(self.surface.evaluate(uu, vv)))
+        uu, vv = self._params(u, v)
+        vals = self.surface.evaluate(uu, vv).T
+        return _to_world(self.frame, self._to_local(vals, uu, vv), True)
 
     def evaluate_grid(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         """World points on the grid ``u x v``, shape (Mu, Mv, 3), mm."""
-        vals = self.surface.evaluate_grid(u, v)
-        mu, mv, d = vals.shape
-        return self.frame.to_world(self._local(vals.reshape(-1, d))).reshape(mu, mv, 3)
+        uu, vv = self._params(u, v)
+        vals = np.moveaxis(self.surface.evaluate_grid(uu, vv), -1, 0)
+        return _to_world(self.frame, self._to_local(vals, uu[:, None], vv[None, :]), True)
 
     def derivatives(self, u: ArrayLike, v: ArrayLike
                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """World points and first partial derivatives (S, S_u, S_v), each (N, 3), mm."""
-        uu = np.atleast_1d(np.asarray(u, float)).ravel()
-        vv = np.atleast_1d(np.asarray(v, float)).ravel()
+        uu, vv = self._params(u, v)
         s = self.surface
-        vals = s.evaluate(uu, vv)
-        lu, lv = self._local_derivatives(vals, s.evaluate(uu, vv, 1, 0), s.evaluate(uu, vv, 0, 1))
-        return (self.frame.to_world(self._local(vals)), self.frame.directions_to_world(lu),
-                self.frame.directions_to_world(lv))
+        vals = s.evaluate(uu, vv).T
+        lu, lv = self._local_derivatives(vals, s.evaluate(uu, vv, 1, 0).T,
+                                         s.evaluate(uu, vv, 0, 1).T, uu, vv)
+        return (_to_world(self.frame, self._to_local(vals, uu, vv), True),
+                _to_world(self.frame, lu, False), _to_world(self.frame, lv, False))
+
+    def derivatives_grid(self, u: ArrayLike, v: ArrayLike
+                         ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """World points and first partial derivatives on the grid ``u x v``, separably.
+
+        Parameters
+        ----------
+        u : array_like, shape (Mu,)
+        v : array_like, shape (Mv,)
+
+        Returns
+        -------
+        S, S_u, S_v : ndarray, shape (Mu, Mv, 3)
+            World mm (the derivatives mm per unit parameter).
+        """
+        uu, vv = self._params(u, v)
+        s = self.surface
+        ug, vg = uu[:, None], vv[None, :]
+
+        def channels(du: int, dv: int) -> FloatArray:
+            return np.moveaxis(s.evaluate_grid(uu, vv, du, dv), -1, 0)
+
+        vals = channels(0, 0)
+        lu, lv = self._local_derivatives(vals, channels(1, 0), channels(0, 1), ug, vg)
+        return (_to_world(self.frame, self._to_local(vals, ug, vg), True),
+                _to_world(self.frame, lu, False), _to_world(self.frame, lv, False))
 
     def normals(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         """Unit outward normals, shape (N, 3); at the apex pole the limit from inside."""

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from heartspline._typing import FloatArray
-from heartspline.models.base import ModelBase
+from heartspline.models.base import Components, ModelBase
 
 __all__ = ["CartesianModel"]
 
@@ -21,9 +21,9 @@ class CartesianModel(ModelBase):
 
     kind: ClassVar[str] = "cartesian"
 
-    def _local(self, values: FloatArray) -> FloatArray:
-        return values
+    def _to_local(self, values: FloatArray, u: FloatArray, v: FloatArray) -> Components:
+        return values[0], values[1], values[2]
 
-    def _local_derivatives(self, values: FloatArray, du: FloatArray, dv: FloatArray
-                           ) -> tuple[FloatArray, FloatArray]:
-        return du, dv
+    def _local_derivatives(self, values: FloatArray, du: FloatArray, dv: FloatArray,
+                           u: FloatArray, v: FloatArray) -> tuple[Components, Components]:
+        return (du[0], du[1], du[2]), (dv[0], dv[1], dv[2])

@@ -3,15 +3,45 @@ r"""CylindricalModel: r, theta and z splined (the paper's eq. 6), closed by defa
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
+from math import factorial
 from typing import ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray
-from heartspline.geometry.cylindrical import from_cylindrical
-from heartspline.models.base import ModelBase
+from heartspline.models.base import Components, ModelBase, _to_world
+from heartspline.spline._refine import greville
+from heartspline.spline.surface import BSplineSurface
 
 __all__ = ["CylindricalModel"]
+
+TWO_PI = 2.0 * np.pi
+_TRIG_TOL = 2.0**-56  # Taylor remainder allowed in cos and sin (an eighth of an ulp of 1)
+_MAX_TERMS = 4        # per series; beyond that numpy's cos and sin are cheaper
+
+
+def _taylor_terms(bound: float) -> tuple[int, int] | None:
+    """Terms of the sine and cosine series that reach :data:`_TRIG_TOL` for |x| <= bound.
+
+    The alternating series' remainder is below its first omitted term, ``bound^(2k+1) /
+    (2k+1)!`` for the sine after k terms and ``bound^(2k) / (2k)!`` for the cosine.
+    ``None`` when either needs more than :data:`_MAX_TERMS`.
+    """
+    ks = next((k for k in range(1, _MAX_TERMS + 1)
+               if bound ** (2 * k + 1) / factorial(2 * k + 1) <= _TRIG_TOL), None)
+    kc = next((k for k in range(1, _MAX_TERMS + 1)
+               if bound ** (2 * k) / factorial(2 * k) <= _TRIG_TOL), None)
+    return None if ks is None or kc is None else (ks, kc)
+
+
+def _series(x2: FloatArray, coeffs: list[float]) -> FloatArray | float:
+    """Horner sum of ``coeffs[k] x2^k``; the constant itself for a single term."""
+    acc: FloatArray | float = coeffs[-1]
+    for c in reversed(coeffs[:-1]):
+        acc = acc * x2 + c
+    return acc
 
 
 @dataclass(frozen=True)
@@ -28,16 +58,58 @@ class CylindricalModel(ModelBase):
 
     kind: ClassVar[str] = "cylindrical"
 
-    def _local(self, values: FloatArray) -> FloatArray:
-        return from_cylindrical(values)
+    @cached_property
+    def _turn_offset(self) -> tuple[BSplineSurface, float] | None:
+        """(r, theta - 2 pi u, z) as one unlifted spline, and a bound on |theta - 2 pi u|.
 
-    def _local_derivatives(self, values: FloatArray, du: FloatArray, dv: FloatArray
-                           ) -> tuple[FloatArray, FloatArray]:
-        r, t = values[:, 0], values[:, 1]
+        The lift and the control values 2 pi x Greville reproduce the turn 2 pi u exactly
+        (Marsden), so the rest is the offset spline; by the convex hull property its
+        largest control value bounds it. ``None`` unless the surface carries the lift
+        ``(0, 2 pi, 0)`` of a closed model.
+        """
+        s = self.surface
+        if s.lift_u is None or not np.array_equal(s.lift_u, [0.0, TWO_PI, 0.0]):
+            return None
+        net = s.control_points.copy()
+        net[:, :, 1] -= TWO_PI * greville(s.knots_u, s.degree_u)[: s.shape[0], None]
+        offset = BSplineSurface(s.knots_u, s.knots_v, net, s.degree_u, s.degree_v, True)
+        return offset, float(np.abs(net[:, :, 1]).max())
+
+    def evaluate_grid(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
+        r"""World points on the grid ``u x v``, shape (Mu, Mv, 3), mm.
+
+        With :math:`\theta = 2 \pi u + \delta(u, v)`, :math:`\cos \theta = \cos 2\pi u
+        \cos \delta - \sin 2 \pi u \sin \delta`: the turn's cosine and sine are taken once
+        per u sample, and a small offset :math:`\delta` (a closed model fitted to data
+        has :math:`|\delta|` at rounding level) by a few terms of its Taylor series,
+        accurate to 1e-17, instead of a cosine and a sine at every grid point.
+        """
+        turn = self._turn_offset
+        terms = None if turn is None else _taylor_terms(turn[1])
+        if turn is None or terms is None:
+            return super().evaluate_grid(u, v)
+        uu, vv = self._params(u, v)
+        r, delta, z = np.moveaxis(turn[0].evaluate_grid(uu, vv), -1, 0)
+        c, s = np.cos(TWO_PI * uu)[:, None], np.sin(TWO_PI * uu)[:, None]
+        x2 = delta * delta
+        sin_d = delta * _series(x2, [(-1) ** k / factorial(2 * k + 1) for k in range(terms[0])])
+        cos_d = _series(x2, [(-1) ** k / factorial(2 * k) for k in range(terms[1])])
+        if isinstance(cos_d, float) and cos_d == 1.0:
+            local = (r * (c - s * sin_d), r * (s + c * sin_d), z)
+        else:
+            local = (r * (c * cos_d - s * sin_d), r * (s * cos_d + c * sin_d), z)
+        return _to_world(self.frame, local, True)
+
+    def _to_local(self, values: FloatArray, u: FloatArray, v: FloatArray) -> Components:
+        r, t, z = values
+        return r * np.cos(t), r * np.sin(t), z
+
+    def _local_derivatives(self, values: FloatArray, du: FloatArray, dv: FloatArray,
+                           u: FloatArray, v: FloatArray) -> tuple[Components, Components]:
+        r, t = values[0], values[1]
         c, s = np.cos(t), np.sin(t)
 
-        def chain(d: FloatArray) -> FloatArray:
-            return np.stack([d[:, 0] * c - r * s * d[:, 1], d[:, 0] * s + r * c * d[:, 1],
-                             d[:, 2]], axis=1)
+        def chain(d: FloatArray) -> Components:
+            return d[0] * c - r * s * d[1], d[0] * s + r * c * d[1], d[2]
 
         return chain(du), chain(dv)

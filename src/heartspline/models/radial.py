@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from heartspline._typing import FloatArray
-from heartspline.models.base import ModelBase
+from heartspline.models.base import Components, ModelBase
 
 __all__ = ["RadialModel"]
 
@@ -32,47 +32,18 @@ class RadialModel(ModelBase):
 
     kind: ClassVar[str] = "radial"
 
-    def _local(self, values: FloatArray) -> FloatArray:  # values: (N, 3) = (r, u, v)
-        r, u, v = values[:, 0], values[:, 1], values[:, 2]
+    def _to_local(self, values: FloatArray, u: FloatArray, v: FloatArray) -> Components:
+        r = values[0]
         t = TWO_PI * u
-        return np.stack([r * np.cos(t), r * np.sin(t), self.z_apex + self.height * v * v], 1)
+        return r * np.cos(t), r * np.sin(t), self.z_apex + self.height * v * v
 
-    def _local_derivatives(self, values: FloatArray, du: FloatArray, dv: FloatArray
-                           ) -> tuple[FloatArray, FloatArray]:
-        r, u, v = values[:, 0], values[:, 1], values[:, 2]
+    def _local_derivatives(self, values: FloatArray, du: FloatArray, dv: FloatArray,
+                           u: FloatArray, v: FloatArray) -> tuple[Components, Components]:
+        r = values[0]
         t = TWO_PI * u
         c, s = np.cos(t), np.sin(t)
-        xu = np.stack([du[:, 0] * c - r * s * TWO_PI, du[:, 0] * s + r * c * TWO_PI,
-                       np.zeros_like(r)], 1)
-        xv = np.stack([dv[:, 0] * c, dv[:, 0] * s, 2.0 * self.height * v], 1)
-        return xu, xv
-
-    # The scalar spline only carries r; (u, v) ride along as pseudo-channels.
-    def _with_uv(self, uu: FloatArray, vv: FloatArray, vals: FloatArray) -> FloatArray:
-        return np.column_stack([vals[:, 0], uu, vv])
-
-    def evaluate(self, u: Any, v: Any) -> FloatArray:  # noqa: D102 (see ModelBase)
-        uu = np.mod(np.atleast_1d(np.asarray(u, float)).ravel(), 1.0)
-        vv = np.atleast_1d(np.asarray(v, float)).ravel()
-        return self.frame.to_world(self._local(self._with_uv(uu, vv,
-                                                             self.surface.evaluate(uu, vv))))
-
-    def evaluate_grid(self, u: Any, v: Any) -> FloatArray:  # noqa: D102
-        uu = np.mod(np.atleast_1d(np.asarray(u, float)).ravel(), 1.0)
-        vv = np.atleast_1d(np.asarray(v, float)).ravel()
-        r = self.surface.evaluate_grid(uu, vv)[..., 0]
-        ug, vg = np.meshgrid(uu, vv, indexing="ij")
-        vals = np.column_stack([r.ravel(), ug.ravel(), vg.ravel()])
-        return self.frame.to_world(self._local(vals)).reshape(len(uu), len(vv), 3)
-
-    def derivatives(self, u: Any, v: Any) -> tuple[FloatArray, FloatArray, FloatArray]:  # noqa: D102
-        uu = np.mod(np.atleast_1d(np.asarray(u, float)).ravel(), 1.0)
-        vv = np.atleast_1d(np.asarray(v, float)).ravel()
-        s = self.surface
-        vals = self._with_uv(uu, vv, s.evaluate(uu, vv))
-        lu, lv = self._local_derivatives(vals, s.evaluate(uu, vv, 1, 0), s.evaluate(uu, vv, 0, 1))
-        return (self.frame.to_world(self._local(vals)), self.frame.directions_to_world(lu),
-                self.frame.directions_to_world(lv))
+        xu = (du[0] * c - r * s * TWO_PI, du[0] * s + r * c * TWO_PI, np.zeros_like(r))
+        return xu, (dv[0] * c, dv[0] * s, 2.0 * self.height * v)
 
     def to_dict(self) -> dict[str, Any]:  # noqa: D102
         d = super().to_dict()

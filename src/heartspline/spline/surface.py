@@ -3,12 +3,14 @@ r"""Tensor-product B-spline surfaces (the paper's eq. 4), optionally periodic in
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray
 from heartspline.errors import InputError
+from heartspline.spline._eval import tensor_grid, tensor_points
 from heartspline.spline._refine import (
     greville,
     insert_knot_clamped,
@@ -97,17 +99,22 @@ class BSplineSurface:
         uu = np.atleast_1d(np.asarray(u, dtype=float)).ravel()
         return np.mod(uu, 1.0) if self.periodic_u else uu
 
-    def _u_basis(self, u: FloatArray, du: int) -> tuple[np.ndarray, FloatArray, FloatArray]:
-        """Wrapped column indices, values and lift weights of the u basis."""
-        first, vals = local_basis(u, self.knots_u, self.degree_u, du)
-        idx = first[:, None] + np.arange(self.degree_u + 1)
-        wraps = np.zeros(len(u))
+    @cached_property
+    def _unwrapped(self) -> FloatArray:
+        """The net (nu + p, nv, d) with its first p columns repeated (plus the lift) if periodic."""
+        c = self.control_points
         if self.periodic_u:
-            nu = self.shape[0]
-            if self.lift_u is not None:
-                wraps = np.sum(vals * (idx // nu), axis=1)
-            idx = idx % nu
-        return idx, vals, wraps
+            wrap = c[: self.degree_u]
+            c = np.concatenate([c, wrap if self.lift_u is None else wrap + self.lift_u])
+        c.flags.writeable = False
+        return c
+
+    @cached_property
+    def _unwrapped_channels(self) -> FloatArray:
+        """:attr:`_unwrapped` channel first, (d, nu + p, nv)."""
+        c = np.ascontiguousarray(np.moveaxis(self._unwrapped, 2, 0))
+        c.flags.writeable = False
+        return c
 
     # -- evaluation -------------------------------------------------------------------
     def evaluate(self, u: ArrayLike, v: ArrayLike, du: int = 0, dv: int = 0) -> FloatArray:
@@ -128,17 +135,9 @@ class BSplineSurface:
         vv = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
         if uu.shape != vv.shape:
             raise InputError(f"u and v must have the same length; got {uu.shape} and {vv.shape}")
-        iu, bu, wraps = self._u_basis(uu, du)
+        fu, bu = local_basis(uu, self.knots_u, self.degree_u, du)
         fv, bv = local_basis(vv, self.knots_v, self.degree_v, dv)
-        iv = fv[:, None] + np.arange(self.degree_v + 1)
-        out = np.zeros((len(uu), self.dim))
-        for a in range(self.degree_u + 1):
-            row = self.control_points[iu[:, a]]  # (N, nv, d)
-            inner = np.einsum("ps,psd->pd", bv, np.take_along_axis(row, iv[:, :, None], axis=1))
-            out += bu[:, a, None] * inner
-        if self.lift_u is not None and dv == 0:
-            out += wraps[:, None] * self.lift_u
-        return out
+        return tensor_points(self._unwrapped, fu, bu, fv, bv)
 
     def evaluate_grid(self, u: ArrayLike, v: ArrayLike, du: int = 0, dv: int = 0) -> FloatArray:
         """Points or partial derivatives on the grid ``u x v``, separably.
@@ -154,22 +153,14 @@ class BSplineSurface:
         Returns
         -------
         ndarray, shape (Mu, Mv, d)
+            A view of a channel-first array: ``np.moveaxis(out, -1, 0)`` gives each
+            channel as a contiguous (Mu, Mv) plane.
         """
         uu = self._u(u)
         vv = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
-        nu, nv = self.shape
-        iu, bu, wraps = self._u_basis(uu, du)
-        dense_u = np.zeros((len(uu), nu))  # wrapped indices of one row are distinct
-        dense_u[np.arange(len(uu))[:, None], iu] = bu
+        fu, bu = local_basis(uu, self.knots_u, self.degree_u, du)
         fv, bv = local_basis(vv, self.knots_v, self.degree_v, dv)
-        dense_v = np.zeros((len(vv), nv))
-        dense_v[np.arange(len(vv))[:, None], fv[:, None] + np.arange(bv.shape[1])] = bv
-        # (Mu, nu) @ (nu, nv * d) -> (Mu, d, nv) @ (nv, Mv) -> (Mu, Mv, d)
-        tmp = (dense_u @ self.control_points.reshape(nu, -1)).reshape(len(uu), nv, self.dim)
-        out = np.swapaxes(np.swapaxes(tmp, 1, 2) @ dense_v.T, 1, 2)
-        if self.lift_u is not None and dv == 0:
-            out += wraps[:, None, None] * self.lift_u
-        return np.asarray(out)
+        return np.moveaxis(tensor_grid(self._unwrapped_channels, fu, bu, fv, bv), 0, -1)
 
     def normals(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         """Unit normals ``S_u x S_v / |S_u x S_v|`` at scattered parameters, shape (N, 3).
