@@ -21,7 +21,7 @@ from heartspline.analysis.measure import (
 )
 from heartspline.errors import FitError
 from heartspline.fitting import fit
-from heartspline.fitting.grid import _dense_basis, fit_grid
+from heartspline.fitting.grid import _dense_basis, fit_grid, interpolate_net
 from heartspline.fitting.prepare import knots_for
 from heartspline.geometry import AxisFrame, ContourStack
 from heartspline.models import CartesianModel, CylindricalModel, ModelBase, RadialModel
@@ -268,3 +268,27 @@ def test_measure_on_the_grid_path_matches_scattered_quadrature(index: int) -> No
     assert abs(model_area_cm2(m) - area) <= 1e-12 * area
     if isinstance(m, RadialModel):
         assert abs(radial_volume_ml(m) - volume) <= 1e-9 * volume
+
+
+# -- interpolation ----------------------------------------------------------------------
+@pytest.mark.parametrize("shape", [(25, 41), (100, 201), (12, 9)])
+@pytest.mark.parametrize("periodic", [True, False])
+@pytest.mark.parametrize("degree", [(3, 3), (2, 3), (3, 2)])
+def test_interpolate_net_matches_dense_solves(shape: tuple[int, int], periodic: bool,
+                                              degree: tuple[int, int]) -> None:
+    n, m = shape
+    p, q = degree
+    rng = np.random.default_rng(n + m + p)
+    shift = 0.5 / n if periodic and p % 2 == 0 else 0.0
+    u = np.mod(np.arange(n) / n + shift, 1.0) if periodic else np.linspace(0, 1, n)
+    v = np.concatenate([[0.0], np.sort(rng.uniform(0.01, 1.0, m - 1))])
+    ku = periodic_uniform(n, p) if periodic else averaging(u, n, p)
+    kv = averaging(v, m, q)
+    x = rng.normal(size=(n, m, 3))
+    bu = _dense_basis(u, ku, p, periodic)
+    bv = _dense_basis(v, kv, q, False)
+    ref = np.linalg.solve(bu, np.linalg.solve(bv, x.transpose(1, 0, 2).reshape(m, -1))
+                          .reshape(m, n, 3).transpose(1, 0, 2).reshape(n, -1)).reshape(n, m, 3)
+    for _ in range(2):  # the second call reuses the cached inverse
+        got = interpolate_net(u, v, x, ku, kv, degree, periodic)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())

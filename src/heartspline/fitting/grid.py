@@ -3,7 +3,9 @@ r"""Separable least-squares fits of gridded data: one 1-D solve per direction.
 Data on a tensor grid (one u per angle, one v per slice) need no normal equations over
 the whole net: the design matrix is the Kronecker product of two small 1-D bases, so the
 tensor problem separates into a fit along v of every data row and one along u of every
-result (:func:`fit_grid`). Pole rules as in :mod:`heartspline.fitting.lsq`.
+result (:func:`fit_grid`). Pole rules as in :mod:`heartspline.fitting.lsq`. Global
+interpolation of a grid separates the same way into two square collocation systems
+(:func:`interpolate_net`): banded in a clamped direction, cyclic in a periodic one.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.spline.basis import basis_values, find_spans
 from heartspline.spline.knots import n_basis
 
-__all__ = ["fit_grid"]
+__all__ = ["fit_grid", "interpolate_net"]
 
 
 def _dense_basis(x: FloatArray, knots: FloatArray, degree: int, periodic: bool) -> FloatArray:
@@ -214,6 +216,75 @@ def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
         out[:, free, ch] = sols[:, start:start + y.shape[1]]
         start += y.shape[1]
     return out
+
+
+@lru_cache(maxsize=32)
+def _periodic_inverse(x: bytes, knots: bytes, degree: int) -> FloatArray:
+    """Inverse of a periodic collocation matrix (cyclic banded), once per sites and knots."""
+    b = _dense_basis(np.frombuffer(x), np.frombuffer(knots), degree, True)
+    return _frozen(np.linalg.inv(b))
+
+
+def _banded_solve(x: FloatArray, knots: FloatArray, degree: int, rhs: FloatArray
+                  ) -> FloatArray:
+    """Solve the clamped collocation system ``B c = rhs`` (B banded, (M, M)) by banded LU."""
+    span = find_spans(x, knots, degree)
+    vals = basis_values(x, knots, degree, span)
+    rows = np.arange(len(x))[:, None]
+    cols = span[:, None] - degree + np.arange(degree + 1)
+    lower = int(np.max(rows - cols))
+    upper = int(np.max(cols - rows))
+    ab = np.zeros((lower + upper + 1, len(x)))
+    ab[upper + rows - cols, cols] = vals
+    return np.asarray(scipy.linalg.solve_banded((lower, upper), ab, rhs, overwrite_b=True,
+                                                check_finite=False))
+
+
+def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
+                    knots_v: FloatArray, degree: tuple[int, int], periodic_u: bool
+                    ) -> FloatArray:
+    """Control net of the surface through every grid value: ``B_u P B_v^T = X``.
+
+    Parameters
+    ----------
+    u : ndarray, shape (n,)
+        Sites in u, inside the domain (modulo 1 when periodic).
+    v : ndarray, shape (m,)
+        Sites in v, increasing.
+    values : ndarray, shape (n, m, d)
+    knots_u, knots_v : ndarray
+        Knots with n (periodic extended when ``periodic_u``) and m basis functions.
+    degree : (int, int)
+    periodic_u : bool
+
+    Returns
+    -------
+    ndarray, shape (n, m, d)
+
+    Notes
+    -----
+    Solved one direction at a time: along v by banded LU (bandwidth at most q each
+    side), then along u by the cached inverse of the small cyclic collocation matrix (or
+    banded LU when clamped). Small dense work only, in one BLAS thread.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        A collocation matrix is singular (repeated sites).
+    """
+    p, q = degree
+    n, m, d = values.shape
+    with single_threaded_blas():
+        along_v = np.ascontiguousarray(values.transpose(1, 0, 2)).reshape(m, n * d)
+        y = _banded_solve(v, knots_v, q, along_v).reshape(m, n, d).transpose(1, 0, 2)
+        y = np.ascontiguousarray(y).reshape(n, m * d)
+        if periodic_u:
+            inv = _periodic_inverse(np.ascontiguousarray(u, float).tobytes(),
+                                    np.ascontiguousarray(knots_u, float).tobytes(), p)
+            net = inv @ y
+        else:
+            net = _banded_solve(u, knots_u, p, y)
+    return np.asarray(net).reshape(n, m, d)
 
 
 _MIN_SUPPORT = 1e-3

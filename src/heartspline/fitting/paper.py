@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from heartspline._typing import FloatArray
 from heartspline.errors import FitError, InputError
 from heartspline.fitting.channels import assemble_model
-from heartspline.fitting.grid import _dense_basis
+from heartspline.fitting.grid import interpolate_net
 from heartspline.fitting.prepare import prepare
 from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame
@@ -118,15 +117,10 @@ def interpolate_grid(grid: ArrayLike, model: str = "cylindrical",
     if np.any(np.diff(v) <= 0):
         raise InputError("interpolation needs slices at distinct heights, ordered apex -> base")
     kv = averaging(v, len(v), q)
-    bu = _dense_basis(np.mod(u, 1.0) if closed else u, ku, p, closed)
-    bv = _dense_basis(v, kv, q, False)
     try:
-        net = np.linalg.solve(bu, np.linalg.solve(bv, x.reshape(n, len(v), -1)
-                                                  .transpose(1, 0, 2).reshape(len(v), -1))
-                              .reshape(len(v), n, -1).transpose(1, 0, 2).reshape(n, -1))
+        net3 = interpolate_net(np.mod(u, 1.0) if closed else u, v, x, ku, kv, (p, q), closed)
     except np.linalg.LinAlgError:
         raise FitError("the interpolation system is singular: repeated angles or heights in "
                        "the grid; remove duplicate points") from None
     info = {"method": "interpolate", "degree": [p, q], "n_ctrl": [n, len(v)]}
-    net3: FloatArray = net.reshape(n, len(v), -1)
     return assemble_model(prep.kind, net3, ku, kv, (p, q), closed, prep.frame, prep.param, info)

@@ -212,7 +212,8 @@ def _solve(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray, deg: tuple[
         n, m = grid_shape
         ug = prep.u.reshape(n, m)
         vg = prep.v.reshape(n, m)
-        spread_u = np.abs(np.angle(np.exp(2j * np.pi * (ug - ug[:, :1])))).max() / (2 * np.pi)
+        turns = ug - ug[:, :1]  # spread of u along each angle's row, modulo whole turns
+        spread_u = np.abs(turns - np.round(turns)).max()
         if spread_u < 0.25 / n and np.ptp(vg, axis=0).max() < 1e-9:
             u_axis = np.mod(ug[:, 0], 1.0) if prep.closed else ug[:, 0]
             try:
