@@ -19,13 +19,14 @@ from heartspline.analysis.measure import (
     model_volume_ml,
     radial_volume_ml,
 )
-from heartspline.errors import FitError
+from heartspline.errors import FitError, InputError
 from heartspline.fitting import fit
 from heartspline.fitting.grid import _dense_basis, fit_grid, interpolate_net
 from heartspline.fitting.prepare import knots_for
 from heartspline.geometry import AxisFrame, ContourStack
 from heartspline.models import CartesianModel, CylindricalModel, ModelBase, RadialModel
-from heartspline.spline.basis import design_matrix
+from heartspline.spline._eval import point_basis, uniform_cubic
+from heartspline.spline.basis import design_matrix, local_basis
 from heartspline.spline.curve import gauss_nodes
 from heartspline.spline.knots import averaging, clamped_uniform, periodic_uniform
 from heartspline.spline.surface import BSplineSurface
@@ -292,3 +293,19 @@ def test_interpolate_net_matches_dense_solves(shape: tuple[int, int], periodic: 
     for _ in range(2):  # the second call reuses the cached inverse
         got = interpolate_net(u, v, x, ku, kv, degree, periodic)
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_uniform_cubic_closed_form_matches_the_recursion() -> None:
+    rng = np.random.default_rng(5)
+    x = np.concatenate([[0.0, 1.0, 0.5, 1.0 - 1e-17], rng.uniform(0, 1, 10_000)])
+    for knots in (periodic_uniform(16, 3), periodic_uniform(5, 3)):
+        fast = uniform_cubic(x, knots)
+        assert fast is not None
+        first, vals = local_basis(x, knots, 3)
+        np.testing.assert_array_equal(fast[0], first)
+        np.testing.assert_allclose(fast[1], vals, rtol=0, atol=1e-15)
+    assert uniform_cubic(x, clamped_uniform(12, 3)) is None  # repeated end knots
+    with pytest.raises(InputError, match="domain"):
+        point_basis(np.array([0.5, 1.2]), periodic_uniform(16, 3), 3, 0)
+    with pytest.raises(InputError, match="domain"):
+        point_basis(np.array([0.5, np.nan]), periodic_uniform(16, 3), 3, 0)

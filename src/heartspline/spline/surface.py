@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray
 from heartspline.errors import InputError
-from heartspline.spline._eval import tensor_grid, tensor_points
+from heartspline.spline._eval import CHUNK, point_basis, tensor_grid, tensor_points
 from heartspline.spline._refine import (
     greville,
     insert_knot_clamped,
@@ -135,9 +135,13 @@ class BSplineSurface:
         vv = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
         if uu.shape != vv.shape:
             raise InputError(f"u and v must have the same length; got {uu.shape} and {vv.shape}")
-        fu, bu = local_basis(uu, self.knots_u, self.degree_u, du)
-        fv, bv = local_basis(vv, self.knots_v, self.degree_v, dv)
-        return tensor_points(self._unwrapped, fu, bu, fv, bv)
+        out = np.empty((len(uu), self.dim))
+        for start in range(0, len(uu), CHUNK):
+            sl = slice(start, start + CHUNK)
+            fu, bu = point_basis(uu[sl], self.knots_u, self.degree_u, du)
+            fv, bv = point_basis(vv[sl], self.knots_v, self.degree_v, dv)
+            out[sl] = tensor_points(self._unwrapped, fu, bu, fv, bv)
+        return out
 
     def evaluate_grid(self, u: ArrayLike, v: ArrayLike, du: int = 0, dv: int = 0) -> FloatArray:
         """Points or partial derivatives on the grid ``u x v``, separably.
