@@ -53,7 +53,7 @@ def _u_solver(u: bytes, knots: bytes, degree: int, periodic: bool) -> FloatArray
         raise FitError(f"a control net of {bu.shape[1]} columns around needs at least as "
                        f"many grid angles; got {bu.shape[0]}")
     _require_support(bu, "u")
-    return _frozen(np.linalg.pinv(bu))  # well conditioned: every u span holds data
+    return _frozen(np.asarray(np.linalg.pinv(bu), dtype=float))  # well conditioned: every u span holds data
 
 
 @dataclass(frozen=True)
@@ -222,7 +222,7 @@ def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
 def _periodic_inverse(x: bytes, knots: bytes, degree: int) -> FloatArray:
     """Inverse of a periodic collocation matrix (cyclic banded), once per sites and knots."""
     b = _dense_basis(np.frombuffer(x), np.frombuffer(knots), degree, True)
-    return _frozen(np.linalg.inv(b))
+    return _frozen(np.asarray(np.linalg.inv(b), dtype=float))
 
 
 def _banded_solve(x: FloatArray, knots: FloatArray, degree: int, rhs: FloatArray
@@ -276,8 +276,8 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
     n, m, d = values.shape
     with single_threaded_blas():
         along_v = np.ascontiguousarray(values.transpose(1, 0, 2)).reshape(m, n * d)
-        y = _banded_solve(v, knots_v, q, along_v).reshape(m, n, d).transpose(1, 0, 2)
-        y = np.ascontiguousarray(y).reshape(n, m * d)
+        rows = _banded_solve(v, knots_v, q, along_v).reshape(m, n, d).transpose(1, 0, 2)
+        y = np.ascontiguousarray(rows).reshape(n, m * d)
         if periodic_u:
             inv = _periodic_inverse(np.ascontiguousarray(u, float).tobytes(),
                                     np.ascontiguousarray(knots_u, float).tobytes(), p)
