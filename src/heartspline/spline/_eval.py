@@ -92,14 +92,10 @@ def tensor_points(net: FloatArray, first_u: IntArray, bu: FloatArray, first_v: I
     kv = bv.shape[1]
     nu, nv, d = net.shape
     k = ku * kv
-    w = np.empty((k, n))  # one contiguous row per (a, b): long inner loops
-    but, bvt = bu.T, bv.T
-    for a in range(ku):
-        for b in range(kv):
-            np.multiply(but[a], bvt[b], out=w[a * kv + b])
+    w = np.einsum("na,nb->nab", bu, bv)  # (n, ku, kv): the CSR data, row by row
     offsets = (np.arange(ku)[:, None] * nv + np.arange(kv)[None, :]).ravel().astype(np.int32)
     idx = (first_u * nv + first_v).astype(np.int32)[:, None] + offsets
-    mat = sparse.csr_array((w.T.ravel(), idx.ravel(), np.arange(0, k * n + 1, k, dtype=np.int32)),
+    mat = sparse.csr_array((w.ravel(), idx.ravel(), np.arange(0, k * n + 1, k, dtype=np.int32)),
                            shape=(n, nu * nv))
     return np.asarray(mat @ net.reshape(nu * nv, d))
 
