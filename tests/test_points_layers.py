@@ -14,7 +14,7 @@ FLOORS = [
     {"api"},
     {"refine", "bias", "paper"},
     {"prepare"},
-    {"channels", "residuals"},
+    {"channels", "residuals", "grid"},
     {"axis", "graph", "parametrize", "lsq", "_threads"},
 ]
 
