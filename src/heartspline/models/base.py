@@ -121,6 +121,7 @@ def _to_world(frame: AxisFrame, local: Components, translate: bool) -> FloatArra
     parts = np.broadcast_arrays(*local)
     rot, origin = frame.rotation, frame.origin
     out = np.empty((*parts[0].shape, 3))
+    scratch: FloatArray | None = None
     for k in range(3):
         col = out[..., k]
         terms = [(parts[j], float(rot[j, k])) for j in range(3) if rot[j, k] != 0.0]
@@ -129,7 +130,9 @@ def _to_world(frame: AxisFrame, local: Components, translate: bool) -> FloatArra
         else:
             np.multiply(terms[0][0], terms[0][1], out=col)
             for part, weight in terms[1:]:
-                col += part * weight
+                scratch = np.empty(col.shape) if scratch is None else scratch
+                np.multiply(part, weight, out=scratch)
+                col += scratch
         if translate and origin[k] != 0.0:
             col += origin[k]
     return out

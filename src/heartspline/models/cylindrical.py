@@ -91,14 +91,20 @@ class CylindricalModel(ModelBase):
         uu, vv = self._params(u, v)
         r, delta, z = np.moveaxis(turn[0].evaluate_grid(uu, vv), -1, 0)
         c, s = np.cos(TWO_PI * uu)[:, None], np.sin(TWO_PI * uu)[:, None]
-        x2 = delta * delta
-        sin_d = delta * _series(x2, [(-1) ** k / factorial(2 * k + 1) for k in range(terms[0])])
-        cos_d = _series(x2, [(-1) ** k / factorial(2 * k) for k in range(terms[1])])
-        if isinstance(cos_d, float) and cos_d == 1.0:
-            local = (r * (c - s * sin_d), r * (s + c * sin_d), z)
+        if terms == (1, 1):  # |delta| at rounding level: cos = 1 and sin = delta exactly
+            x = np.multiply(s, delta)
+            np.subtract(c, x, out=x)
+            y = np.multiply(c, delta)
+            y += s
         else:
-            local = (r * (c * cos_d - s * sin_d), r * (s * cos_d + c * sin_d), z)
-        return _to_world(self.frame, local, True)
+            x2 = delta * delta
+            sin_d = delta * _series(x2, [(-1) ** k / factorial(2 * k + 1)
+                                         for k in range(terms[0])])
+            cos_d = _series(x2, [(-1) ** k / factorial(2 * k) for k in range(terms[1])])
+            x, y = c * cos_d - s * sin_d, s * cos_d + c * sin_d
+        x *= r
+        y *= r
+        return _to_world(self.frame, (x, y, z), True)
 
     def _to_local(self, values: FloatArray, u: FloatArray, v: FloatArray) -> Components:
         r, t, z = values
