@@ -53,7 +53,8 @@ def _u_solver(u: bytes, knots: bytes, degree: int, periodic: bool) -> FloatArray
         raise FitError(f"a control net of {bu.shape[1]} columns around needs at least as "
                        f"many grid angles; got {bu.shape[0]}")
     _require_support(bu, "u")
-    return _frozen(np.asarray(np.linalg.pinv(bu), dtype=float))  # well conditioned: every u span holds data
+    # well conditioned: every u span holds data
+    return _frozen(np.asarray(np.linalg.pinv(bu), dtype=float))
 
 
 @dataclass(frozen=True)
