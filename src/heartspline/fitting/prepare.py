@@ -21,7 +21,8 @@ from heartspline.fitting._threads import single_threaded_blas
 from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
 from heartspline.fitting.graph import check_single_valued
-from heartspline.fitting.lsq import fit_grid, fit_scattered
+from heartspline.fitting.grid import fit_grid
+from heartspline.fitting.lsq import fit_scattered
 from heartspline.fitting.parametrize import MeridianParametrization, meridian_parametrization
 from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame
@@ -191,7 +192,7 @@ def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
 
     ``grid_shape = (n, m)`` declares that the data are an n x m grid (angle-major) with
     one u per angle and one v per slice; it is then solved separably
-    (:func:`~heartspline.fitting.lsq.fit_grid`, smoothing along v only).
+    (:func:`~heartspline.fitting.grid.fit_grid`, smoothing along v only).
     """
     deg = (int(degree[0]), int(degree[1]))
     check_count(prep, knots_u, knots_v, deg, smoothing)
@@ -211,7 +212,8 @@ def _solve(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray, deg: tuple[
         n, m = grid_shape
         ug = prep.u.reshape(n, m)
         vg = prep.v.reshape(n, m)
-        spread_u = np.abs(np.angle(np.exp(2j * np.pi * (ug - ug[:, :1])))).max() / (2 * np.pi)
+        turns = ug - ug[:, :1]  # spread of u along each angle's row, modulo whole turns
+        spread_u = np.abs(turns - np.round(turns)).max()
         if spread_u < 0.25 / n and np.ptp(vg, axis=0).max() < 1e-9:
             u_axis = np.mod(ug[:, 0], 1.0) if prep.closed else ug[:, 0]
             try:

@@ -1,0 +1,306 @@
+r"""Separable least-squares fits of gridded data: one 1-D solve per direction.
+
+Data on a tensor grid (one u per angle, one v per slice) need no normal equations over
+the whole net: the design matrix is the Kronecker product of two small 1-D bases, so the
+tensor problem separates into a fit along v of every data row and one along u of every
+result (:func:`fit_grid`). Pole rules as in :mod:`heartspline.fitting.lsq`. Global
+interpolation of a grid separates the same way into two square collocation systems
+(:func:`interpolate_net`): banded in a clamped direction, cyclic in a periodic one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg
+
+from heartspline._typing import FloatArray
+from heartspline.errors import FitError
+from heartspline.fitting._threads import single_threaded_blas
+from heartspline.fitting.lsq import PoleRule, RowRules
+from heartspline.spline.basis import basis_values, find_spans
+from heartspline.spline.knots import n_basis
+
+__all__ = ["fit_grid", "interpolate_net"]
+
+
+def _dense_basis(x: FloatArray, knots: FloatArray, degree: int, periodic: bool) -> FloatArray:
+    """Dense (M, n) basis at data parameters already inside the domain (trusted path)."""
+    n = n_basis(knots, degree, periodic)
+    span = find_spans(x, knots, degree)
+    vals = basis_values(x, knots, degree, span)
+    idx = span[:, None] - degree + np.arange(degree + 1)
+    if periodic:
+        idx %= n
+    out = np.zeros((len(x), n))
+    out[np.arange(len(x))[:, None], idx] = vals
+    return out
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    a.flags.writeable = False
+    return a
+
+
+@lru_cache(maxsize=32)
+def _u_solver(u: bytes, knots: bytes, degree: int, periodic: bool) -> FloatArray:
+    """Pseudo-inverse (n, M) of the u basis at the grid's angles, once per grid and knots."""
+    bu = _dense_basis(np.frombuffer(u), np.frombuffer(knots), degree, periodic)
+    if bu.shape[0] < bu.shape[1]:
+        raise FitError(f"a control net of {bu.shape[1]} columns around needs at least as "
+                       f"many grid angles; got {bu.shape[0]}")
+    _require_support(bu, "u")
+    # well conditioned: every u span holds data
+    return _frozen(np.asarray(np.linalg.pinv(bu), dtype=float))
+
+
+@dataclass(frozen=True)
+class _VSolver:
+    r"""One channel's fit along v as linear maps of its data rows (see :func:`fit_grid`).
+
+    The channel's rows ``X`` (M_u, M_v) give ``Y = X A^T + \sum_c r_c H_c - a G`` (M_u,
+    n_free): ``A`` the data part of :math:`B_1^+`, ``H_c`` the (row-constant) effect of
+    a row fixed to ``r_c``, and the shared pole value ``a = \bar x \cdot w + \sum_c r_c
+    s_c`` taken off with ``G = B_1^+ b_0``.
+    """
+
+    free: np.ndarray          # (nv,) bool: columns solved for
+    fixed: tuple[int, ...]    # columns fixed to a value (the rule's)
+    shared: int | None        # the column tied to one shared value, if any
+    a: FloatArray             # (n_free, Mv)
+    h: FloatArray             # (len(fixed), n_free)
+    w: FloatArray | None      # (Mv,) weights of the mean data row in the shared value
+    s: FloatArray | None      # (len(fixed),) effect of the fixed values on it
+    g: FloatArray | None      # (n_free,)
+
+
+@lru_cache(maxsize=64)
+def _v_solver(v: bytes, knots: bytes, degree: int, scale: float,
+              shape: tuple[str, str], nv_check: bool) -> _VSolver:
+    r"""Factorise one channel's v problem, once per slice heights, knots and row rules.
+
+    ``shape`` gives the kind of each end rule (``"free"``, ``"shared"`` or ``"value"``);
+    ``scale`` is :math:`\sqrt{\lambda M_v n_u}`; ``nv_check`` asks for the support test
+    (no smoothing).
+    """
+    bv = _dense_basis(np.frombuffer(v), np.frombuffer(knots), degree, False)
+    mv, nv = bv.shape
+    if mv < nv:
+        # fewer slices than control rows: the v-penalty alone would shape the rows
+        raise FitError(f"a control net of {nv} rows along needs at least as many grid "
+                       f"slices; got {mv}")
+    penalty = scale * np.diff(np.eye(nv), n=2, axis=0)  # (nv - 2, nv)
+    stacked = np.vstack([bv, penalty])
+    free = np.ones(nv, dtype=bool)
+    fixed: list[int] = []
+    shared = None
+    for col, kind in ((0, shape[0]), (nv - 1, shape[1])):
+        if kind == "free":
+            continue
+        free[col] = False
+        if kind == "shared":
+            shared = col
+        else:
+            fixed.append(col)
+    if nv_check:
+        used = free.copy()
+        if shared is not None:
+            used[shared] = True
+        _require_support(bv[:, used], "v")
+    pinv = _pinv(stacked[:, free])  # (n_free, Mv + nv - 2)
+    # a fixed row r_c moves -r_c S[:, c] to the data side, the same in every data row
+    h = -(stacked[:, fixed].T @ pinv.T) if fixed else np.zeros((0, int(free.sum())))
+    w = s = g = None
+    if shared is not None:
+        b0 = stacked[:, shared]
+        qb0 = b0 - stacked[:, free] @ (pinv @ b0)
+        den = float(b0 @ qb0)
+        if den <= 1e-12 * float(b0 @ b0):
+            raise FitError("no data near the apex pole: the pole value is undetermined; "
+                           "use smoothing or fewer control points in v")
+        wq = qb0 / den
+        w = _frozen(wq[:mv].copy())
+        s = _frozen(-(stacked[:, fixed].T @ wq)) if fixed else _frozen(np.zeros(0))
+        g = _frozen(pinv @ b0)
+    return _VSolver(_frozen(free), tuple(fixed), shared, _frozen(pinv[:, :mv].copy()),
+                    _frozen(np.ascontiguousarray(h)), w, s, g)
+
+
+def _pinv(b: FloatArray) -> FloatArray:
+    """Pseudo-inverse of a full-column-rank matrix by QR; refuse a rank-deficient one."""
+    q, r = np.linalg.qr(b)
+    d = np.abs(np.diag(r))
+    if d.min(initial=np.inf) <= 1e-10 * d.max(initial=0.0):
+        rank = int(np.sum(d > 1e-10 * d.max()))
+        raise FitError(f"the least-squares system is rank deficient ({rank} of {b.shape[1]}): "
+                       "some knot spans hold no data. Use fewer control points.")
+    return np.asarray(scipy.linalg.solve_triangular(r, q.T, check_finite=False))
+
+
+def _rule_kind(rule: PoleRule) -> str:
+    return rule if isinstance(rule, str) else "value"
+
+
+def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
+             knots_v: FloatArray, degree: tuple[int, int], periodic_u: bool,
+             pole: Sequence[RowRules], smoothing: float = 0.0) -> FloatArray:
+    r"""Least-squares control net for gridded data, separably (two 1-D solves).
+
+    Parameters
+    ----------
+    u : ndarray, shape (Mu,)
+    v : ndarray, shape (Mv,)
+    values : ndarray, shape (Mu, Mv, d)
+        ``values[a, b]`` is the datum at ``(u[a], v[b])``.
+    knots_u, knots_v, degree, periodic_u, pole
+        As in :func:`heartspline.fitting.lsq.fit_scattered`.
+    smoothing : float
+        Weight :math:`\lambda` of a second-difference penalty along v (see Notes).
+
+    Returns
+    -------
+    ndarray, shape (nu, nv, d)
+
+    Notes
+    -----
+    The tensor problem :math:`\min |B_u P B_v^T - X|^2 + \lambda M_v n_u |B_u P D_v^T|^2`
+    (the penalty is the v-roughness of the surface at the data angles, scaled by the
+    number of slices :math:`M_v` and of control columns :math:`n_u` so that its weight
+    per data point and per control row matches ``fit_scattered``'s) has the
+    normal matrix :math:`B_u^T B_u \otimes (B_v^T B_v + \lambda M_v n_u D_v^T D_v)`,
+    so it separates: each data row is fitted along v (the stacked system
+    :math:`[B_v; \sqrt{\lambda M_v n_u} D_v]`, by QR), then :math:`P = B_u^+ Y`. The
+    penalty bridges the slices-free gap between the lowest contour and the apex pole.
+    Rows fixed to a value move to the data side. A row tied to one shared value ``a``
+    keeps the separation: with :math:`b_0` its (stacked) column, :math:`B_1` the free
+    ones and :math:`Q = I - B_1 B_1^+`, partition of unity in u gives
+    :math:`a = \bar x^T Q b_0 / (b_0^T Q b_0)` (:math:`\bar x` the mean data row).
+
+    Every step is linear in the data, so the factorisations (the pseudo-inverses of
+    :math:`B_u` and :math:`B_1`, per grid, knots and kind of row rules) are cached and a
+    fit is a few small matrix products; BLAS runs in one thread.
+    """
+    p, q = degree
+    u = np.ascontiguousarray(u, dtype=float)
+    v = np.ascontiguousarray(v, dtype=float)
+    _, mv, d = values.shape
+    with single_threaded_blas():
+        pinv_u = _u_solver(u.tobytes(), np.ascontiguousarray(knots_u, float).tobytes(), p,
+                           periodic_u)
+        nu = pinv_u.shape[0]
+        kv = np.ascontiguousarray(knots_v, float).tobytes()
+        scale = float(np.sqrt(smoothing * mv * nu))
+        nv = n_basis(knots_v, q)
+        out = np.empty((nu, nv, d))
+        rows = []
+        for ch, rules in enumerate(pole):
+            sol = _v_solver(v.tobytes(), kv, q, scale, (_rule_kind(rules[0]),
+                                                        _rule_kind(rules[1])), smoothing == 0)
+            x = values[:, :, ch]
+            y = x @ sol.a.T
+            vals = np.array([float(rules[0 if c == 0 else 1]) for c in sol.fixed])
+            if sol.fixed:
+                y += vals @ sol.h
+                out[:, list(sol.fixed), ch] = vals
+            if sol.shared is not None:
+                assert sol.w is not None and sol.s is not None and sol.g is not None
+                a = float(x.mean(axis=0) @ sol.w + vals @ sol.s)
+                out[:, sol.shared, ch] = a
+                y -= a * sol.g
+            rows.append((ch, sol.free, y))
+        sols = pinv_u @ np.hstack([y for _, _, y in rows])
+    start = 0
+    for ch, free, y in rows:
+        out[:, free, ch] = sols[:, start:start + y.shape[1]]
+        start += y.shape[1]
+    return out
+
+
+@lru_cache(maxsize=32)
+def _periodic_inverse(x: bytes, knots: bytes, degree: int) -> FloatArray:
+    """Inverse of a periodic collocation matrix (cyclic banded), once per sites and knots."""
+    b = _dense_basis(np.frombuffer(x), np.frombuffer(knots), degree, True)
+    return _frozen(np.asarray(np.linalg.inv(b), dtype=float))
+
+
+def _banded_solve(x: FloatArray, knots: FloatArray, degree: int, rhs: FloatArray
+                  ) -> FloatArray:
+    """Solve the clamped collocation system ``B c = rhs`` (B banded, (M, M)) by banded LU."""
+    span = find_spans(x, knots, degree)
+    vals = basis_values(x, knots, degree, span)
+    rows = np.arange(len(x))[:, None]
+    cols = span[:, None] - degree + np.arange(degree + 1)
+    lower = int(np.max(rows - cols))
+    upper = int(np.max(cols - rows))
+    ab = np.zeros((lower + upper + 1, len(x)))
+    ab[upper + rows - cols, cols] = vals
+    return np.asarray(scipy.linalg.solve_banded((lower, upper), ab, rhs, overwrite_b=True,
+                                                check_finite=False))
+
+
+def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
+                    knots_v: FloatArray, degree: tuple[int, int], periodic_u: bool
+                    ) -> FloatArray:
+    """Control net of the surface through every grid value: ``B_u P B_v^T = X``.
+
+    Parameters
+    ----------
+    u : ndarray, shape (n,)
+        Sites in u, inside the domain (modulo 1 when periodic).
+    v : ndarray, shape (m,)
+        Sites in v, increasing.
+    values : ndarray, shape (n, m, d)
+    knots_u, knots_v : ndarray
+        Knots with n (periodic extended when ``periodic_u``) and m basis functions.
+    degree : (int, int)
+    periodic_u : bool
+
+    Returns
+    -------
+    ndarray, shape (n, m, d)
+
+    Notes
+    -----
+    Solved one direction at a time: along v by banded LU (bandwidth at most q each
+    side), then along u by the cached inverse of the small cyclic collocation matrix (or
+    banded LU when clamped). Small dense work only, in one BLAS thread.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        A collocation matrix is singular (repeated sites).
+    """
+    p, q = degree
+    n, m, d = values.shape
+    with single_threaded_blas():
+        along_v = np.ascontiguousarray(values.transpose(1, 0, 2)).reshape(m, n * d)
+        rows = _banded_solve(v, knots_v, q, along_v).reshape(m, n, d).transpose(1, 0, 2)
+        y = np.ascontiguousarray(rows).reshape(n, m * d)
+        if periodic_u:
+            inv = _periodic_inverse(np.ascontiguousarray(u, float).tobytes(),
+                                    np.ascontiguousarray(knots_u, float).tobytes(), p)
+            net = inv @ y
+        else:
+            net = _banded_solve(u, knots_u, p, y)
+    return np.asarray(net).reshape(n, m, d)
+
+
+_MIN_SUPPORT = 1e-3
+
+
+def _require_support(b: FloatArray, direction: str) -> None:
+    """Refuse a basis whose weakest column carries almost no data (an empty knot span).
+
+    Exact rank deficiency is rare in floating point; a column whose energy at the data
+    is a tiny fraction of the strongest one is as bad: its control value is fixed by
+    round-off and the surface oscillates wildly where there are no data (between the
+    lowest slice and the apex pole, typically).
+    """
+    energy = np.sum(b * b, axis=0)
+    if energy.min() < _MIN_SUPPORT * energy.max():
+        raise FitError(f"some control points in {direction} have (almost) no data under their "
+                       "basis functions, so least squares cannot place them; use smoothing > 0 "
+                       "to bridge the gap, or fewer control points")
