@@ -13,6 +13,10 @@ Not a test (``tests/test_segment_realdata.py`` asserts bounds on the same number
 2. *biv-me patient 1* (automatic guide points, no expert contours): the distance of each
    guide point of the LV endocardium and epicardium to the segmented contour of its
    slice, at ED and ES; and the volumes beside biv-me's own meshes.
+3. *CT phantoms* (exact truth): the model volume from the paper's threshold pipeline
+   against the active surface started from it (:func:`heartspline.segment.refine.refine_stack`),
+   on the artificial heart (levels 1-3), the LV at ED and ES and the oblique LV, with
+   noise 0, 15 and 30 HU.
 
 Usage::
 
@@ -154,11 +158,39 @@ def bivme_study(root: Path) -> dict[str, Any]:
     return out
 
 
+def phantom_study() -> list[dict[str, Any]]:
+    """Volume errors of the paper's pipeline and of the active surface on the CT phantoms."""
+    import heartspline as hs
+    from heartspline.analysis import model_volume_ml
+    from heartspline.phantom import artificial_heart, lv_phantom
+    from heartspline.segment.refine import refine_stack
+
+    rows = []
+    for noise in (0.0, 15.0, 30.0):
+        cases = [(f"heart level {lv}", artificial_heart(lv, noise_hu=noise), "outer")
+                 for lv in (1, 2, 3)]
+        cases += [(f"LV {p.upper()}", lv_phantom(p, noise_hu=noise), "endo") for p in ("ed", "es")]
+        cases += [("LV ED oblique", lv_phantom("ed", oblique=True, noise_hu=noise), "endo")]
+        for name, ph, target in cases:
+            truth = ph.truth["surfaces"][target]["volume_ml"]
+            paper = hs.extract(ph.volume, target, n_angles=48)
+            t0 = time.perf_counter()
+            active = refine_stack(ph.volume, paper)
+            seconds = time.perf_counter() - t0
+            rows.append({"case": name, "noise_hu": noise, "truth_ml": truth,
+                         "paper_pct": 100 * (model_volume_ml(hs.fit(paper)) / truth - 1),
+                         "active_pct": 100 * (model_volume_ml(hs.fit(active)) / truth - 1),
+                         "iterations": active.meta["active"]["iterations"],
+                         "seconds": seconds})
+    return rows
+
+
 def _f(x: Any, nd: int = 2) -> str:
     return "—" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{nd}f}"
 
 
-def report(sb: dict[str, Any], bv: dict[str, Any] | None) -> str:
+def report(sb: dict[str, Any], bv: dict[str, Any] | None,
+           phantoms: list[dict[str, Any]] | None = None) -> str:
     """The markdown of docs/accuracy_segmentation.md."""
     load = os.getloadavg()
     L = ["# Segmentation from the images alone: the active surface against experts",
@@ -221,6 +253,18 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None) -> str:
               f"{BIVME_REFERENCE['esv_ml']} ml, EF {BIVME_REFERENCE['ef_pct']} %. Failed "
               f"phases: {bv['failed_phases'] or 'none'}; run time {bv['segment_seconds']:.2f} s "
               f"for {bv['n_phases']} phases.", ""]
+    if phantoms:
+        L += ["## CT phantoms: the paper's pipeline and the active surface started from it", "",
+              "Model volume (cylindrical, 16 x 12) against the exact truth; the active surface "
+              "evolves on the unsmoothed image with the edge half-way between the tissues "
+              "(`heartspline fit --method active`; `auto` keeps the paper's pipeline for CT).",
+              "", "| case | noise (HU) | truth (ml) | paper | active | iterations | active (s) |",
+              "|---|---|---|---|---|---|---|"]
+        for r in phantoms:
+            L.append(f"| {r['case']} | {r['noise_hu']:g} | {r['truth_ml']:.2f} | "
+                     f"{r['paper_pct']:+.3f} % | {r['active_pct']:+.3f} % | {r['iterations']} | "
+                     f"{r['seconds']:.2f} |")
+        L.append("")
     return "\n".join(L)
 
 
@@ -234,7 +278,7 @@ def main() -> None:
         sys.exit(f"{args.data / SUNNYBROOK} not found: give --data")
     sb = sunnybrook_study(args.data)
     bv = bivme_study(args.data) if (args.data / BIVME).is_dir() else None
-    text = report(sb, bv)
+    text = report(sb, bv, phantom_study())
     args.out.write_text(text + "\n")
     if args.json:
         args.json.write_text(json.dumps({"sunnybrook": sb, "bivme": bv}, default=float,

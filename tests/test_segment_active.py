@@ -143,3 +143,25 @@ def test_ef_command_on_a_cine_mri_series_without_contours(phantom, tmp_path: Pat
     # the paper's pipeline is still there when asked for
     assert main(["fit", str(src), "--method", "paper", "--phase", "0", "--out",
                  str(tmp_path / "paper"), "--no-figures", "-q"]) in (0, 3, 4)
+
+
+@pytest.mark.parametrize(("kind", "low", "high"), [("lv-es", -0.45, 0.0), ("heart3", -0.04, 0.04)])
+def test_active_surface_on_ct_phantoms_against_exact_volumes(kind: str, low: float,
+                                                             high: float) -> None:
+    """From the paper's extraction, on the unsmoothed image: the ES cavity's smoothing
+    bias (-0.69 % with the paper's pipeline alone) halved, the heart within 0.04 %."""
+    import heartspline as hs
+    from heartspline.analysis import model_volume_ml
+    from heartspline.phantom import artificial_heart, lv_phantom
+    from heartspline.segment.refine import refine_stack
+
+    ph = lv_phantom("es", noise_hu=15) if kind == "lv-es" else artificial_heart(3, noise_hu=30)
+    target = "endo" if kind == "lv-es" else "outer"
+    truth = ph.truth["surfaces"][target]["volume_ml"]
+    paper = hs.extract(ph.volume, target, n_angles=48)
+    active = refine_stack(ph.volume, paper)
+    err = 100 * (model_volume_ml(hs.fit(active)) / truth - 1)
+    err_paper = 100 * (model_volume_ml(hs.fit(paper)) / truth - 1)
+    assert active.meta["active"]["converged"]
+    assert low <= err <= high
+    assert abs(err) <= abs(err_paper)

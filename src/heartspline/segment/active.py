@@ -44,7 +44,8 @@ from heartspline._typing import FloatArray
 from heartspline.segment.field import SplineField
 from heartspline.segment.polar import PolarSlices
 
-__all__ = ["ActiveOptions", "Evolution", "evolve_endo", "evolve_epi"]
+__all__ = ["ActiveOptions", "Evolution", "convex_radius", "evolve_endo", "evolve_epi",
+           "ring_levels"]
 
 
 @dataclass(frozen=True)
@@ -155,6 +156,26 @@ def _slice_means(polar: PolarSlices, radius: FloatArray) -> tuple[FloatArray, Fl
     return blood, wall
 
 
+def ring_levels(polar: PolarSlices, radius: FloatArray, width_mm: float = 3.0
+                ) -> tuple[FloatArray, FloatArray]:
+    """Inside and outside grey levels of each slice from rings about a known surface.
+
+    The medians of the samples 1 to ``1 + width_mm`` mm inside and outside ``radius``:
+    for a surface already near its edge (the paper's extraction), the two tissues it
+    separates, whatever lies further in or out.
+
+    Returns
+    -------
+    inside, outside : ndarray, shape (K,)
+    """
+    s = polar.radii_mm[None, None, :]
+    r = radius[..., None]
+    v = np.where(polar.inside, polar.values, np.nan)
+    inner = np.where((s > r - 1.0 - width_mm) & (s < r - 1.0), v, np.nan).reshape(len(v), -1)
+    outer = np.where((s > r + 1.0) & (s < r + 1.0 + width_mm), v, np.nan).reshape(len(v), -1)
+    return np.nanmedian(inner, axis=1), np.nanmedian(outer, axis=1)
+
+
 def convex_radius(angles: FloatArray, radius: FloatArray) -> FloatArray:
     """Radius of each slice's convex hull along the same rays, shape (K, M).
 
@@ -202,7 +223,8 @@ def _run(field_: SplineField, control: FloatArray, force: Callable[[FloatArray],
 
 def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatArray,
                 options: ActiveOptions | None = None, *, polarity: float = 1.0,
-                bound_mm: FloatArray | None = None) -> Evolution:
+                bound_mm: FloatArray | None = None,
+                levels: tuple[FloatArray, FloatArray] | None = None) -> Evolution:
     """Evolve the endocardium from ``init_radius`` (K, M) mm on ``polar``'s rays.
 
     Parameters
@@ -218,6 +240,10 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
         ``+1`` when the blood pool is brighter than the myocardium.
     bound_mm : ndarray, shape (K, M), optional
         Largest radius of each ray (the end-diastolic surface, for a later phase).
+    levels : (ndarray, ndarray), optional
+        The inside and outside grey levels of each slice, (K,) each; default the two
+        Otsu classes about ``init_radius`` (:func:`_slice_means`), or see
+        :func:`ring_levels`.
 
     Returns
     -------
@@ -226,7 +252,7 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     o = options or ActiveOptions()
     fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=o.n_theta,
                               z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
-    blood, wall = _slice_means(polar, init_radius)
+    blood, wall = _slice_means(polar, init_radius) if levels is None else levels
     g_contrast = polarity * (blood - wall)
     g_mid = wall + o.edge_level * (blood - wall)
     eps = 0.25 * np.abs(g_contrast)[:, None]

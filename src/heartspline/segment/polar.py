@@ -6,9 +6,11 @@ axis and run in each image slice. Sampling every slice once on a polar grid
 query of the evolution into a 1-D lookup along a ray: the grey value at a radius, and the
 mean over a band of radii, from a cumulative sum (:meth:`PolarSlices.band_mean`).
 
-Rays lie in the image slices (not perpendicular to an oblique axis): short-axis MRI has
-10 mm between slices and 1.4 mm within them, so every sample is a bilinear value of one
-image, never a blend of two slices 10 mm apart.
+For short-axis MRI (:func:`sample_polar`) the rays lie in the image slices, not
+perpendicular to an oblique axis: there are 10 mm between slices and 1.4 mm within them,
+so every sample is a bilinear value of one image, never a blend of two slices 10 mm apart.
+For a dense volume (CT; :func:`sample_polar_frame`) the rays run in the planes
+perpendicular to a long axis, as the paper's extraction casts them, sampled trilinearly.
 """
 
 from __future__ import annotations
@@ -21,9 +23,10 @@ from scipy import ndimage
 
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError
+from heartspline.geometry.frames import AxisFrame
 from heartspline.imaging.volume import Volume
 
-__all__ = ["PolarSlices", "sample_polar"]
+__all__ = ["PolarSlices", "sample_polar", "sample_polar_frame"]
 
 
 @dataclass(frozen=True)
@@ -187,3 +190,47 @@ def sample_polar(image: Volume, centres: ArrayLike, slices: ArrayLike, *, n_angl
                          axis=-1)
     centres_w = image.index_to_world(idx_c)
     return PolarSlices(vals, cum, radii, angles, centres_w, dirs, ks, inside)
+
+
+def sample_polar_frame(image: Volume, frame: AxisFrame, heights_mm: ArrayLike, *,
+                       n_angles: int = 64, max_radius_mm: float = 80.0,
+                       step_mm: float = 0.5) -> PolarSlices:
+    """Resample a dense volume on rays perpendicular to a long axis (trilinear).
+
+    Parameters
+    ----------
+    image : Volume
+        One 3-D image, (z, y, x).
+    frame : AxisFrame
+        The long axis; angle 0 points along ``frame.reference``.
+    heights_mm : array_like, shape (K,)
+        Heights of the ray planes above ``frame.origin`` along ``frame.axis``, mm.
+    n_angles, max_radius_mm, step_mm
+        As :func:`sample_polar`.
+
+    Returns
+    -------
+    PolarSlices
+        ``slices`` numbers the planes 0 .. K-1.
+    """
+    if image.n_phases != 1:
+        raise InputError(f"sample_polar_frame needs one phase (a 3-D image); got "
+                         f"{image.n_phases} phases")
+    h = np.asarray(heights_mm, dtype=float).ravel()
+    angles = 2.0 * np.pi * np.arange(n_angles) / n_angles
+    e1 = frame.to_world(np.array([[1.0, 0.0, 0.0]])) - frame.origin
+    e2 = frame.to_world(np.array([[0.0, 1.0, 0.0]])) - frame.origin
+    dirs = np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2
+    radii = np.arange(0.0, max_radius_mm + 0.5 * step_mm, step_mm)
+    centres = frame.origin + h[:, None] * frame.axis
+    world = centres[:, None, None, :] + radii[None, None, :, None] * dirs[None, :, None, :]
+    idx = image.world_to_index(world)                                   # (K, M, S, 3)
+    data = np.asarray(image.data, dtype=np.float32)
+    vals = ndimage.map_coordinates(data, idx.reshape(-1, 3).T, order=1, mode="nearest"
+                                   ).reshape(idx.shape[:3]).astype(float)
+    shape = np.asarray(image.shape, dtype=float)
+    inside = np.all((idx >= -0.5) & (idx <= shape - 0.5), axis=-1)
+    cum = np.concatenate([np.zeros((*vals.shape[:2], 1)),
+                          np.cumsum(0.5 * step_mm * (vals[..., 1:] + vals[..., :-1]), axis=-1)],
+                         axis=-1)
+    return PolarSlices(vals, cum, radii, angles, centres, dirs, np.arange(len(h)), inside)

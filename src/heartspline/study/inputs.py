@@ -225,7 +225,7 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
             geometry["kind"] = "label map"
             geometry["labels"] = ident
         return stacks, geometry
-    geometry["method"] = "paper"
+    geometry["method"] = "active" if options.method == "active" else "paper"
     kinds = {"auto": ["outer"], "myo": ["endo", "epi"]}.get(options.target, [options.target])
     seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
     extracted: Stacks = {}
@@ -234,6 +234,11 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
         st = extract(vol, cast(Any, k), n_angles=options.n_angles, n_slices=options.n_slices,
                      smoothing_mm=options.smoothing_mm, threshold=options.threshold, seed=seed)
         _check_rays(st, k)
+        if options.method == "active":
+            from heartspline.segment.refine import refine_stack
+
+            progress(f"evolving the {k} surface as an active surface")
+            st = refine_stack(vol, st)
         extracted[k] = st
     return extracted, geometry
 

@@ -9,7 +9,10 @@ mesh, points) is never segmented. An intensity image is segmented by the method 
   endocardium and epicardium are evolved at every phase, and the study goes on with those
   contours exactly as with expert ones;
 - anything else (CT, the paper's phantoms, one MRI volume): the paper's threshold and
-  grey-level slope pipeline (:func:`heartspline.imaging.extract`).
+  grey-level slope pipeline (:func:`heartspline.imaging.extract`); with ``"active"``
+  asked for, its edges then start the active surface on the unsmoothed image
+  (:func:`heartspline.segment.refine.refine_stack`, in
+  :func:`heartspline.study.inputs.stacks_from_input`).
 """
 
 from __future__ import annotations
@@ -18,7 +21,6 @@ from typing import Any
 
 import numpy as np
 
-from heartspline.errors import InputError
 from heartspline.imaging import Volume
 from heartspline.study.options import FitOptions
 from heartspline.study.progress import Progress, quiet
@@ -49,13 +51,8 @@ def segment_if_asked(data: Any, options: FitOptions, progress: Progress = quiet)
         (:class:`~heartspline.io.contours.SunnybrookCase`) with every phase that passed its
         checks.
     """
-    if chosen_method(data, options) != "active":
-        return data
-    if data.n_phases < 2:
-        raise InputError("the active surface finds the LV by its motion over the cardiac "
-                         f"cycle and needs a cine series; this image has one phase (shape "
-                         f"{tuple(data.data.shape)}); give the whole cine series, or "
-                         "--method paper for one volume")
+    if chosen_method(data, options) != "active" or data.n_phases < 2:
+        return data          # one volume: the active surface refines the paper's edges
     from heartspline.segment.cycle import segment_cine
 
     progress(f"segmenting the LV in {data.n_phases} phases (B-spline active surface)")
