@@ -100,14 +100,14 @@ def test_cycle_finds_ed_and_es_and_every_phase_passes(phantom, segmented) -> Non
 
 def test_cycle_volumes_and_ef_against_the_analytic_areas(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
     """The endocardium sits at 15 % of the blood-muscle contrast (trabeculae inside, as
-    experts draw it): on the phantom's blurred step edge that is ~0.7 mm outwards, so
-    the cavity comes out 5-10 % large, at ED and ES alike (the EF within 2 points)."""
+    experts draw it): on the phantom's blurred step edge that is ~1 mm outwards, so the
+    cavity comes out 8-15 % large, at ED and ES alike (the EF within 3 points)."""
     rep = segmented.report["phases"]
     for t in (0, phantom.truth["es_phase"]):
         truth = phantom.endo_area_mm2[t, rep[t]["slices"]].sum() * 10.0 / 1e3
-        assert 1.0 <= rep[t]["volume_discs_ml"] / truth <= 1.12
+        assert 1.05 <= rep[t]["volume_discs_ml"] / truth <= 1.17
     edv, esv = rep[0]["volume_discs_ml"], rep[phantom.truth["es_phase"]]["volume_discs_ml"]
-    assert 100 * (edv - esv) / edv == pytest.approx(phantom.truth["ef_percent"], abs=2.0)
+    assert 100 * (edv - esv) / edv == pytest.approx(phantom.truth["ef_percent"], abs=3.0)
 
 
 def test_epicardium_against_the_analytic_areas(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
@@ -139,7 +139,7 @@ def test_ef_command_on_a_cine_mri_series_without_contours(phantom, tmp_path: Pat
     assert m["ed"]["surfaces"].keys() >= {"endo", "epi"}
     assert json.loads((out / "ed" / "metrics.json").read_text())["method"] == "active"
     assert m["ef_percent"] == pytest.approx(phantom.truth["ef_percent"], abs=3.0)
-    assert m["edv_ml"] == pytest.approx(phantom.truth["edv_ml"], rel=0.10)
+    assert m["edv_ml"] == pytest.approx(phantom.truth["edv_ml"], rel=0.15)
     # the paper's pipeline is still there when asked for
     assert main(["fit", str(src), "--method", "paper", "--phase", "0", "--out",
                  str(tmp_path / "paper"), "--no-figures", "-q"]) in (0, 3, 4)

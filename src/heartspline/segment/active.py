@@ -87,7 +87,7 @@ class ActiveOptions:
 
     band_mm: float = 6.0
     epi_band_mm: float = 4.0
-    global_weight: float = 0.7
+    global_weight: float = 0.85
     step_mm: float = 0.5
     tol_mm: float = 0.05
     step_decay: float = 0.98

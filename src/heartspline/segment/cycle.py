@@ -2,9 +2,9 @@
 
 :func:`segment_cine` finds the LV (:func:`heartspline.imaging.localize.locate_lv`), evolves
 the endocardium and the epicardium at end-diastole from that localisation
-(:mod:`~heartspline.segment.active`), then the endocardium of every other phase, each
-initialised with the converged surface of the phase next to it towards ED (forwards and
-backwards round the cycle). Every phase is checked: an evolution that did not converge,
+(:mod:`~heartspline.segment.active`), then both surfaces of every other phase, each
+initialised with the converged surfaces of the phase next to it towards ED (forwards and
+backwards round the cycle) and held within the ED endocardium. Every phase is checked: an evolution that did not converge,
 a surface that leaves the field of view, a cavity volume that jumps by more than
 ``MAX_PHASE_CHANGE`` from its neighbour's. A phase that fails is reported and left out of
 the ED/ES choice; when more than ``MAX_FAILED_SHARE`` of the phases fail the segmentation
@@ -239,6 +239,10 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
     loc = locate_lv(cine, seed)
     t_loc = time.perf_counter() - t0
     slices = np.asarray(loc.slices)[::-1]                       # apex first
+    if len(slices) < MIN_SLICES:
+        raise InputError(f"the LV was found on {len(slices)} short-axis slice(s) only "
+                         f"(slices {slices.tolist()}); expected a stack of at least "
+                         f"{MIN_SLICES} covering the ventricle from base to apex")
     centres = _axis_centres(cine, slices, np.asarray(loc.axis_point),
                             np.asarray(loc.axis_direction))
     heights = (centres - centres[0]) @ np.asarray(loc.axis_direction)
