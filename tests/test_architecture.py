@@ -33,9 +33,9 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src"
 ROOT = SRC / "heartspline"
 
-BASE = "base"  # errors.py, _typing.py, _atomic.py
+BASE = "base"  # errors.py, _typing.py, _atomic.py, _version.py, _threads.py
 FACADE = "heartspline"  # heartspline/__init__.py, the public face
-BASE_MODULES = {"errors", "_typing", "_atomic", "_version"}
+BASE_MODULES = {"errors", "_typing", "_atomic", "_version", "_threads"}
 PACKAGES = ("spline", "geometry", "models", "fitting", "imaging", "analysis", "phantom",
             "io", "viz", "study")
 

@@ -239,6 +239,57 @@ def gradient_edge(profiles: ArrayLike, t: ArrayLike, centre: ArrayLike, *,
     return np.asarray(np.where(ok, r, np.nan)), np.asarray(np.where(ok, f0, np.nan))
 
 
+def _window_edge(coeffs: np.ndarray, image: Volume, frame: AxisFrame, heights: FloatArray,
+                 directions: FloatArray, t: FloatArray, centre: FloatArray, *, order: int,
+                 window_mm: float, polarity: Polarity) -> tuple[FloatArray, FloatArray]:
+    """:func:`gradient_edge` of the rays' image profiles, sampled inside the windows only.
+
+    The same values as sampling every ray over all of ``t`` (:func:`sample_rays`) and
+    calling :func:`gradient_edge`: each window sample is the same interpolation at the
+    same point, and the derivative inside a window is the same central difference; the
+    samples outside the windows, which the edge never reads, are not computed.
+    """
+    if polarity not in ("falling", "rising", "either"):
+        raise InputError(f"polarity must be 'falling', 'rising' or 'either'; got {polarity!r}")
+    n, m, k = len(directions), len(heights), len(t)
+    inwin = np.abs(t - centre[..., None]) <= window_mm             # NaN centre -> all False
+    inwin[..., 0] = inwin[..., -1] = False                         # need both neighbours
+    count = inwin.sum(axis=-1)
+    first = np.argmax(inwin, axis=-1)                              # the window is contiguous
+    width = int(count.max(initial=0))
+    radius = np.full((n, m), np.nan)
+    slope = np.full((n, m), np.nan)
+    ii, jj = np.nonzero(count > 0)
+    if width == 0:
+        return radius, slope
+    # Samples first - 1 .. first + width of each ray that has a window (within 0 .. k-1).
+    kk = np.minimum(first[ii, jj, None] + np.arange(-1, width + 1), k - 1)   # (R, width+2)
+    inv = np.linalg.inv(image.affine)
+    c_idx = (axis_points(frame, heights) @ inv[:3, :3].T + inv[:3, 3])[:, ::-1]
+    d_idx = (directions @ inv[:3, :3].T)[:, ::-1]
+    coords = c_idx[jj, None, :] + d_idx[ii, None, :] * t[kk][..., None]
+    prof = ndimage.map_coordinates(coeffs, np.moveaxis(coords, -1, 0), order=order,
+                                   mode="nearest", prefilter=False, output=np.float32)
+    p = np.asarray(prof, dtype=float)
+    step = float(t[1] - t[0])
+    deriv = (p[:, 2:] - p[:, :-2]) / (2.0 * step)                  # at first .. first+width-1
+    s = -deriv if polarity == "falling" else deriv if polarity == "rising" else np.abs(deriv)
+    valid = np.arange(width)[None, :] < count[ii, jj, None]
+    score = np.where(valid, s, -np.inf)
+    q = np.argmax(score, axis=-1)
+    rows = np.arange(len(ii))
+    f0 = s[rows, q]
+    fm = s[rows, np.maximum(q - 1, 0)]
+    fp = s[rows, np.minimum(q + 1, width - 1)]
+    ok = (q >= 1) & (q + 1 < count[ii, jj]) & (f0 > 0) & (f0 >= fm) & (f0 >= fp)
+    denom = fm - 2.0 * f0 + fp
+    off = np.where(denom < 0, 0.5 * (fm - fp) / np.where(denom < 0, denom, -1.0), 0.0)
+    r = t[first[ii, jj] + q] + np.clip(off, -0.5, 0.5) * step
+    radius[ii, jj] = np.where(ok, r, np.nan)
+    slope[ii, jj] = np.where(ok, f0, np.nan)
+    return radius, slope
+
+
 def ray_edges(image: Volume, mask: ArrayLike, frame: AxisFrame, heights: ArrayLike, *,
               n_angles: int = 25, max_radius_mm: float | None = None,
               step_mm: float | None = None, window_mm: float = 3.0,
@@ -298,11 +349,11 @@ def ray_edges(image: Volume, mask: ArrayLike, frame: AxisFrame, heights: ArrayLi
                                        output=np.float32, mode="nearest")
     else:
         coeffs = np.asarray(data, dtype=np.float32)
-    prof = sample_rays(coeffs, image, frame, h, dirs, t, order=order, prefiltered=True)
     mprof = sample_rays(np.asarray(m_arr, dtype=np.float32), image, frame, h, dirs, t,
                         order=1, cval=0.0)
     centre = crossing_radius(mprof, t, which=crossing)
-    radius, slope = gradient_edge(prof, t, centre, window_mm=window_mm, polarity=polarity)
+    radius, slope = _window_edge(coeffs, image, frame, h, dirs, t, centre, order=order,
+                                 window_mm=window_mm, polarity=polarity)
     status = np.where(np.isnan(centre), 1, np.where(np.isnan(radius), 2, 0)).astype(np.intp)
     points = axis_points(frame, h)[None, :, :] + radius[..., None] * dirs[:, None, :]
     return RayEdges(radius=radius, points=points, status=status, slope=slope, heights=h,

@@ -24,15 +24,31 @@ from heartspline.imaging.volume import Volume
 __all__ = ["align_to_base", "apex_vertex", "axial_extent", "fit_plane"]
 
 _PROFILES = 64
+#: Voxels of image kept around the samples when the cubic coefficients are computed on a
+#: block: the B-spline prefilter's boundary effect decays as 0.268^k, so 24 voxels leave
+#: the values within 1e-13 of those on the whole image (relative to its range).
+_BLOCK_MARGIN = 24
+#: Edge padding of the block before the prefilter, as scipy's own for ``mode="nearest"``.
+_PREPAD = 12
 
 
 def _profiles(image: Volume, starts: FloatArray, direction: FloatArray, t: FloatArray
               ) -> FloatArray:
-    """Image values at ``starts + t * direction`` (world mm), shape (P, K), cubic."""
+    """Image values at ``starts + t * direction`` (world mm), shape (P, K), cubic.
+
+    The values of ``map_coordinates(order=3, mode="nearest")`` on the whole image,
+    with the cubic prefilter run on the block the samples touch (+ a margin) only.
+    """
     pts = starts[:, None, :] + t[None, :, None] * direction
-    idx = image.world_to_index(pts.reshape(-1, 3)).T
-    vals = ndimage.map_coordinates(np.asarray(image.data, dtype=np.float32), idx, order=3,
-                                   mode="nearest")
+    idx = image.world_to_index(pts.reshape(-1, 3))
+    shape = np.asarray(image.data.shape)
+    lo = np.clip(np.floor(idx.min(axis=0)).astype(int) - _BLOCK_MARGIN, 0, shape - 1)
+    hi = np.clip(np.ceil(idx.max(axis=0)).astype(int) + _BLOCK_MARGIN + 1, lo + 1, shape)
+    block = np.asarray(image.data[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], dtype=np.float32)
+    coeffs = ndimage.spline_filter(np.pad(block, _PREPAD, mode="edge"), order=3,
+                                   output=np.float64, mode="nearest")
+    vals = ndimage.map_coordinates(coeffs, (idx - lo + _PREPAD).T, order=3, mode="nearest",
+                                   prefilter=False, output=np.float32)
     return np.asarray(vals.reshape(len(starts), len(t)), dtype=float)
 
 

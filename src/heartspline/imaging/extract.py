@@ -23,6 +23,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from heartspline._threads import one_blas_thread
 from heartspline._typing import FloatArray
 from heartspline.errors import InputError
 from heartspline.geometry.contours import ContourStack
@@ -250,6 +251,7 @@ def _default_end_margin(image: Volume, smoothing_mm: float) -> float:
     return 1.5 * max(image.spacing) + 2.0 * smoothing_mm
 
 
+@one_blas_thread
 def extract(volume: Volume, target: Target = "outer", *, n_angles: int = 25,
             n_slices: int | None = None, smoothing: Literal["gaussian", "median"] = "gaussian",
             smoothing_mm: float = 1.0, threshold: float | None = None,
@@ -356,6 +358,7 @@ def _params_meta(volume: Volume, target: str, info: dict[str, Any], *, threshold
             "axis": axis_desc, **params}
 
 
+@one_blas_thread
 def extract_pair(volume: Volume, *, n_angles: int = 25, n_slices: int | None = None,
                  smoothing_mm: float = 1.0, thresholds: tuple[float, float] | None = None,
                  seed: ArrayLike | None = None, roi: ArrayLike | None = None,
@@ -454,6 +457,7 @@ def label_fraction(volume: Volume, target: Target,
 
 
 
+@one_blas_thread
 def extract_label_rays(label_volume: Volume, target: Target = "endo", *,
                        labels: list[str] | list[int] | None = None, n_angles: int = 25,
                        n_slices: int | None = None, axis: AxisSpec = "auto",

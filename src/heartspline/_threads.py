@@ -1,0 +1,45 @@
+"""One BLAS thread around work made of many small dense products (any package may use it).
+
+numpy's ``(N, 3) @ (3, 3)`` products (frame changes, voxel <-> world maps of mask
+points) go to OpenBLAS, whose thread pool costs far more than it gains on them when
+the cores are busy: on the 2-core test machine the frame changes of one phantom
+extraction took 150-200 ms with the default threads under load and 6 ms in one thread.
+:func:`one_blas_thread` limits every loaded BLAS to one thread for the duration of a
+call (about 10 us to enter once the controller exists; 15 ms to build it, once).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from functools import cache, wraps
+from typing import Any, ParamSpec, TypeVar
+
+__all__ = ["blas_threads_limited", "one_blas_thread"]
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+@cache
+def _controller() -> Any:
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+@contextmanager
+def blas_threads_limited() -> Iterator[None]:
+    """Limit every loaded BLAS to one thread inside the block."""
+    with _controller().limit(limits=1, user_api="blas"):
+        yield
+
+
+def one_blas_thread(func: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Decorate ``func`` so that it runs with one BLAS thread (:func:`blas_threads_limited`)."""
+    @wraps(func)
+    def limited(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with blas_threads_limited():
+            return func(*args, **kwargs)
+
+    return limited
