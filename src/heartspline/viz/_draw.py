@@ -26,6 +26,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DPI",
     "MAX_SCATTER",
+    "RASTER_ABOVE",
     "SURFACE_GRID",
     "check_3d",
     "check_points",
@@ -46,6 +47,9 @@ __all__ = [
 DPI = 110
 #: At most this many points in a scatter plot (a seeded subsample beyond).
 MAX_SCATTER = 20_000
+#: Collections of more elements than this (facets, markers, mesh cells) are drawn as an
+#: image inside the SVG: thousands of vector paths cost seconds to write and to display.
+RASTER_ABOVE = 1000
 #: u samples (closing the seam) x v samples of a 3-D surface plot.
 SURFACE_GRID = (73, 41)
 
@@ -57,8 +61,32 @@ def new_figure(size: tuple[float, float]) -> Figure:
     return Figure(figsize=size, dpi=DPI, layout="constrained")
 
 
+def _rasterize_heavy(fig: Figure) -> None:
+    """Mark each collection of more than :data:`RASTER_ABOVE` elements to be rasterized.
+
+    Affects vector output only: the SVG holds such a surface, scatter or colour mesh as
+    one image at :data:`DPI` inside its axes (text, axes and the small artists stay
+    vectors); the PNG is the same pixels either way.
+    """
+    from matplotlib.collections import Collection, QuadMesh
+
+    for ax in fig.axes:
+        for artist in ax.get_children():
+            if not (isinstance(artist, Collection)
+                    and getattr(artist.draw, "_supports_rasterization", False)):
+                continue
+            n = (int(np.prod(artist.get_coordinates().shape[:2])) if isinstance(artist, QuadMesh)
+                 else max(len(artist.get_paths()), len(artist.get_offsets())))
+            if n > RASTER_ABOVE:
+                artist.set_rasterized(True)
+
+
 def save_figure(fig: Figure, path: str | Path) -> list[Path]:
-    """Write ``fig`` as ``<path>.png`` and ``<path>.svg`` atomically; return both paths."""
+    """Write ``fig`` as ``<path>.png`` and ``<path>.svg`` atomically; return both paths.
+
+    The layout is computed once (drawing the PNG) and kept for the SVG; collections of
+    more than :data:`RASTER_ABOVE` elements are images inside the SVG.
+    """
     import matplotlib
 
     base = Path(path)
@@ -68,6 +96,8 @@ def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     svg = base.with_name(base.name + ".svg")
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "heartspline"}):
         atomic_write(png, lambda tmp: fig.savefig(tmp, format="png", dpi=DPI))
+        fig.set_layout_engine("none")
+        _rasterize_heavy(fig)
         atomic_write(svg, lambda tmp: fig.savefig(tmp, format="svg", metadata={"Date": None}))
     return [png, svg]
 

@@ -112,6 +112,17 @@ def _contour_pixels(volume: Volume, stack: ContourStack, ks: list[int]
     return {k: np.asarray(idx[near == k][:, [2, 1]]) for k in ks}
 
 
+def _polyline(segments: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """x and y of (K, 2, 2) segments as one line broken by NaN after each segment.
+
+    One path per cut instead of one per segment: the same strokes, and an SVG of a few
+    hundred paths instead of tens of thousands.
+    """
+    seg = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
+    gap = np.full((len(seg), 1), np.nan)
+    return (np.hstack([seg[:, :, 0], gap]).ravel(), np.hstack([seg[:, :, 1], gap]).ravel())
+
+
 def _colour(name: str, n: int) -> str:
     return _SURFACE_COLOURS.get(name, _MORE_COLOURS[n % len(_MORE_COLOURS)])
 
@@ -185,7 +196,6 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
     c1, r1 = (int(np.ceil(v + 0.5)) for v in hi)
     vmin, vmax = window(volume.data[ks][:, r0:r1, c0:c1])
 
-    from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
     ncol = min(len(ks), 4) if len(ks) <= 12 else int(np.ceil(np.sqrt(len(ks))))
@@ -195,11 +205,14 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
     _, dy, dx = volume.spacing
     for n, k in enumerate(ks):
         ax: Axes = fig.add_subplot(nrow, ncol, n + 1)
-        ax.imshow(volume.data[k], cmap="gray", vmin=vmin, vmax=vmax, origin="upper",
-                  interpolation="nearest")
+        # Only the shown pixels (r0:r1, c0:c1), placed where they sit on the whole slice.
+        ax.imshow(volume.data[k][r0:r1, c0:c1], cmap="gray", vmin=vmin, vmax=vmax,
+                  origin="upper", interpolation="nearest",
+                  extent=(c0 - 0.5, c1 - 0.5, r1 - 0.5, r0 - 0.5))
         for m, name in enumerate(models):
-            ax.add_collection(LineCollection(list(cuts[name][k]), colors=_colour(name, m),
-                                             linewidths=1.4, gid=f"overlay-{name}-slice-{k}"))
+            ax.add_line(Line2D(*_polyline(cuts[name][k]), color=_colour(name, m),
+                               linewidth=1.4, solid_capstyle="butt",
+                               gid=f"overlay-{name}-slice-{k}"))
             if name in dots and len(dots[name][k]):
                 ax.plot(*dots[name][k].T, "o", color=_colour(name, m), markersize=2.2,
                         markeredgecolor="black", markeredgewidth=0.3, linestyle="none",
