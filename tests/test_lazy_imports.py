@@ -20,8 +20,8 @@ INIT = Path(heartspline.__file__)
 
 
 def _loaded_after(code: str) -> set[str]:
-    out = subprocess.run([sys.executable, "-c", f"{code}\nimport sys\nprint(' '.join(sys.modules))"],
-                         check=True, capture_output=True, text=True,
+    script = f"{code}\nimport sys\nprint(' '.join(sys.modules))"
+    out = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True,
                          env={"PYTHONPATH": str(INIT.parents[1])})
     return set(out.stdout.split())
 

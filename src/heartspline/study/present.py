@@ -4,12 +4,20 @@
 surface), the clinical ones (residual map, overlays of every fitted surface on the
 image slices, bull's-eye, error by height) and writes ``viewer.html`` and
 ``report.html``; :func:`write_ef_views` does the same for an ED/ES pair. Each figure is
-an optional step: one that fails is a warning in the report, never a lost study.
+an optional step: one that fails is a warning in the report, never a lost study. The
+figures (and the viewer) are drawn in parallel forked processes, one per core, longest
+first; their files and warnings keep the order of the serial drawing.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import multiprocessing
+import os
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -59,71 +67,75 @@ def report_metrics(metrics: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str
     return headline, per
 
 
+@dataclass(frozen=True)
+class _Drawing:
+    """One figure (or the viewer) of a study: what it is, how to draw it, its rough cost."""
+
+    what: str
+    draw: Callable[[], list[Path]]
+    cost: float = 1.0  # relative CPU time, to start the longest drawings first
+
+
 def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], name: str,
                    volume: Volume | None, figdir: Path, options: Any,
-                   warnings: list[str]) -> list[Path]:
+                   sample: np.ndarray) -> list[_Drawing]:
     from heartspline.viz import paper_figures as figures
 
     model, stack = models[name], stacks[name]
-    sample = _points(stack)[:: max(1, len(_points(stack)) // _FIGURE_POINTS)]
-    figs: list[Path] = []
     nu, nv = model.surface.shape
-    with optional_step("figure 3 (local modification)", warnings):
-        figs += figures.fig_local_modification(model, nu // 2, nv // 2, 8.0,
-                                               figdir / "fig03_local_modification")
+    out = [_Drawing("figure 3 (local modification)", partial(
+        figures.fig_local_modification, model, nu // 2, nv // 2, 8.0,
+        figdir / "fig03_local_modification"), 3.0)]
     if volume is not None and isinstance(stack, ContourStack):
         thr = stack.meta.get("threshold")
         if thr is not None and not volume.labels:
-            with optional_step("figure 4 (ROI)", warnings):
+            def roi() -> list[Path]:
                 mask = np.asarray(volume.data > float(thr))
                 k = np.linspace(0, volume.shape[0] - 1, 6)[1:-1].round().astype(int)
-                figs += figures.fig_roi(volume, mask, list(k), figdir / "fig04_roi")
-        with optional_step("figure 9 (slice fit)", warnings):
-            figs += figures.fig_slice_fit(volume, stack, model, stack.n_slices // 2,
-                                          figdir / "fig09_slice_fit")
-    with optional_step("figure 5 (point cloud)", warnings):
-        figs += figures.fig_point_cloud(sample, figdir / "fig05_point_cloud")
+                return figures.fig_roi(volume, mask, list(k), figdir / "fig04_roi")
+            out.append(_Drawing("figure 4 (ROI)", roi, 2.5))
+        out.append(_Drawing("figure 9 (slice fit)", partial(
+            figures.fig_slice_fit, volume, stack, model, stack.n_slices // 2,
+            figdir / "fig09_slice_fit")))
+    out.append(_Drawing("figure 5 (point cloud)", partial(
+        figures.fig_point_cloud, sample, figdir / "fig05_point_cloud"), 1.5))
     number = {"cartesian": "fig10", "cylindrical": "fig11"}
     shown = {options.model: model, **{k: models[f"{k}_{name}"] for k in options.compare}}
     for kind, m in shown.items():
-        with optional_step(f"the {kind} surface figure", warnings):
-            figs += figures.fig_surface(m, figdir / f"{number.get(kind, 'fig')}_{kind}_surface",
-                                        title=f"{kind} B-spline surface ({name})")
-    return figs
+        out.append(_Drawing(f"the {kind} surface figure", partial(
+            figures.fig_surface, m, figdir / f"{number.get(kind, 'fig')}_{kind}_surface",
+            title=f"{kind} B-spline surface ({name})"), 0.8))
+    return out
 
 
 def _clinical_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], name: str,
                       volume: Volume | None, metrics: Mapping[str, Any], figdir: Path,
-                      options: Any, warnings: list[str]) -> list[Path]:
+                      options: Any, sample: np.ndarray, dist: np.ndarray) -> list[_Drawing]:
     from heartspline import viz as figures
 
     model = models[name]
-    sample = _points(stacks[name])[:: max(1, len(_points(stacks[name])) // _FIGURE_POINTS)]
-    dist = closest_points(model, sample)[2]
-    figs: list[Path] = []
-    with optional_step("the residual map", warnings):
-        figs += figures.fig_residual_map(model, sample, dist, figdir / "residual_map")
+    out = [_Drawing("the residual map", partial(
+        figures.fig_residual_map, model, sample, dist, figdir / "residual_map"), 2.0)]
     fitted = {k: m for k, m in models.items() if k in stacks}
     if volume is not None and any(isinstance(s, ContourStack) for s in stacks.values()):
-        with optional_step("the slice overlays", warnings):
-            figs += figures.fig_slice_overlays(
-                volume, fitted, figdir / "overlays",
-                contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
-                title=_overlay_title(metrics))
+        out.append(_Drawing("the slice overlays", partial(
+            figures.fig_slice_overlays, volume, fitted, figdir / "overlays",
+            contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
+            title=_overlay_title(metrics)), 6.0))
     if "regional" in metrics:
-        with optional_step("the bull's-eye", warnings):
-            figs += figures.fig_bullseye(np.asarray(metrics["regional"]["thickness_mean_mm"],
-                                                    dtype=float),
-                                         figdir / "bullseye_wall_thickness",
-                                         label="wall thickness (mm)")
+        out.append(_Drawing("the bull's-eye", partial(
+            figures.fig_bullseye,
+            np.asarray(metrics["regional"]["thickness_mean_mm"], dtype=float),
+            figdir / "bullseye_wall_thickness", label="wall thickness (mm)")))
     if options.compare:
-        with optional_step("the error-by-height figure", warnings):
+        def by_height() -> list[Path]:
             heights = model.frame.to_local(sample)[:, 2]
             errors = {options.model: (heights, dist)}
             for kind in options.compare:
                 errors[kind] = (heights, closest_points(models[f"{kind}_{name}"], sample)[2])
-            figs += figures.fig_error_by_height(errors, figdir / "error_by_height")
-    return figs
+            return figures.fig_error_by_height(errors, figdir / "error_by_height")
+        out.append(_Drawing("the error-by-height figure", by_height))
+    return out
 
 
 def _overlay_title(metrics: Mapping[str, Any]) -> str:
@@ -133,10 +145,72 @@ def _overlay_title(metrics: Mapping[str, Any]) -> str:
         f", phase {phase}" if phase is not None else "") + (f" ({label})" if label else "")
 
 
+def _draw_one(drawing: _Drawing) -> tuple[list[Path], list[str]]:
+    """Draw one figure as an optional step; its files and the warning if it failed."""
+    notes: list[str] = []
+    paths: list[Path] = []
+    with optional_step(drawing.what, notes):
+        paths = drawing.draw()
+    return paths, notes
+
+
+#: The drawings of the study being drawn, inherited by the forked workers (never pickled).
+_PENDING: list[_Drawing] = []
+
+
+def _draw_pending(i: int) -> tuple[list[Path], list[str]]:
+    return _draw_one(_PENDING[i])
+
+
+def _workers(n: int) -> int:
+    """Worker processes for ``n`` drawings: one per usable core; 0 (draw here) without fork."""
+    if n < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return 0
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return min(n, cores or 1) if (cores or 1) > 1 else 0
+
+
+def _draw_all(drawings: Sequence[_Drawing], warnings: list[str]) -> list[Path]:
+    """Draw every figure, in parallel forked processes where there are several cores.
+
+    The files and the warnings come back in the order of ``drawings`` whatever order the
+    workers finish in; the longest drawings start first. matplotlib is imported before
+    the fork, so the workers share it. Without fork (Windows, macOS' default) or with
+    one core the drawings run here, one after the other.
+    """
+    workers = _workers(len(drawings))
+    results: list[tuple[list[Path], list[str]]] | None = None
+    if workers:
+        import matplotlib.figure  # noqa: F401  (imported once, shared by the workers)
+        import mpl_toolkits.mplot3d  # noqa: F401
+
+        _PENDING[:] = drawings
+        try:
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")
+                                     ) as pool:
+                order = sorted(range(len(drawings)), key=lambda i: -drawings[i].cost)
+                futures = {i: pool.submit(_draw_pending, i) for i in order}
+                results = [futures[i].result() for i in range(len(drawings))]
+        except BrokenProcessPool:
+            results = None  # a worker died (out of memory, a signal): draw them here
+        finally:
+            _PENDING.clear()
+    if results is None:
+        results = [_draw_one(d) for d in drawings]
+    figs: list[Path] = []
+    for paths, notes in results:
+        figs += paths
+        warnings += notes
+    return figs
+
+
 def write_fit_views(result: Any, out: Path, options: Any, geometry: Mapping[str, Any],
                     truth: Mapping[str, Any] | None, volume: Volume | None,
                     progress: Progress) -> None:
-    """Figures, ``viewer.html`` and ``report.html`` of one fit study (into ``out``)."""
+    """Figures, ``viewer.html`` and ``report.html`` of one fit study (into ``out``).
+
+    The figures and the viewer are drawn in parallel processes (:func:`_draw_all`).
+    """
     from heartspline.study.options import options_dict
     from heartspline.study.truth import truth_by_metric
     from heartspline.viz.report import write_report
@@ -146,18 +220,21 @@ def write_fit_views(result: Any, out: Path, options: Any, geometry: Mapping[str,
     name = result.metrics["surface"]
     figdir = out / "figures"
     figdir.mkdir(exist_ok=True)
-    figs = _paper_figures(result.models, result.stacks, name, volume, figdir, options,
-                          result.warnings)
-    figs += _clinical_figures(result.models, result.stacks, name, volume, result.metrics,
-                              figdir, options, result.warnings)
-    shown = {k: m for k, m in result.models.items() if k in result.stacks}
     points = _points(result.stacks[name])
     sample = points[:: max(1, len(points) // _FIGURE_POINTS)]
-    with optional_step("the 3-D viewer", result.warnings):
-        result.files["viewer"] = write_viewer(
-            out / "viewer.html", shown, points=sample,
-            residuals_mm=closest_points(result.models[name], sample)[2],
-            title="heartspline model")
+    dist = closest_points(result.models[name], sample)[2]
+    shown = {k: m for k, m in result.models.items() if k in result.stacks}
+    drawings = _paper_figures(result.models, result.stacks, name, volume, figdir, options,
+                              sample)
+    drawings += _clinical_figures(result.models, result.stacks, name, volume, result.metrics,
+                                  figdir, options, sample, dist)
+    drawings.append(_Drawing("the 3-D viewer", lambda: [write_viewer(
+        out / "viewer.html", shown, points=sample, residuals_mm=dist,
+        title="heartspline model")], 0.5))
+    figs = _draw_all(drawings, result.warnings)
+    viewer = [f for f in figs if f.name == "viewer.html"]
+    if viewer:
+        result.files["viewer"] = viewer[0]
     headline, per = report_metrics(result.metrics)
     inputs = {k: v for k, v in result.metrics.get("input", {}).items() if k not in geometry}
     result.files["report"] = write_report(
@@ -184,23 +261,24 @@ def write_ef_views(out: Path, metrics: Mapping[str, Any], phases: Mapping[str, A
     progress("drawing the volume curve, the overlays and the report")
     figdir = out / "figures"
     figdir.mkdir(exist_ok=True)
-    figs: list[Path] = []
+    drawings: list[_Drawing] = []
     curve = metrics.get("volumes_ml", [])
     if len(curve) > 2:
-        with optional_step("the volume curve", warnings):
+        def volume_curve() -> list[Path]:
             t = np.asarray(metrics.get("trigger_times_ms") or metrics["phases"], float)
             if np.isnan(t).any():
                 t = np.asarray(metrics["phases"], float)
-            figs += figures.fig_volume_curve(t, np.asarray(curve), int(np.argmax(curve)),
-                                             int(np.argmin(curve)), figdir / "volume_curve")
+            return figures.fig_volume_curve(t, np.asarray(curve), int(np.argmax(curve)),
+                                            int(np.argmin(curve)), figdir / "volume_curve")
+        drawings.append(_Drawing("the volume curve", volume_curve))
     for label, (models, stacks, volume) in phases.items():
         if volume is None:
             continue
-        with optional_step(f"the {label} overlays", warnings):
-            figs += figures.fig_slice_overlays(
-                volume, models, figdir / f"overlays_{label.lower()}",
-                contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
-                title=f"fitted surfaces at {label}")
+        drawings.append(_Drawing(f"the {label} overlays", partial(
+            figures.fig_slice_overlays, volume, models, figdir / f"overlays_{label.lower()}",
+            contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
+            title=f"fitted surfaces at {label}"), 6.0))
+    figs = _draw_all(drawings, warnings)
     headline = {k: v for k, v in metrics.items() if not isinstance(v, dict | list)}
     per: dict[str, Any] = {}
     for label in phases:

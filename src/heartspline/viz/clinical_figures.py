@@ -113,7 +113,7 @@ def _contour_pixels(volume: Volume, stack: ContourStack, ks: list[int]
 
 
 def _polyline(segments: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """x and y of (K, 2, 2) segments as one line broken by NaN after each segment.
+    """The x and y of (K, 2, 2) segments as one line broken by NaN after each segment.
 
     One path per cut instead of one per segment: the same strokes, and an SVG of a few
     hundred paths instead of tens of thousands.
