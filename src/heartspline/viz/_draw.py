@@ -142,12 +142,16 @@ def equal_3d(ax: Any, pts: FloatArray) -> None:
 
 
 def draw_net(ax: Any, net: FloatArray, closed: bool, **style: Any) -> None:
-    """Draw a (nu, nv, 3) control net as polylines along u (closed) and along v."""
+    """Draw a (nu, nv, 3) control net as polylines along u (closed) and along v.
+
+    One 3-D line collection (``style``: ``color``, ``linewidth``, ``alpha``, ``zorder``)
+    rather than one line artist per row: the same strokes, drawn in one call.
+    """
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
     rows = np.concatenate([net, net[:1]], axis=0) if closed else net
-    for j in range(net.shape[1]):  # one polyline per row of the net
-        ax.plot(rows[:, j, 0], rows[:, j, 1], rows[:, j, 2], **style)
-    for i in range(net.shape[0]):
-        ax.plot(net[i, :, 0], net[i, :, 1], net[i, :, 2], **style)
+    lines = [rows[:, j] for j in range(net.shape[1])] + [net[i] for i in range(net.shape[0])]
+    ax.add_collection3d(Line3DCollection(lines, **style), autolim=False)
 
 
 def fmt(value: float, digits: int = 3) -> str:
