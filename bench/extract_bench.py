@@ -9,11 +9,13 @@ Time is wall clock of that part; memory is the peak RSS increase over the proces
 after imports (``VmHWM``; the file is memory-mapped by nibabel, so its pages that are read
 count in RSS), and, in a second run, the peak of Python/numpy allocations
 (``tracemalloc``). Both file types are run: int16 (as CT is stored) and
-float32.
+float32, in ``--rounds`` alternating rounds with the default BLAS threads and with
+``OPENBLAS_NUM_THREADS=1`` (min and median of each); the load average and the thread
+settings are printed with the table.
 
 Usage::
 
-    .venv/bin/python bench/extract_bench.py [--out docs/benchmarks_extract.md]
+    .venv/bin/python bench/extract_bench.py [--rounds 5] [--out docs/benchmarks_extract.md]
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -124,9 +127,19 @@ def run(path: str, trace: bool) -> dict[str, float]:
             "n_noise_removed": stack.meta["noise"]["n_removed"]}
 
 
+def _child(path: Path, trace: bool, one_thread: bool) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if one_thread:
+        env["OPENBLAS_NUM_THREADS"] = "1"
+    cmd = [sys.executable, __file__, "--run", str(path)] + (["--trace"] * trace)
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
+    return dict(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/benchmarks_extract.md")
+    ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--run", help=argparse.SUPPRESS)
     ap.add_argument("--trace", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -135,37 +148,51 @@ def main() -> None:
         return
     f32_mib = np.prod(SHAPE) * 4 / 2**20
     rows = []
+    load0 = os.getloadavg()[0]
+    from threadpoolctl import threadpool_info
+
+    threads = ", ".join(f"{i['internal_api']} {i['num_threads']}" for i in threadpool_info())
     with tempfile.TemporaryDirectory() as tmp:
         for dtype in ("int16", "float32"):
             path = Path(tmp) / f"ct_{dtype}.nii"
             make_ct(path, dtype)
-            res = {}
-            for trace in (False, True):
-                cmd = [sys.executable, __file__, "--run", str(path)] + (["--trace"] * trace)
-                out = subprocess.run(cmd, check=True, capture_output=True, text=True)
-                res[trace] = json.loads(out.stdout.strip().splitlines()[-1])
-            rows.append((dtype, res[False], res[True]))
+            runs: dict[bool, list[dict]] = {False: [], True: []}
+            for _ in range(args.rounds):
+                for one in (False, True):
+                    runs[one].append(_child(path, False, one))
+            traced = _child(path, True, False)
+            rows.append((dtype, runs, traced))
             os.remove(path)
+    load1 = os.getloadavg()[0]
     lines = [
         "# Extraction benchmark (`bench/extract_bench.py`)", "",
-        f"Command: `.venv/bin/python bench/extract_bench.py` on {platform.node() or 'this'} "
-        f"machine ({os.cpu_count()} CPUs, Python {platform.python_version()}, "
-        f"numpy {np.__version__}).", "",
+        f"Command: `.venv/bin/python bench/extract_bench.py --rounds {args.rounds}` on "
+        f"{platform.node() or 'this'} machine ({os.cpu_count()} CPUs, Python "
+        f"{platform.python_version()}, numpy {np.__version__}); load average (1 min) "
+        f"{load0:.2f} before and {load1:.2f} after; BLAS threads by default: {threads}.", "",
         f"Scene: {SHAPE[2]} x {SHAPE[1]} x {SHAPE[0]} voxels (x, y, z), spacing "
         f"{SPACING[2]} x {SPACING[1]} x {SPACING[0]} mm, oblique LV (tilt {TILT_DEG:g} deg) in "
         "a body with a brighter spine, noise 15 HU; uncompressed NIfTI. Measured: "
-        "`read_volume` + `extract(vol, 'endo', seed=..., n_slices=40)` in a fresh process; "
-        "peak RSS increase = VmHWM after minus VmHWM after imports (nibabel memory-maps the "
-        "file, so only the pages touched count).",
-        f"The volume as float32 is {f32_mib:.0f} MiB; the target is <= 3 s and a peak "
-        f"memory increase <= 3x that ({3 * f32_mib:.0f} MiB).", "",
-        "| file dtype | wall s (read + extract) | of which read s | peak RSS increase MiB "
+        "`read_volume` + `extract(vol, 'endo', seed=..., n_slices=40)` in a fresh process, "
+        f"min and median of {args.rounds} alternating rounds with the default BLAS threads "
+        "and with `OPENBLAS_NUM_THREADS=1`; peak RSS increase = VmHWM after minus VmHWM "
+        "after imports (nibabel memory-maps the file, so only the pages touched count).",
+        f"The volume as float32 is {f32_mib:.0f} MiB; the targets are <= 0.6 s (issue 9) "
+        f"and a peak memory increase <= 3x the volume ({3 * f32_mib:.0f} MiB).", "",
+        "| file dtype | wall s, default threads (min \\| median) | wall s, 1 thread "
+        "(min \\| median) | of which read s (min) | peak RSS increase MiB "
         "| tracemalloc peak MiB | grid | threshold HU | dropped rays | noise removed |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for dtype, r, t in rows:
-        lines.append(f"| {dtype} | {r['seconds']:.2f} | {r['read_seconds']:.2f} | "
-                     f"{r['rss_increase_mib']:.0f} | {t['tracemalloc_peak_mib']:.0f} | "
+    for dtype, runs, t in rows:
+        r = runs[False][0]
+        walls = {one: [x["seconds"] for x in runs[one]] for one in (False, True)}
+        cell = {one: f"{min(w):.2f} \\| {statistics.median(w):.2f}"
+                for one, w in walls.items()}
+        read = min(x["read_seconds"] for x in runs[False] + runs[True])
+        rss = max(x["rss_increase_mib"] for x in runs[False] + runs[True])
+        lines.append(f"| {dtype} | {cell[False]} | {cell[True]} | {read:.2f} | "
+                     f"{rss:.0f} | {t['tracemalloc_peak_mib']:.0f} | "
                      f"{r['grid'][0]} x {r['grid'][1]} | {r['threshold']:.0f} | "
                      f"{r['n_dropped_rays']} | {r['n_noise_removed']} |")
     lines.append("")

@@ -75,8 +75,9 @@ def _rasterize_heavy(fig: Figure) -> None:
             if not (isinstance(artist, Collection)
                     and getattr(artist.draw, "_supports_rasterization", False)):
                 continue
-            n = (int(np.prod(artist.get_coordinates().shape[:2])) if isinstance(artist, QuadMesh)
-                 else max(len(artist.get_paths()), len(artist.get_offsets())))
+            n = (int(np.prod(np.shape(artist.get_coordinates())[:2]))
+                 if isinstance(artist, QuadMesh)
+                 else max(len(artist.get_paths()), len(np.atleast_2d(artist.get_offsets()))))
             if n > RASTER_ABOVE:
                 artist.set_rasterized(True)
 
