@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 from pathlib import Path
 
 import pytest
@@ -25,10 +26,9 @@ def _drawings(tmp_path: Path) -> list[present._Drawing]:
 
 @pytest.mark.parametrize("parallel", [True, False])
 def test_files_and_warnings_keep_the_order_of_the_drawings(tmp_path, monkeypatch, parallel):
-    if parallel and present._workers(3) == 0:
-        pytest.skip("one core or no fork here: the drawings run in this process")
-    if not parallel:
-        monkeypatch.setattr(present, "_workers", lambda n: 0)
+    if parallel and "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork here: the drawings always run in this process")
+    monkeypatch.setattr(present, "_workers", lambda n: 2 if parallel else 0)
     warnings = ["earlier"]
     figs = present._draw_all(_drawings(tmp_path), warnings)
     assert figs == [tmp_path / "a.png", tmp_path / "c.png", tmp_path / "c.svg"]
@@ -36,3 +36,12 @@ def test_files_and_warnings_keep_the_order_of_the_drawings(tmp_path, monkeypatch
     assert warnings[0] == "earlier" and len(warnings) == 2
     assert warnings[1].startswith("figure B failed and was skipped (no such slice)")
     assert present._PENDING == []
+
+
+def test_a_busy_machine_draws_in_this_process(monkeypatch):
+    monkeypatch.setattr(present.os, "getloadavg", lambda: (40.0, 40.0, 40.0))
+    assert present._workers(8) == 0
+    monkeypatch.setattr(present.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    cores = len(present.os.sched_getaffinity(0))
+    assert present._workers(8) == (min(8, cores) if cores >= 2 else 0)
+    assert present._workers(1) == 0

@@ -5,8 +5,8 @@ surface), the clinical ones (residual map, overlays of every fitted surface on t
 image slices, bull's-eye, error by height) and writes ``viewer.html`` and
 ``report.html``; :func:`write_ef_views` does the same for an ED/ES pair. Each figure is
 an optional step: one that fails is a warning in the report, never a lost study. The
-figures (and the viewer) are drawn in parallel forked processes, one per core, longest
-first; their files and warnings keep the order of the serial drawing.
+figures (and the viewer) are drawn in parallel forked processes, one per idle core,
+longest first; their files and warnings keep the order of the serial drawing.
 """
 
 from __future__ import annotations
@@ -163,20 +163,29 @@ def _draw_pending(i: int) -> tuple[list[Path], list[str]]:
 
 
 def _workers(n: int) -> int:
-    """Worker processes for ``n`` drawings: one per usable core; 0 (draw here) without fork."""
+    """Worker processes for ``n`` drawings: one per idle core; 0 (draw here) if fewer than 2.
+
+    Idle cores are the usable cores less the 1-minute load average of the others (this
+    process counts as one). On a busy machine the drawings run here, one after the other:
+    workers would only take turns on the same cores and cost more CPU (the forks' page
+    copies), as BLAS threads do on small products. Never without fork.
+    """
     if n < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return 0
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return min(n, cores or 1) if (cores or 1) > 1 else 0
+    others = max(0.0, os.getloadavg()[0] - 1.0) if hasattr(os, "getloadavg") else 0.0
+    idle = int((cores or 1) - others + 0.5)
+    return min(n, idle) if idle >= 2 else 0
 
 
 def _draw_all(drawings: Sequence[_Drawing], warnings: list[str]) -> list[Path]:
-    """Draw every figure, in parallel forked processes where there are several cores.
+    """Draw every figure, in parallel forked processes where there are idle cores.
 
     The files and the warnings come back in the order of ``drawings`` whatever order the
     workers finish in; the longest drawings start first. matplotlib is imported before
-    the fork, so the workers share it. Without fork (Windows, macOS' default) or with
-    one core the drawings run here, one after the other.
+    the fork, so the workers share it. Without fork (Windows, macOS' default), with one
+    core or on a busy machine (:func:`_workers`) the drawings run here, one after the
+    other.
     """
     workers = _workers(len(drawings))
     results: list[tuple[list[Path], list[str]]] | None = None
