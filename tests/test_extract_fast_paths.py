@@ -1,0 +1,63 @@
+"""The extraction's shortcuts give the values of the plain computations they replace.
+
+``extent._profiles`` prefilters only the block its samples touch; ``edges._window_edge``
+samples the rays only inside their edge windows. Both are held to the naive reference
+(``map_coordinates`` with its own prefilter on the whole image; every ray sample, then
+:func:`~heartspline.imaging.edges.gradient_edge`) bit for bit, on a seeded noisy image.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from heartspline.geometry.frames import AxisFrame
+from heartspline.imaging import edges, extent
+from heartspline.imaging.volume import Volume
+
+
+@pytest.fixture(scope="module")
+def image() -> Volume:
+    rng = np.random.default_rng(7)
+    z, y, x = np.meshgrid(np.arange(60) * 1.5, np.arange(70) * 0.8, np.arange(80) * 0.7,
+                          indexing="ij")
+    r = np.hypot(x - 28.0, y - 27.0)
+    data = np.where(r < 15.0 + 0.1 * z, 300.0, 0.0) + rng.normal(0.0, 20.0, r.shape)
+    affine = np.diag([0.7, 0.8, 1.5, 1.0])
+    affine[:3, 3] = [-3.0, 2.0, 5.0]
+    return Volume(ndimage.gaussian_filter(data, 1.0).astype(np.float32), affine)
+
+
+def test_block_profiles_are_the_whole_image_values(image):
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        starts = rng.uniform([-10, -10, -10], [60, 60, 100], size=(25, 3))
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        t = np.arange(-9.0, 9.01, 0.25) * rng.uniform(0.3, 2.0)
+        pts = starts[:, None, :] + t[None, :, None] * d
+        idx = image.world_to_index(pts.reshape(-1, 3)).T
+        ref = ndimage.map_coordinates(image.data, idx, order=3, mode="nearest")
+        got = extent._profiles(image, starts, d, t)
+        np.testing.assert_array_equal(got, ref.reshape(len(starts), len(t)).astype(float))
+
+
+@pytest.mark.parametrize("polarity", ["falling", "rising", "either"])
+@pytest.mark.parametrize("window_mm", [1.0, 3.0])
+def test_window_edges_are_the_full_ray_edges(image, polarity, window_mm):
+    frame = AxisFrame(origin=np.array([25.0, 30.0, 2.0]), axis=np.array([0.1, -0.05, 1.0]))
+    heights = np.linspace(5.0, 70.0, 23)
+    _, dirs = edges.ray_directions(frame, 17)
+    t = np.arange(0.0, 30.0, 0.2)
+    coeffs = ndimage.spline_filter(image.data, order=3, output=np.float32, mode="nearest")
+    rng = np.random.default_rng(5)
+    centre = rng.uniform(-2.0, 33.0, (17, 23))          # windows past both ends included
+    centre[rng.random(centre.shape) < 0.1] = np.nan      # rays without a crossing
+    prof = edges.sample_rays(coeffs, image, frame, heights, dirs, t, prefiltered=True)
+    ref = edges.gradient_edge(prof, t, centre, window_mm=window_mm, polarity=polarity)
+    got = edges._window_edge(coeffs, image, frame, heights, dirs, t, centre, order=3,
+                             window_mm=window_mm, polarity=polarity)
+    for a, b in zip(got, ref, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert np.isfinite(ref[0]).sum() > 50                # the comparison has edges in it
