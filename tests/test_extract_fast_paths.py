@@ -61,3 +61,20 @@ def test_window_edges_are_the_full_ray_edges(image, polarity, window_mm):
     for a, b in zip(got, ref, strict=True):
         np.testing.assert_array_equal(a, b)
     assert np.isfinite(ref[0]).sum() > 50                # the comparison has edges in it
+
+
+@pytest.mark.parametrize("chunk", [2, 7, 32])
+def test_first_crossings_are_those_of_the_full_rays(image, monkeypatch, chunk):
+    monkeypatch.setattr(edges, "_CHUNK", chunk)
+    rng = np.random.default_rng(11)
+    mask = (image.data > 150.0) & (rng.random(image.data.shape) > 0.02)  # with pinholes
+    mask = ndimage.gaussian_filter(mask.astype(np.float32), 0.7)          # partial volume
+    frame = AxisFrame(origin=np.array([25.0, 30.0, -5.0]), axis=np.array([0.1, -0.05, 1.0]))
+    heights = np.linspace(0.0, 95.0, 31)                                  # some off the image
+    _, dirs = edges.ray_directions(frame, 19)
+    t = np.arange(0.0, 45.0, 0.2)
+    prof = edges.sample_rays(mask, image, frame, heights, dirs, t, order=1, cval=0.0)
+    ref = edges.crossing_radius(prof, t)
+    got = edges._first_crossing(mask, image, frame, heights, dirs, t)
+    np.testing.assert_array_equal(got, ref)
+    assert np.isfinite(ref).sum() > 200 and np.isnan(ref).sum() > 0

@@ -239,6 +239,58 @@ def gradient_edge(profiles: ArrayLike, t: ArrayLike, centre: ArrayLike, *,
     return np.asarray(np.where(ok, r, np.nan)), np.asarray(np.where(ok, f0, np.nan))
 
 
+def _ray_coordinates(image: Volume, frame: AxisFrame, heights: FloatArray,
+                     directions: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Index (z, y, x) of each slice's axis point, (m, 3), and of each ray's unit step, (n, 3).
+
+    The same arithmetic as :func:`sample_rays`, so that a sample at ``c + d * t`` is the
+    same point (bit for bit) whichever function takes it.
+    """
+    inv = np.linalg.inv(image.affine)
+    c_idx = (axis_points(frame, heights) @ inv[:3, :3].T + inv[:3, 3])[:, ::-1]
+    d_idx = (directions @ inv[:3, :3].T)[:, ::-1]
+    return c_idx, d_idx
+
+
+_CHUNK = 32  # mask samples per ray and pass of _first_crossing
+
+
+def _first_crossing(mask: np.ndarray, image: Volume, frame: AxisFrame, heights: FloatArray,
+                    directions: FloatArray, t: FloatArray) -> FloatArray:
+    """``crossing_radius(sample_rays(mask, ..., order=1, cval=0), t)``, sampling less.
+
+    The rays are sampled outwards :data:`_CHUNK` samples at a time (each pass starting on
+    the last sample of the one before), and a ray stops once its first fall through 0.5
+    is found: the samples beyond it, which the first crossing never reads, are not
+    taken. The same sample values and the same interpolation between them, so the same
+    radii.
+    """
+    n, m, k = len(directions), len(heights), len(t)
+    c_idx, d_idx = _ray_coordinates(image, frame, heights, directions)
+    radius = np.full((n, m), np.nan)
+    ii, jj = (a.ravel() for a in np.indices((n, m)))
+    step = t[1] - t[0]
+    start = 0
+    while len(ii) and start < k - 1:
+        stop = min(k, start + _CHUNK)
+        tt = t[start:stop]
+        coords = c_idx[jj, None, :] + d_idx[ii, None, :] * tt[None, :, None]
+        p = np.asarray(ndimage.map_coordinates(
+            mask, np.moveaxis(coords, -1, 0), order=1, mode="grid-constant", cval=0.0,
+            prefilter=False, output=np.float32), dtype=float)
+        inside = p >= 0.5
+        falls = inside[:, :-1] & ~inside[:, 1:]
+        has = falls.any(axis=-1)
+        q = np.argmax(falls, axis=-1)[has]
+        rows = np.flatnonzero(has)
+        a, b = p[rows, q], p[rows, q + 1]
+        frac = np.clip((a - 0.5) / np.where(a != b, a - b, 1.0), 0.0, 1.0)
+        radius[ii[has], jj[has]] = t[start + q] + frac * step
+        ii, jj = ii[~has], jj[~has]
+        start = stop - 1
+    return radius
+
+
 def _window_edge(coeffs: np.ndarray, image: Volume, frame: AxisFrame, heights: FloatArray,
                  directions: FloatArray, t: FloatArray, centre: FloatArray, *, order: int,
                  window_mm: float, polarity: Polarity) -> tuple[FloatArray, FloatArray]:
@@ -264,9 +316,7 @@ def _window_edge(coeffs: np.ndarray, image: Volume, frame: AxisFrame, heights: F
         return radius, slope
     # Samples first - 1 .. first + width of each ray that has a window (within 0 .. k-1).
     kk = np.minimum(first[ii, jj, None] + np.arange(-1, width + 1), k - 1)   # (R, width+2)
-    inv = np.linalg.inv(image.affine)
-    c_idx = (axis_points(frame, heights) @ inv[:3, :3].T + inv[:3, 3])[:, ::-1]
-    d_idx = (directions @ inv[:3, :3].T)[:, ::-1]
+    c_idx, d_idx = _ray_coordinates(image, frame, heights, directions)
     coords = c_idx[jj, None, :] + d_idx[ii, None, :] * t[kk][..., None]
     prof = ndimage.map_coordinates(coeffs, np.moveaxis(coords, -1, 0), order=order,
                                    mode="nearest", prefilter=False, output=np.float32)
@@ -349,9 +399,12 @@ def ray_edges(image: Volume, mask: ArrayLike, frame: AxisFrame, heights: ArrayLi
                                        output=np.float32, mode="nearest")
     else:
         coeffs = np.asarray(data, dtype=np.float32)
-    mprof = sample_rays(np.asarray(m_arr, dtype=np.float32), image, frame, h, dirs, t,
-                        order=1, cval=0.0)
-    centre = crossing_radius(mprof, t, which=crossing)
+    mask32 = np.asarray(m_arr, dtype=np.float32)
+    if crossing == "first":
+        centre = _first_crossing(mask32, image, frame, h, dirs, t)
+    else:
+        mprof = sample_rays(mask32, image, frame, h, dirs, t, order=1, cval=0.0)
+        centre = crossing_radius(mprof, t, which=crossing)
     radius, slope = _window_edge(coeffs, image, frame, h, dirs, t, centre, order=order,
                                  window_mm=window_mm, polarity=polarity)
     status = np.where(np.isnan(centre), 1, np.where(np.isnan(radius), 2, 0)).astype(np.intp)
