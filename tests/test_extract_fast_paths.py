@@ -31,8 +31,10 @@ def image() -> Volume:
 
 def test_block_profiles_are_the_whole_image_values(image):
     rng = np.random.default_rng(3)
-    for _ in range(10):
-        starts = rng.uniform([-10, -10, -10], [60, 60, 100], size=(25, 3))
+    lows, highs = [[-10, -10, -10]] * 10 + [[-90, 5, 5], [5, 120, 5]], [[60, 60, 100]] * 10 + [
+        [-60, 50, 90], [50, 150, 90]]                    # the last two: all far outside
+    for low, high in zip(lows, highs, strict=True):
+        starts = rng.uniform(low, high, size=(25, 3))
         d = rng.normal(size=3)
         d /= np.linalg.norm(d)
         t = np.arange(-9.0, 9.01, 0.25) * rng.uniform(0.3, 2.0)

@@ -42,8 +42,11 @@ def _profiles(image: Volume, starts: FloatArray, direction: FloatArray, t: Float
     pts = starts[:, None, :] + t[None, :, None] * direction
     idx = image.world_to_index(pts.reshape(-1, 3))
     shape = np.asarray(image.data.shape)
-    lo = np.clip(np.floor(idx.min(axis=0)).astype(int) - _BLOCK_MARGIN, 0, shape - 1)
-    hi = np.clip(np.ceil(idx.max(axis=0)).astype(int) + _BLOCK_MARGIN + 1, lo + 1, shape)
+    # At least the margin's depth of image inside every face, even for samples far outside.
+    lo = np.clip(np.floor(idx.min(axis=0)).astype(int) - _BLOCK_MARGIN, 0,
+                 np.maximum(shape - 1 - _BLOCK_MARGIN, 0))
+    hi = np.clip(np.ceil(idx.max(axis=0)).astype(int) + _BLOCK_MARGIN + 1,
+                 np.minimum(_BLOCK_MARGIN + 1, shape), shape)
     block = np.asarray(image.data[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], dtype=np.float32)
     coeffs = ndimage.spline_filter(np.pad(block, _PREPAD, mode="edge"), order=3,
                                    output=np.float64, mode="nearest")
