@@ -140,10 +140,11 @@ def measure(trees: dict[str, Path], rounds: int, work: Path) -> dict[str, dict[s
 
 
 def render(res: dict[str, dict[str, list]], settings: dict[str, str], loads: list[float],
-           rounds: int) -> str:
+           rounds: int, compare: Path | None = None) -> str:
+    also = f" --compare {compare}" if compare is not None else ""
     lines = [
         "# Pipeline benchmark (`bench/pipeline_bench.py`)", "",
-        f"Command: `.venv/bin/python bench/pipeline_bench.py --rounds {rounds}` on "
+        f"Command: `.venv/bin/python bench/pipeline_bench.py --rounds {rounds}{also}` on "
         f"{platform.node() or 'this'} machine ({os.cpu_count()} CPUs, Python "
         f"{platform.python_version()}). Each number is the wall clock of a fresh process "
         "seen from outside (interpreter start included), min and median over "
@@ -198,7 +199,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         res = measure(trees, args.rounds, Path(tmp))
     loads.append(os.getloadavg()[0])
-    text = render(res, settings, loads, args.rounds)
+    text = render(res, settings, loads, args.rounds, args.compare)
     print(text)
     out_path = Path(args.out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
