@@ -55,8 +55,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg
-from scipy.interpolate import BSpline
 
 from heartspline._atomic import atomic_open
 from heartspline._typing import FloatArray
@@ -104,8 +102,8 @@ class CartesianNet:
 
     def evaluate_grid(self, u: FloatArray, v: FloatArray) -> FloatArray:
         """Points on the grid ``u x v`` (each in [0, 1]), shape (Mu, Mv, 3), world mm."""
-        bu = BSpline.design_matrix(u, self.knots_u, self.degree_u).toarray()
-        bv = BSpline.design_matrix(v, self.knots_v, self.degree_v).toarray()
+        bu = _design(u, self.knots_u, self.degree_u)
+        bv = _design(v, self.knots_v, self.degree_v)
         nu, nv = self.points.shape[:2]
         rows = (bu @ self.points.reshape(nu, -1)).reshape(len(u), nv, 3)
         return np.asarray(np.einsum("bj,ajd->abd", bv, rows, optimize=True))
@@ -195,7 +193,7 @@ def _periodic_knots(breaks: FloatArray, degree: int) -> FloatArray:
 def _periodic_basis(x: FloatArray, breaks: FloatArray, degree: int) -> FloatArray:
     """Dense wrapped basis (len(x), n) of the periodic spline with one period's ``breaks``."""
     n, p = len(breaks) - 1, degree
-    full = BSpline.design_matrix(np.mod(x, 1.0), _periodic_knots(breaks, p), p).toarray()
+    full = _design(np.mod(x, 1.0), _periodic_knots(breaks, p), p)
     full[:, :p] += full[:, n:]
     return np.asarray(full[:, :n])
 
@@ -204,7 +202,16 @@ def _clamped(breaks: FloatArray, degree: int) -> FloatArray:
     return np.concatenate([np.full(degree, breaks[0]), breaks, np.full(degree, breaks[-1])])
 
 
+def _design(x: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
+    """Dense B-spline basis (len(x), n) at ``x`` (scipy's interpolation imported here, on use)."""
+    from scipy.interpolate import BSpline
+
+    return np.asarray(BSpline.design_matrix(x, knots, degree).toarray())
+
+
 def _lstsq(a: FloatArray, b: FloatArray) -> FloatArray:
+    import scipy.linalg
+
     sol, _, rank, _ = scipy.linalg.lstsq(a, b, lapack_driver="gelsy")
     if rank < a.shape[1]:
         raise InputError(f"the conversion to a Cartesian B-spline is rank deficient ({rank} "
@@ -233,9 +240,9 @@ def _fit_net(model: SurfaceModel, breaks_u: FloatArray, breaks_v: FloatArray,
     x = model.evaluate_grid(u, v)  # (Mu, Mv, 3)
     ku = _clamped(breaks_u, p)
     bu = (_periodic_basis(u, breaks_u, p) if periodic
-          else BSpline.design_matrix(u, ku, p).toarray())
+          else _design(u, ku, p))
     kv = _clamped(breaks_v, q)
-    bv = BSpline.design_matrix(v, kv, q).toarray()
+    bv = _design(v, kv, q)
     nu, nv = bu.shape[1], bv.shape[1]
     first = 1 if pole is not None else 0
     if pole is not None:
