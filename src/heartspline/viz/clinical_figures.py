@@ -207,7 +207,7 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
         ax: Axes = fig.add_subplot(nrow, ncol, n + 1)
         # Only the shown pixels (r0:r1, c0:c1), placed where they sit on the whole slice.
         ax.imshow(volume.data[k][r0:r1, c0:c1], cmap="gray", vmin=vmin, vmax=vmax,
-                  origin="upper", interpolation="nearest",
+                  origin="upper", interpolation="none",
                   extent=(c0 - 0.5, c1 - 0.5, r1 - 0.5, r0 - 0.5))
         for m, name in enumerate(models):
             ax.add_line(Line2D(*_polyline(cuts[name][k]), color=_colour(name, m),

@@ -197,7 +197,7 @@ def fig_roi(volume: Volume, mask: ArrayLike, slices: Sequence[int], path: str | 
         ax = fig.add_subplot(nrow, ncol, n + 1)
         ext, xl, yl = slice_extent(volume, k)
         img = ax.imshow(volume.data[k], cmap="gray", vmin=vmin, vmax=vmax, extent=ext,
-                        origin="lower", interpolation="nearest")
+                        origin="lower", interpolation="none")
         if m[k].any() and not m[k].all():
             ax.contour(m[k].astype(float), levels=[0.5], colors="tab:red", linewidths=1.0,
                        extent=ext, origin="lower")
