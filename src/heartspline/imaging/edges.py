@@ -239,6 +239,107 @@ def gradient_edge(profiles: ArrayLike, t: ArrayLike, centre: ArrayLike, *,
     return np.asarray(np.where(ok, r, np.nan)), np.asarray(np.where(ok, f0, np.nan))
 
 
+def _ray_coordinates(image: Volume, frame: AxisFrame, heights: FloatArray,
+                     directions: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Index (z, y, x) of each slice's axis point, (m, 3), and of each ray's unit step, (n, 3).
+
+    The same arithmetic as :func:`sample_rays`, so that a sample at ``c + d * t`` is the
+    same point (bit for bit) whichever function takes it.
+    """
+    inv = np.linalg.inv(image.affine)
+    c_idx = (axis_points(frame, heights) @ inv[:3, :3].T + inv[:3, 3])[:, ::-1]
+    d_idx = (directions @ inv[:3, :3].T)[:, ::-1]
+    return c_idx, d_idx
+
+
+_CHUNK = 32  # mask samples per ray and pass of _first_crossing
+
+
+def _first_crossing(mask: np.ndarray, image: Volume, frame: AxisFrame, heights: FloatArray,
+                    directions: FloatArray, t: FloatArray) -> FloatArray:
+    """``crossing_radius(sample_rays(mask, ..., order=1, cval=0), t)``, sampling less.
+
+    The rays are sampled outwards :data:`_CHUNK` samples at a time (each pass starting on
+    the last sample of the one before), and a ray stops once its first fall through 0.5
+    is found: the samples beyond it, which the first crossing never reads, are not
+    taken. The same sample values and the same interpolation between them, so the same
+    radii.
+    """
+    n, m, k = len(directions), len(heights), len(t)
+    c_idx, d_idx = _ray_coordinates(image, frame, heights, directions)
+    radius = np.full((n, m), np.nan)
+    ii, jj = (a.ravel() for a in np.indices((n, m)))
+    step = t[1] - t[0]
+    start = 0
+    while len(ii) and start < k - 1:
+        stop = min(k, start + _CHUNK)
+        tt = t[start:stop]
+        coords = c_idx[jj, None, :] + d_idx[ii, None, :] * tt[None, :, None]
+        p = np.asarray(ndimage.map_coordinates(
+            mask, np.moveaxis(coords, -1, 0), order=1, mode="grid-constant", cval=0.0,
+            prefilter=False, output=np.float32), dtype=float)
+        inside = p >= 0.5
+        falls = inside[:, :-1] & ~inside[:, 1:]
+        has = falls.any(axis=-1)
+        q = np.argmax(falls, axis=-1)[has]
+        rows = np.flatnonzero(has)
+        a, b = p[rows, q], p[rows, q + 1]
+        frac = np.clip((a - 0.5) / np.where(a != b, a - b, 1.0), 0.0, 1.0)
+        radius[ii[has], jj[has]] = t[start + q] + frac * step
+        ii, jj = ii[~has], jj[~has]
+        start = stop - 1
+    return radius
+
+
+def _window_edge(coeffs: np.ndarray, image: Volume, frame: AxisFrame, heights: FloatArray,
+                 directions: FloatArray, t: FloatArray, centre: FloatArray, *, order: int,
+                 window_mm: float, polarity: Polarity) -> tuple[FloatArray, FloatArray]:
+    """:func:`gradient_edge` of the rays' image profiles, sampled inside the windows only.
+
+    The same values as sampling every ray over all of ``t`` (:func:`sample_rays`) and
+    calling :func:`gradient_edge`: each window sample is the same interpolation at the
+    same point, and the derivative inside a window is the same central difference; the
+    samples outside the windows, which the edge never reads, are not computed.
+    """
+    if polarity not in ("falling", "rising", "either"):
+        raise InputError(f"polarity must be 'falling', 'rising' or 'either'; got {polarity!r}")
+    n, m, k = len(directions), len(heights), len(t)
+    inwin = np.abs(t - centre[..., None]) <= window_mm             # NaN centre -> all False
+    inwin[..., 0] = inwin[..., -1] = False                         # need both neighbours
+    count = inwin.sum(axis=-1)
+    first = np.argmax(inwin, axis=-1)                              # the window is contiguous
+    width = int(count.max(initial=0))
+    radius = np.full((n, m), np.nan)
+    slope = np.full((n, m), np.nan)
+    ii, jj = np.nonzero(count > 0)
+    if width == 0:
+        return radius, slope
+    # Samples first - 1 .. first + width of each ray that has a window (within 0 .. k-1).
+    kk = np.minimum(first[ii, jj, None] + np.arange(-1, width + 1), k - 1)   # (R, width+2)
+    c_idx, d_idx = _ray_coordinates(image, frame, heights, directions)
+    coords = c_idx[jj, None, :] + d_idx[ii, None, :] * t[kk][..., None]
+    prof = ndimage.map_coordinates(coeffs, np.moveaxis(coords, -1, 0), order=order,
+                                   mode="nearest", prefilter=False, output=np.float32)
+    p = np.asarray(prof, dtype=float)
+    step = float(t[1] - t[0])
+    deriv = (p[:, 2:] - p[:, :-2]) / (2.0 * step)                  # at first .. first+width-1
+    s = -deriv if polarity == "falling" else deriv if polarity == "rising" else np.abs(deriv)
+    valid = np.arange(width)[None, :] < count[ii, jj, None]
+    score = np.where(valid, s, -np.inf)
+    q = np.argmax(score, axis=-1)
+    rows = np.arange(len(ii))
+    f0 = s[rows, q]
+    fm = s[rows, np.maximum(q - 1, 0)]
+    fp = s[rows, np.minimum(q + 1, width - 1)]
+    ok = (q >= 1) & (q + 1 < count[ii, jj]) & (f0 > 0) & (f0 >= fm) & (f0 >= fp)
+    denom = fm - 2.0 * f0 + fp
+    off = np.where(denom < 0, 0.5 * (fm - fp) / np.where(denom < 0, denom, -1.0), 0.0)
+    r = t[first[ii, jj] + q] + np.clip(off, -0.5, 0.5) * step
+    radius[ii, jj] = np.where(ok, r, np.nan)
+    slope[ii, jj] = np.where(ok, f0, np.nan)
+    return radius, slope
+
+
 def ray_edges(image: Volume, mask: ArrayLike, frame: AxisFrame, heights: ArrayLike, *,
               n_angles: int = 25, max_radius_mm: float | None = None,
               step_mm: float | None = None, window_mm: float = 3.0,
@@ -298,11 +399,14 @@ def ray_edges(image: Volume, mask: ArrayLike, frame: AxisFrame, heights: ArrayLi
                                        output=np.float32, mode="nearest")
     else:
         coeffs = np.asarray(data, dtype=np.float32)
-    prof = sample_rays(coeffs, image, frame, h, dirs, t, order=order, prefiltered=True)
-    mprof = sample_rays(np.asarray(m_arr, dtype=np.float32), image, frame, h, dirs, t,
-                        order=1, cval=0.0)
-    centre = crossing_radius(mprof, t, which=crossing)
-    radius, slope = gradient_edge(prof, t, centre, window_mm=window_mm, polarity=polarity)
+    mask32 = np.asarray(m_arr, dtype=np.float32)
+    if crossing == "first":
+        centre = _first_crossing(mask32, image, frame, h, dirs, t)
+    else:
+        mprof = sample_rays(mask32, image, frame, h, dirs, t, order=1, cval=0.0)
+        centre = crossing_radius(mprof, t, which=crossing)
+    radius, slope = _window_edge(coeffs, image, frame, h, dirs, t, centre, order=order,
+                                 window_mm=window_mm, polarity=polarity)
     status = np.where(np.isnan(centre), 1, np.where(np.isnan(radius), 2, 0)).astype(np.intp)
     points = axis_points(frame, h)[None, :, :] + radius[..., None] * dirs[:, None, :]
     return RayEdges(radius=radius, points=points, status=status, slope=slope, heights=h,

@@ -26,6 +26,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DPI",
     "MAX_SCATTER",
+    "RASTER_ABOVE",
     "SURFACE_GRID",
     "check_3d",
     "check_points",
@@ -46,6 +47,9 @@ __all__ = [
 DPI = 110
 #: At most this many points in a scatter plot (a seeded subsample beyond).
 MAX_SCATTER = 20_000
+#: Collections of more elements than this (facets, markers, mesh cells) are drawn as an
+#: image inside the SVG: thousands of vector paths cost seconds to write and to display.
+RASTER_ABOVE = 1000
 #: u samples (closing the seam) x v samples of a 3-D surface plot.
 SURFACE_GRID = (73, 41)
 
@@ -57,8 +61,33 @@ def new_figure(size: tuple[float, float]) -> Figure:
     return Figure(figsize=size, dpi=DPI, layout="constrained")
 
 
+def _rasterize_heavy(fig: Figure) -> None:
+    """Mark each collection of more than :data:`RASTER_ABOVE` elements to be rasterized.
+
+    Affects vector output only: the SVG holds such a surface, scatter or colour mesh as
+    one image at :data:`DPI` inside its axes (text, axes and the small artists stay
+    vectors); the PNG is the same pixels either way.
+    """
+    from matplotlib.collections import Collection, QuadMesh
+
+    for ax in fig.axes:
+        for artist in ax.get_children():
+            if not (isinstance(artist, Collection)
+                    and getattr(artist.draw, "_supports_rasterization", False)):
+                continue
+            n = (int(np.prod(np.shape(artist.get_coordinates())[:2]))
+                 if isinstance(artist, QuadMesh)
+                 else max(len(artist.get_paths()), len(np.atleast_2d(artist.get_offsets()))))
+            if n > RASTER_ABOVE:
+                artist.set_rasterized(True)
+
+
 def save_figure(fig: Figure, path: str | Path) -> list[Path]:
-    """Write ``fig`` as ``<path>.png`` and ``<path>.svg`` atomically; return both paths."""
+    """Write ``fig`` as ``<path>.png`` and ``<path>.svg`` atomically; return both paths.
+
+    The layout is computed once (drawing the PNG) and kept for the SVG; collections of
+    more than :data:`RASTER_ABOVE` elements are images inside the SVG.
+    """
     import matplotlib
 
     base = Path(path)
@@ -68,6 +97,8 @@ def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     svg = base.with_name(base.name + ".svg")
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "heartspline"}):
         atomic_write(png, lambda tmp: fig.savefig(tmp, format="png", dpi=DPI))
+        fig.set_layout_engine("none")
+        _rasterize_heavy(fig)
         atomic_write(svg, lambda tmp: fig.savefig(tmp, format="svg", metadata={"Date": None}))
     return [png, svg]
 
@@ -112,12 +143,16 @@ def equal_3d(ax: Any, pts: FloatArray) -> None:
 
 
 def draw_net(ax: Any, net: FloatArray, closed: bool, **style: Any) -> None:
-    """Draw a (nu, nv, 3) control net as polylines along u (closed) and along v."""
+    """Draw a (nu, nv, 3) control net as polylines along u (closed) and along v.
+
+    One 3-D line collection (``style``: ``color``, ``linewidth``, ``alpha``, ``zorder``)
+    rather than one line artist per row: the same strokes, drawn in one call.
+    """
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
     rows = np.concatenate([net, net[:1]], axis=0) if closed else net
-    for j in range(net.shape[1]):  # one polyline per row of the net
-        ax.plot(rows[:, j, 0], rows[:, j, 1], rows[:, j, 2], **style)
-    for i in range(net.shape[0]):
-        ax.plot(net[i, :, 0], net[i, :, 1], net[i, :, 2], **style)
+    lines = [rows[:, j] for j in range(net.shape[1])] + [net[i] for i in range(net.shape[0])]
+    ax.add_collection3d(Line3DCollection(lines, **style), autolim=False)
 
 
 def fmt(value: float, digits: int = 3) -> str:
