@@ -41,8 +41,8 @@ def test_clinical_figures_against_the_experts(sunnybrook) -> None:  # type: igno
     e = sunnybrook["ef"]
     assert e["edv_ml"] == pytest.approx(S.REFERENCE["edv_ml"], rel=0.04)
     assert e["esv_ml"] == pytest.approx(S.REFERENCE["esv_ml"], rel=0.08)
-    assert abs(e["ef_percent"] - S.REFERENCE["ef_pct"]) < 5.0
-    assert e["lv_mass_g"] == pytest.approx(S.REFERENCE["mass_g"], rel=0.12)
+    assert abs(e["ef_percent"] - S.REFERENCE["ef_pct"]) < 4.0
+    assert e["lv_mass_g"] == pytest.approx(S.REFERENCE["mass_g"], rel=0.08)
     assert e["es_phase"] == S.ES and (e["ed_phase"] - S.ED) % 20 in (0, 1, 2, 18, 19)
 
 
