@@ -25,9 +25,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull
 
-from heartspline._typing import FloatArray
 from heartspline.errors import InputError
 from heartspline.geometry.contours import ContourStack
+from heartspline.geometry.rays import ray_polygon_distance
 from heartspline.imaging.extract import extract
 from heartspline.imaging.roi import crop
 from heartspline.imaging.smoothing import smooth
@@ -66,17 +66,6 @@ def seed_roi(volume: Volume, seed: ArrayLike, half_width_mm: float) -> list[list
             [volume.shape[0], int(c[1] + h[0] + 1), int(c[2] + h[1] + 1)]]
 
 
-def _ray_to_polygon(dirs: FloatArray, poly: FloatArray) -> FloatArray:
-    """Distance along unit rays from the origin to a polygon around it, (n,) (inf: missed)."""
-    e = np.roll(poly, -1, axis=0) - poly
-    den = dirs[:, None, 0] * e[None, :, 1] - dirs[:, None, 1] * e[None, :, 0]
-    safe = np.where(np.abs(den) > 1e-12, den, np.nan)
-    t = (poly[None, :, 0] * e[None, :, 1] - poly[None, :, 1] * e[None, :, 0]) / safe
-    s = (poly[None, :, 0] * dirs[:, None, 1] - poly[None, :, 1] * dirs[:, None, 0]) / safe
-    ok = (s >= -1e-9) & (s <= 1 + 1e-9) & (t > 0)
-    return np.asarray(np.where(ok, t, np.inf).min(axis=1))
-
-
 def convex_slices(stack: ContourStack) -> ContourStack:
     """Move each slice's points out along their rays onto the slice's convex hull.
 
@@ -108,7 +97,7 @@ def convex_slices(stack: ContourStack) -> ContourStack:
             raise InputError(f"slice {int(j)} has a point on the axis, so its ray direction "
                              "is undefined")
         d = p / r[:, None]
-        rr = _ray_to_polygon(d, p[ConvexHull(p).vertices])
+        rr = ray_polygon_distance(d, p[ConvexHull(p).vertices])
         out[sel, :2] = d * np.where(np.isfinite(rr), np.maximum(rr, r), r)[:, None]
     return ContourStack(stack.frame.to_world(out), stack.slice_index, stack.frame, None,
                         stack.label, {**stack.meta, "convex_slices": True})

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from heartspline._typing import FloatArray
+from heartspline.geometry.rays import ray_polygon_distance
 from heartspline.segment.field import SplineField
 from heartspline.segment.polar import PolarSlices
 
@@ -188,14 +189,7 @@ def convex_radius(angles: FloatArray, radius: FloatArray) -> FloatArray:
     out = np.array(radius, dtype=float)
     for k, r in enumerate(radius):
         p = r[:, None] * d
-        hull = p[ConvexHull(p).vertices]
-        e = np.roll(hull, -1, axis=0) - hull
-        den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
-        safe = np.where(np.abs(den) > 1e-12, den, np.nan)
-        t = (hull[None, :, 0] * e[None, :, 1] - hull[None, :, 1] * e[None, :, 0]) / safe
-        s = (hull[None, :, 0] * d[:, None, 1] - hull[None, :, 1] * d[:, None, 0]) / safe
-        ok = (s >= -1e-9) & (s <= 1 + 1e-9) & (t > 0)
-        out[k] = np.where(ok, t, np.inf).min(axis=1)
+        out[k] = ray_polygon_distance(d, p[ConvexHull(p).vertices])
     return np.where(np.isfinite(out), np.maximum(out, radius), radius)
 
 
