@@ -6,9 +6,9 @@ the endocardium and the epicardium at end-diastole from that localisation
 initialised with the converged surfaces of the phase next to it towards ED (forwards and
 backwards round the cycle) and held within the ED endocardium. Every phase is checked:
 an evolution that did not converge, a surface that leaves the field of view, a cavity
-volume that jumps by more than ``MAX_PHASE_CHANGE`` from its neighbour's. A phase that fails is reported and left out of
-the ED/ES choice; when more than ``MAX_FAILED_SHARE`` of the phases fail the segmentation
-is refused (:class:`~heartspline.errors.FitError`), never a number.
+volume that jumps by more than ``MAX_PHASE_CHANGE`` from its neighbour's. A phase that
+fails is reported and left out of the ED/ES choice; when more than ``MAX_FAILED_SHARE`` of
+the phases fail the segmentation is refused (:class:`~heartspline.errors.FitError`), never a number.
 
 The result is an :class:`ActiveSegmentation`: the contours of every phase on the image
 slices, used by the study exactly as expert contours are (:mod:`heartspline.io.contours`).
