@@ -165,3 +165,23 @@ def test_active_surface_on_ct_phantoms_against_exact_volumes(kind: str, low: flo
     assert active.meta["active"]["converged"]
     assert low <= err <= high
     assert abs(err) <= abs(err_paper)
+
+
+def test_fit_of_a_cine_defaults_to_ed_and_refuses_a_failed_phase(phantom, segmented,  # type: ignore[no-untyped-def]
+                                                                  tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from heartspline.study.inputs import stacks_from_input
+    from heartspline.study.options import FitOptions
+
+    stacks, geometry = stacks_from_input(segmented, FitOptions())
+    assert geometry["phase"] == segmented.ed_phase and geometry["method"] == "active"
+    assert set(stacks) == {"endo", "epi"}
+    report = {**segmented.report, "failed_phases": [3],
+              "phases": {**segmented.report["phases"],
+                         3: {**segmented.report["phases"][3], "ok": False,
+                             "problems": ["the endocardium did not converge"]}}}
+    failed = replace(segmented, report=report)
+    with pytest.raises(FitError, match="failed at phase 3"):
+        stacks_from_input(failed, FitOptions(phase=3))
+    assert failed.failures() == ["phase 3: the endocardium did not converge"]

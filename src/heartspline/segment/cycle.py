@@ -110,6 +110,25 @@ class ActiveSegmentation(SunnybrookCase):
 
     report: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def ed_phase(self) -> int:
+        """The phase of the largest cavity (disc volume) among those that passed."""
+        ok = {int(t): p["volume_discs_ml"] for t, p in self.report["phases"].items()
+              if p["ok"]}
+        return max(ok, key=ok.__getitem__)
+
+    def failures(self) -> list[str]:
+        """One line per phase that failed its checks (left out of the study)."""
+        return [f"phase {t}: {'; '.join(self.report['phases'][t]['problems'])}"
+                for t in self.report["failed_phases"]]
+
+    def require(self, phase: int) -> None:
+        """Raise :class:`FitError` when ``phase`` failed its checks."""
+        if phase in self.report["failed_phases"]:
+            raise FitError(f"the active surface failed at phase {phase} "
+                           f"({'; '.join(self.report['phases'][phase]['problems'])}), so it "
+                           "gives no number there; choose another --phase")
+
 
 def _smoothed(image: Volume) -> Volume:
     dy, dx = image.spacing[1:]

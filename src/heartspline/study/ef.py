@@ -112,6 +112,8 @@ def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
     else:
         data, caught = read_study(sources[0], options, progress)
         notes += caught
+        if isinstance(data, ActiveSegmentation):
+            notes += [f"left out of ED/ES: {f}" for f in data.failures()]
         phases = cine_phases(data)
         cavity = replace(_ef_options(data, options), target="endo", figures=False)
         volumes, times = [], []

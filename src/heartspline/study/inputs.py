@@ -176,15 +176,19 @@ def stacks_from_input(data: Any, options: FitOptions, progress: Progress = quiet
 
 
 def _sunnybrook_stacks(case: Any, options: FitOptions) -> tuple[Stacks, dict[str, Any]]:
+    from heartspline.segment.cycle import ActiveSegmentation
+
     target = options.target
     kinds = ["endo", "epi"] if target in ("auto", "myo") else [target]
-    if options.phase is None and target in ("auto", "myo"):
+    if isinstance(case, ActiveSegmentation):      # every phase has both; default ED
+        phase = case.ed_phase if options.phase is None else options.phase
+        case.require(phase)
+        phase = _default_phase(case, kinds[0], phase)
+    elif options.phase is None and target in ("auto", "myo"):
         both = [p for p in case.phases("endo") if p in case.phases("epi")]
         phase = both[0] if both else _default_phase(case, "endo", None)
     else:
         phase = _default_phase(case, kinds[0], options.phase)
-    from heartspline.segment.cycle import ActiveSegmentation
-
     found: Stacks = {k: case.stack(phase, k) for k in kinds if phase in case.phases(k)}
     geometry = {"kind": "expert contours (Sunnybrook)", "phase": phase,
                 "cardiac_phase": cardiac_phase(case, phase),
