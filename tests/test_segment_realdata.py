@@ -53,5 +53,6 @@ def test_bivme_guide_points_lie_near_the_segmented_contours() -> None:
     bv = S.bivme_study(DATA)
     assert bv["failed_phases"] == []
     assert bv["es_phase"] == S.BIVME_REFERENCE["es"]
-    assert bv["distances"]["ED endo"]["median_mm"] < 2.5
-    assert bv["distances"]["ED epi"]["median_mm"] < 2.5
+    assert bv["distances"]["ED endo"]["median_mm"] < 1.5
+    assert bv["distances"]["ED epi"]["median_mm"] < 2.0
+    assert bv["ef_discs_pct"] == pytest.approx(S.BIVME_REFERENCE["ef_pct"], abs=5.0)

@@ -54,6 +54,9 @@ LOCATED_MARGIN_MM = 3.0
 #: the cavity is largest at ED, and a basal section that opens into the outflow tract or
 #: the atrium as the valve plane descends in systole cannot leak past it.
 ED_MARGIN_MM = 2.0
+#: A basal slice whose section changes over the cycle by less than this share of the
+#: other slices' median change is the valve plane or the atrium, not the ventricle.
+MIN_SHORTENING_SHARE = 0.4
 #: Fewest slices of an LV segmentation.
 MIN_SLICES = 3
 #: Gaussian smoothing of each slice before sampling, mm (the image noise, not anatomy).
@@ -181,6 +184,25 @@ def _basal_excess(radius: FloatArray) -> float:
     return float(a[-1] / max(float(np.max(a[:-1])), 1e-9)) if len(a) >= 2 else 1.0
 
 
+def _beating(slices: np.ndarray, radii: FloatArray) -> np.ndarray:
+    """The LV slices (apex first) without a basal slice that does not contract.
+
+    A section through the valve plane or the atrium keeps its size over the cycle while
+    the ventricle's sections shorten: a basal slice whose localised radius changes
+    (max / min - 1) by less than :data:`MIN_SHORTENING_SHARE` of the median change of
+    the other slices is left out.
+    """
+    if len(slices) <= MIN_SLICES:
+        return slices
+    r = radii[:, slices]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        change = np.nanmax(r, axis=0) / np.nanmin(r, axis=0) - 1
+    if np.isfinite(change[-1]) and change[-1] < MIN_SHORTENING_SHARE * np.nanmedian(
+            change[:-1]):
+        return slices[:-1]
+    return slices
+
+
 def _matching(values: FloatArray, have: np.ndarray, want: np.ndarray) -> FloatArray:
     """Rows of ``values`` (on slices ``have``) for slices ``want``; the nearest where absent."""
     pos = [int(np.argmin(np.abs(have - k))) for k in want]
@@ -257,7 +279,7 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
     t0 = time.perf_counter()
     loc = locate_lv(cine, seed)
     t_loc = time.perf_counter() - t0
-    slices = np.asarray(loc.slices)[::-1]                       # apex first
+    slices = _beating(np.asarray(loc.slices)[::-1], np.asarray(loc.radii))  # apex first
     if len(slices) < MIN_SLICES:
         raise InputError(f"the LV was found on {len(slices)} short-axis slice(s) only "
                          f"(slices {slices.tolist()}); expected a stack of at least "
