@@ -6,10 +6,21 @@ Scattered data minimise
 
 where :math:`D^2` are second differences of the control net (periodic in a periodic
 direction). The normal matrix is assembled without ever forming the N x K design
-matrix: points are grouped by their knot cell, every point of a cell touches the same
-(p+1)(q+1) control points, so each cell contributes one small dense Gram block
-:math:`W_c^T W_c` (a BLAS product); points are processed in chunks so extra memory
-stays bounded. The K x K system (K = number of control points) is solved by Cholesky.
+matrix: points are grouped by their knot cell, and on a cell every basis function is
+a polynomial in the local coordinates :math:`\tau_u, \tau_v \in [0, 1]` of the
+cell (:func:`~heartspline.spline.basis.span_polynomials`), so the cell's
+(p+1)(q+1) x (p+1)(q+1) Gram block follows exactly from the moments
+:math:`\sum \tau_u^\alpha \tau_v^\beta` (:math:`\alpha \le 2p, \beta \le 2q`), and its
+right-hand side from :math:`\sum \tau_u^a \tau_v^b x`: one small BLAS product per cell,
+(2p+1+d(p+1)) x (2q+1) numbers from every point, instead of a
+(p+1)^2 (q+1)^2 outer product. Points are processed in chunks (sorted by cell inside
+each) so extra memory stays bounded.
+
+The K x K system (K = number of control points) is sparse: it is kept as a sparse
+matrix, its unknowns are ordered so that it is banded (u folded as 0, n-1, 1, n-2, ...
+when periodic, then u or v running fastest, whichever band is narrower: about
+:math:`\min(q n_u, 2 p n_v)`), and it is solved by a banded Cholesky factorisation,
+so time and memory grow like K times the bandwidth, not K^3.
 
 Gridded data without smoothing separate exactly into two small 1-D least-squares
 problems (QR), one direction at a time.
@@ -17,7 +28,11 @@ problems (QR), one direction at a time.
 Constraints tie the first (v = 0) and last (v = 1) rows of the net, per channel, as a
 pair ``(bottom, top)`` of rules: ``"free"`` (independent unknowns), ``"shared"`` (one
 unknown for the whole row: an apex point) or a float (the whole row fixed to that
-value: r = 0 at the pole, the apex height, the height of a known base plane).
+value: r = 0 at the pole, the apex height, the height of a known base plane). The
+scattered solve applies them by index selection: a fixed row leaves the unknowns and
+moves to the right-hand side, a shared row becomes one unknown that borders the
+banded system and is eliminated by its Schur complement. Channels with the same rules share one
+factorisation.
 """
 
 from __future__ import annotations
@@ -28,9 +43,9 @@ import numpy as np
 import scipy.linalg
 from scipy import sparse
 
-from heartspline._typing import FloatArray
+from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError
-from heartspline.spline.basis import basis_values, find_spans
+from heartspline.spline.basis import basis_values, find_spans, span_polynomials
 from heartspline.spline.knots import n_basis
 
 __all__ = ["PoleRule", "RowRules", "fit_grid", "fit_scattered", "roughness_matrix"]
@@ -52,100 +67,219 @@ def _second_differences(n: int, periodic: bool) -> sparse.csr_array:
                                                shape=(n - 2, n)))
 
 
-def roughness_matrix(nu: int, nv: int, periodic_u: bool) -> FloatArray:
+def roughness_matrix(nu: int, nv: int, periodic_u: bool) -> sparse.csr_array:
     """``D_u^T D_u (x) I + I (x) D_v^T D_v`` for a net flattened as ``i * nv + j``, (K, K)."""
     du = _second_differences(nu, periodic_u)
     dv = _second_differences(nv, False)
     r = sparse.kron(du.T @ du, sparse.eye_array(nv)) + sparse.kron(sparse.eye_array(nu),
                                                                    dv.T @ dv)
-    return np.asarray(r.toarray())
+    return sparse.csr_array(r)
 
 
-def _gram(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
-          knots_v: FloatArray, p: int, q: int, periodic_u: bool
-          ) -> tuple[FloatArray, FloatArray]:
-    """Normal matrix ``B^T B`` (K, K) and right-hand side ``B^T X`` (K, d), by knot cells."""
+def _local(x: FloatArray, span: IntArray, knots: FloatArray, degree: int,
+           inv_width: FloatArray) -> FloatArray:
+    """Local coordinate ``(x - t_s) / (t_{s+1} - t_s)`` in [0, 1] of parameters in span s."""
+    tau = x - np.take(knots, span)
+    tau *= np.take(inv_width, span - degree)
+    return tau
+
+
+def _powers(tau: FloatArray, out: FloatArray) -> None:
+    """Powers ``tau^0 .. tau^(m-1)`` into ``out`` (m, N)."""
+    out[0] = 1.0
+    out[1] = tau
+    for a in range(2, len(out)):
+        np.multiply(out[a - 1], tau, out=out[a])
+
+
+def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
+             knots_v: FloatArray, p: int, q: int, inv_u: FloatArray, inv_v: FloatArray
+             ) -> tuple[IntArray, FloatArray, FloatArray]:
+    r"""Per knot cell moments of the local coordinates and of the data.
+
+    Returns the used cells (as ``(span_u, span_v)`` counted from 0, shape (C, 2)),
+    :math:`M_c[\alpha, \beta] = \sum_{p \in c} \tau_u^\alpha \tau_v^\beta` for
+    :math:`\alpha \le 2p, \beta \le 2q`, shape (C, 2p+1, 2q+1), and
+    :math:`X_c[a, b, :] = \sum_{p \in c} \tau_u^a \tau_v^b x_p` for a <= p, b <= q,
+    shape (C, p+1, q+1, d). Points are taken a chunk at a time (a chunk's arrays stay
+    in cache while they are sorted by cell, in buffers reused from chunk to chunk);
+    each cell of a chunk is one small product
+    ``[tau_u^alpha; tau_u^a x] @ [tau_v^beta]^T``.
+    """
+    nsv = len(inv_v)
+    n_cells = len(inv_u) * nsv
+    d = values.shape[1]
+    nu_pow = 2 * p + 1
+    n_left = nu_pow + d * (p + 1)
+    mom = np.zeros((n_cells, n_left, 2 * q + 1))
+    cell_type = np.int16 if n_cells <= np.iinfo(np.int16).max else np.int32
+    chunk = min(len(u), max(_CHUNK, 32 * n_cells))  # >= ~32 points per cell and product
+    left_buf = np.empty((n_left, chunk))
+    pv_buf = np.empty((2 * q + 1, chunk))
+    for start in range(0, len(u), chunk):
+        uc, vc = u[start:start + chunk], v[start:start + chunk]
+        su = find_spans(uc, knots_u, p)
+        sv = find_spans(vc, knots_v, q)
+        cell = ((su - p) * nsv + sv - q).astype(cell_type)
+        order = np.argsort(cell, kind="stable")  # a radix sort on 16-bit cell numbers
+        count = np.bincount(cell, minlength=n_cells)
+        left, pv = left_buf[:, :len(uc)], pv_buf[:, :len(uc)]
+        _powers(np.take(_local(uc, su, knots_u, p, inv_u), order), left[:nu_pow])
+        _powers(np.take(_local(vc, sv, knots_v, q, inv_v), order), pv)
+        xs = np.take(values[start:start + chunk], order, axis=0)
+        for ch in range(d):
+            for a in range(p + 1):
+                np.multiply(left[a], xs[:, ch], out=left[nu_pow + ch * (p + 1) + a])
+        cells = np.flatnonzero(count)
+        bounds = np.concatenate([[0], np.cumsum(count[cells])]).tolist()
+        part = np.empty((len(cells), n_left, 2 * q + 1))
+        for i in range(len(cells)):
+            lo, hi = bounds[i], bounds[i + 1]
+            np.matmul(left[:, lo:hi], pv[:, lo:hi].T, out=part[i])
+        mom[cells] += part
+    used = np.flatnonzero(mom[:, 0, 0])  # the cell's point count
+    xm = mom[used, nu_pow:, :q + 1].reshape(len(used), d, p + 1, q + 1).transpose(0, 2, 3, 1)
+    return np.column_stack(np.divmod(used, nsv)), mom[used, :nu_pow], xm
+
+
+def _normal_equations(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
+                      knots_v: FloatArray, p: int, q: int, periodic_u: bool
+                      ) -> tuple[sparse.csr_array, FloatArray]:
+    r"""Normal matrix ``B^T B`` (K, K), sparse, and right-hand side ``B^T X`` (K, d).
+
+    Each knot cell's Gram block is :math:`(C_u \otimes C_v)^T H (C_u \otimes C_v)` with
+    :math:`C` the span's power-form coefficients (:func:`span_polynomials`) and
+    :math:`H[(a, b), (a', b')] = M[a + a', b + b']` the cell's moments.
+    """
+    inv_u, coef_u = span_polynomials(knots_u, p)
+    inv_v, coef_v = span_polynomials(knots_v, q)
+    spans, mom, xm = _moments(u, v, values, knots_u, knots_v, p, q, inv_u, inv_v)
+    cu, cv = coef_u[spans[:, 0]], coef_v[spans[:, 1]]  # (C, p+1, p+1), (C, q+1, q+1)
+    ia = np.add.outer(np.arange(p + 1), np.arange(p + 1))
+    ib = np.add.outer(np.arange(q + 1), np.arange(q + 1))
+    hankel = mom[:, ia[:, :, None, None], ib[None, None, :, :]]  # (C, a, a', b, b')
+    blocks = np.einsum("nar,nAR,nbc,nBC,naAbB->nrcRC", cu, cu, cv, cv, hankel,
+                       optimize=True)
+    rhs_blocks = np.einsum("nar,nbc,nabd->nrcd", cu, cv, xm, optimize=True)
     nu = n_basis(knots_u, p, periodic_u)
     nv = n_basis(knots_v, q)
-    nu_ext = len(knots_u) - p - 1  # unwrapped u basis count
-    n_cells = nu_ext * nv
-    d = values.shape[1]
-    nloc = (p + 1) * (q + 1)
-    blocks = np.zeros((n_cells, nloc, nloc))
-    rhs_blocks = np.zeros((n_cells, nloc, d))
-    cell_type = np.int16 if n_cells < np.iinfo(np.int16).max else np.int64
-    for start in range(0, len(u), _CHUNK):
-        sl = slice(start, start + _CHUNK)
-        # Sort the chunk by knot cell first (radix sort on small ints), then evaluate
-        # the basis on sorted data so no (N, nloc) array is ever gathered.
-        su = find_spans(u[sl], knots_u, p)
-        sv = find_spans(v[sl], knots_v, q)
-        cell = ((su - p) * nv + sv - q).astype(cell_type)
-        order = np.argsort(cell, kind="stable")
-        cell = cell[order]
-        bu = basis_values(u[sl][order], knots_u, p, su[order])
-        bv = basis_values(v[sl][order], knots_v, q, sv[order])
-        w = (bu[:, :, None] * bv[:, None, :]).reshape(len(order), nloc)
-        x = values[sl][order]
-        cuts = np.flatnonzero(np.diff(cell)) + 1
-        starts = np.concatenate([[0], cuts])
-        ends = np.concatenate([cuts, [len(cell)]])
-        for a, b in zip(starts, ends, strict=True):  # loop over knot cells, not points
-            wc = w[a:b]
-            c = int(cell[a])
-            blocks[c] += wc.T @ wc
-            rhs_blocks[c] += wc.T @ x[a:b]
-    # Scatter the per-cell blocks into the global system once.
-    used = np.flatnonzero(blocks.reshape(n_cells, -1).any(axis=1))
-    blocks, rhs_blocks = blocks[used], rhs_blocks[used]
-    i0, j0 = np.divmod(used, nv)
-    iu = i0[:, None] + np.arange(p + 1)
+    iu = spans[:, :1] + np.arange(p + 1)
     if periodic_u:
         iu %= nu
-    idx = (iu[:, :, None] * nv + (j0[:, None] + np.arange(q + 1))[:, None, :]).reshape(
-        len(used), nloc)
+    idx = (iu[:, :, None] * nv + (spans[:, 1:] + np.arange(q + 1))[:, None, :])
+    idx = idx.reshape(len(spans), -1)
+    nloc = idx.shape[1]
     k = nu * nv
-    gram = np.zeros((k, k))
-    np.add.at(gram, (np.repeat(idx, nloc, axis=1), np.tile(idx, (1, nloc))),
-              blocks.reshape(len(used), -1))
-    rhs = np.zeros((k, d))
-    np.add.at(rhs, idx, rhs_blocks)
+    gram = sparse.coo_array((blocks.ravel(), (np.repeat(idx, nloc, axis=1).ravel(),
+                                              np.tile(idx, (1, nloc)).ravel())),
+                            shape=(k, k)).tocsr()
+    rhs = np.zeros((k, values.shape[1]))
+    np.add.at(rhs, idx, rhs_blocks.reshape(len(spans), nloc, -1))
     return gram, rhs
 
 
-def _reduction(nu: int, nv: int, rules: RowRules) -> tuple[FloatArray, FloatArray]:
-    """Map reduced unknowns to the full net: ``c = T c_red + c0`` for one channel."""
+def _fold(n: int, periodic: bool) -> IntArray:
+    """Position of index i in the order 0, n-1, 1, n-2, ...: periodic neighbours stay near."""
+    if not periodic:
+        return np.arange(n)
+    seq = np.empty(n, dtype=np.intp)
+    seq[0::2] = np.arange((n + 1) // 2)
+    seq[1::2] = n - 1 - np.arange(n // 2)
+    pos = np.empty(n, dtype=np.intp)
+    pos[seq] = np.arange(n)
+    return pos
+
+
+def _band_order(gram: sparse.csr_array, nu: int, nv: int, periodic_u: bool) -> IntArray:
+    """Position of every unknown in an order that makes the normal matrix banded.
+
+    The u index is folded when periodic (:func:`_fold`), then either u or v runs
+    fastest, whichever gives the narrower band (about ``2 p nv`` or ``q nu``).
+    """
+    fu = _fold(nu, periodic_u)
+    i, j = np.divmod(np.arange(nu * nv), nv)
+    coo = gram.tocoo()
+    best = None
+    for pos in (fu[i] * nv + j, j * nu + fu[i]):
+        width = int(np.abs(pos[coo.row] - pos[coo.col]).max(initial=0))
+        if best is None or width < best[0]:
+            best = (width, pos)
+    assert best is not None
+    return best[1]
+
+
+def _structure(rules: RowRules) -> tuple[str, str]:
+    """What a pair of row rules does to the unknowns, whatever the fixed values."""
+    return tuple("fixed" if r not in ("free", "shared") else str(r)  # type: ignore[return-value]
+                 for r in rules)
+
+
+def _reduced_solve(gram: sparse.csr_array, rhs: FloatArray, pos: IntArray, nu: int, nv: int,
+                   rules: Sequence[RowRules], n_points: int, what: str) -> FloatArray:
+    """Solve channels of one row-rule structure, by index selection and banded Cholesky.
+
+    ``rhs`` (K, m) holds the m channels, ``rules`` their rules (the same rows fixed or
+    shared, fixed values may differ). Fixed rows leave the unknowns and move to the
+    right-hand side; a shared row becomes one unknown bordering the banded system,
+    eliminated by its Schur complement. One factorisation serves all m channels.
+    Returns the full control values, (K, m).
+    """
     k = nu * nv
-    t = np.eye(k)
-    c0 = np.zeros(k)
-    drop: list[np.ndarray] = []
-    shared: list[np.ndarray] = []
-    for row, rule in ((0, rules[0]), (nv - 1, rules[1])):
-        if rule == "free":
-            continue
+    m = rhs.shape[1]
+    c0 = np.zeros((k, m))
+    kind = np.zeros(k, dtype=np.int8)  # 0 free, 1 fixed, 2 shared
+    for end, row in enumerate((0, nv - 1)):
         idx = np.arange(nu) * nv + row
-        drop.append(idx)
-        if rule == "shared":
-            shared.append(idx)
-        else:
-            c0[idx] = float(rule)
-    if not drop:
-        return t, c0
-    keep = np.setdiff1d(np.arange(k), np.concatenate(drop))
-    cols = [t[:, keep]] + [np.isin(np.arange(k), idx).astype(float)[:, None] for idx in shared]
-    return np.hstack(cols), c0
-
-
-def _solve_spd(a: FloatArray, b: FloatArray, what: str) -> FloatArray:
+        for ch, rule in enumerate(rules):
+            if rule[end] not in ("free", "shared"):
+                kind[idx] = 1
+                c0[idx, ch] = float(rule[end])
+            elif rule[end] == "shared":
+                kind[idx] = 2
+    free = np.flatnonzero(kind == 0)
+    free = free[np.argsort(pos[free])]
+    sh = kind == 2
+    has_shared = bool(sh.any())
+    n_unknown = len(free) + has_shared
+    if n_unknown > n_points:
+        raise FitError(f"{n_unknown} control values per channel need at least as many "
+                       f"points; got {n_points}. Use fewer control points.")
+    new = np.full(k, -1)
+    new[free] = np.arange(len(free))
+    coo = gram.tocoo()
+    r, c, val = coo.row, coo.col, coo.data
+    b = rhs - gram @ c0
+    nr, nc = new[r], new[c]
+    low = (nr >= 0) & (nc >= 0) & (nr >= nc)
+    width = int((nr[low] - nc[low]).max(initial=0))
+    band = np.zeros((width + 1, len(free)))
+    np.add.at(band, (nr[low] - nc[low], nc[low]), val[low])
     try:
-        factor = scipy.linalg.cho_factor(a, lower=True, check_finite=False)
+        factor = (scipy.linalg.cholesky_banded(band, lower=True, check_finite=False), True)
+        bf = b[free]
+        if not has_shared:
+            sol = scipy.linalg.cho_solve_banded(factor, bf, check_finite=False)
+        else:
+            border = np.zeros(len(free))
+            to_free = sh[r] & (nc >= 0)
+            np.add.at(border, nc[to_free], val[to_free])
+            corner = float(val[sh[r] & sh[c]].sum())
+            both = scipy.linalg.cho_solve_banded(factor, np.column_stack([bf, border]),
+                                                 check_finite=False)
+            schur = corner - border @ both[:, m]
+            if not schur > 1e-12 * max(corner, 1e-300):
+                raise np.linalg.LinAlgError(what)
+            shared = (b[sh].sum(axis=0) - border @ both[:, :m]) / schur  # (m,)
+            sol = both[:, :m] - np.outer(both[:, m], shared)
+            c0[sh] = shared
     except np.linalg.LinAlgError:
         raise FitError(
             f"the {what} least-squares system is singular: some control points have no data "
             "near them (an empty knot span, e.g. no points near the apex or in an angular "
             "gap). Use fewer control points, or a smoothing weight > 0 to bridge the gap."
         ) from None
-    return np.asarray(scipy.linalg.cho_solve(factor, b, check_finite=False))
+    c0[free] = sol
+    return c0
 
 
 def fit_scattered(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
@@ -179,20 +313,20 @@ def fit_scattered(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: Flo
     nu = n_basis(knots_u, p, periodic_u)
     nv = n_basis(knots_v, q)
     n = len(u)
-    gram, rhs = _gram(u, v, values, knots_u, knots_v, p, q, periodic_u)
+    gram, rhs = _normal_equations(u, v, values, knots_u, knots_v, p, q, periodic_u)
     gram /= n
     rhs /= n
     if smoothing > 0:
-        gram = gram + smoothing * roughness_matrix(nu, nv, periodic_u)
+        gram = sparse.csr_array(gram + smoothing * roughness_matrix(nu, nv, periodic_u))
+    pos = _band_order(gram, nu, nv, periodic_u)
     out = np.empty((nu * nv, values.shape[1]))
+    groups: dict[tuple[str, str], list[int]] = {}
     for ch, rules in enumerate(pole):
-        t, c0 = _reduction(nu, nv, rules)
-        if t.shape[1] > n:
-            raise FitError(f"{t.shape[1]} control values per channel need at least as many "
-                           f"points; got {n}. Use fewer control points.")
-        a = t.T @ (t.T @ gram).T  # T selects and sums rows: tiny products
-        b = t.T @ (rhs[:, ch] - gram @ c0)
-        out[:, ch] = t @ _solve_spd(a, b, f"channel-{ch}") + c0
+        groups.setdefault(_structure(rules), []).append(ch)
+    for chans in groups.values():
+        name = "channel-" + "/".join(map(str, chans))
+        out[:, chans] = _reduced_solve(gram, rhs[:, chans], pos, nu, nv,
+                                       [pole[ch] for ch in chans], n, name)
     return out.reshape(nu, nv, values.shape[1])
 
 

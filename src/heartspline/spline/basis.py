@@ -23,7 +23,7 @@ from scipy import sparse
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError
 
-__all__ = ["basis_values", "design_matrix", "find_spans", "local_basis"]
+__all__ = ["basis_values", "design_matrix", "find_spans", "local_basis", "span_polynomials"]
 
 
 def find_spans(x: FloatArray, knots: FloatArray, degree: int) -> IntArray:
@@ -73,6 +73,44 @@ def basis_values(x: FloatArray, knots: FloatArray, degree: int, span: IntArray) 
     to lie in the domain (no checks are made): the fast path of the fitting.
     """
     return np.stack(_values(x, knots, degree, span), axis=1)
+
+
+def span_polynomials(knots: FloatArray, degree: int) -> tuple[FloatArray, FloatArray]:
+    r"""Power-form coefficients of the non-zero basis functions on every knot span.
+
+    On span ``s`` (``t[s] <= x < t[s+1]``) with local coordinate
+    :math:`\tau = (x - t_s) / (t_{s+1} - t_s) \in [0, 1]`,
+    :math:`N_{s-k+r}(x) = \sum_a C[s-k, a, r] \tau^a`: each function is a polynomial of
+    degree ``k``, found by interpolating its values (:func:`basis_values`) at ``k + 1``
+    equispaced nodes of the span (exact up to rounding, ~1e-15 for k <= 5).
+
+    Parameters
+    ----------
+    knots : ndarray, shape (n + k + 1,)
+        Non-decreasing knot vector (clamped, or periodic extended).
+    degree : int
+        Degree ``k``.
+
+    Returns
+    -------
+    inv_width : ndarray, shape (n - k,)
+        ``1 / (t[s+1] - t[s])`` for the spans ``s = k .. n - 1`` (0 on an empty span).
+    coef : ndarray, shape (n - k, k + 1, k + 1)
+        ``coef[s - k, a, r]``; zero on an empty span (no parameter falls there).
+    """
+    k = int(degree)
+    n = len(knots) - k - 1
+    span = np.arange(k, n)
+    width = knots[span + 1] - knots[span]
+    full = width > 0
+    inv = np.divide(1.0, width, out=np.zeros(len(span)), where=full)
+    nodes = np.linspace(0.0, 1.0, k + 1) if k else np.zeros(1)
+    x = knots[span[full]][:, None] + width[full][:, None] * nodes  # (spans, k + 1)
+    vals = basis_values(x.ravel(), knots, k, np.repeat(span[full], k + 1))
+    vander = np.vander(nodes, k + 1, increasing=True)  # (node, power)
+    coef = np.zeros((len(span), k + 1, k + 1))
+    coef[full] = np.linalg.solve(vander, vals.reshape(-1, k + 1, k + 1))
+    return inv, coef
 
 
 def _lift(cols: list[FloatArray], knots: FloatArray, j: int, span: IntArray) -> list[FloatArray]:

@@ -1,0 +1,129 @@
+"""The scattered least-squares solver against a naive dense reference.
+
+The reference forms the N x K design matrix (``design_matrix``, itself held to scipy at
+1e-14 in ``test_spline_basis.py``), the dense penalty and the row rules as an explicit
+K x K' map ``c = T c' + c0``, and solves the dense normal equations: what the moment
+assembly, the banded ordering and the index-selection constraints must reproduce.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import sparse
+from scipy.sparse.linalg import spsolve
+
+from heartspline.errors import FitError
+from heartspline.fitting.lsq import fit_scattered, roughness_matrix
+from heartspline.fitting.prepare import knots_for
+from heartspline.spline.basis import design_matrix, span_polynomials
+
+
+def _reference(u, v, x, ku, kv, deg, periodic, pole, smoothing):
+    p, q = deg
+    bu = design_matrix(u, ku, p, periodic=periodic).toarray()
+    bv = design_matrix(v, kv, q).toarray()
+    nu, nv = bu.shape[1], bv.shape[1]
+    b = (bu[:, :, None] * bv[:, None, :]).reshape(len(u), -1)
+    gram = b.T @ b / len(u) + smoothing * roughness_matrix(nu, nv, periodic).toarray()
+    rhs = b.T @ x / len(u)
+    out = np.empty((nu * nv, x.shape[1]))
+    for ch, rules in enumerate(pole):
+        cols, c0, drop = [], np.zeros(nu * nv), []
+        for row, rule in zip((0, nv - 1), rules, strict=True):
+            idx = np.arange(nu) * nv + row
+            if rule == "free":
+                continue
+            drop.extend(idx)
+            if rule == "shared":
+                cols.append(np.isin(np.arange(nu * nv), idx).astype(float))
+            else:
+                c0[idx] = rule
+        keep = np.setdiff1d(np.arange(nu * nv), drop)
+        t = np.column_stack([np.eye(nu * nv)[:, keep], *cols])
+        sol = np.linalg.solve(t.T @ gram @ t, t.T @ (rhs[:, ch] - gram @ c0))
+        out[:, ch] = t @ sol + c0
+    return out.reshape(nu, nv, -1)
+
+
+def _data(n, seed=0):
+    rng = np.random.default_rng(seed)
+    u, v = rng.uniform(0, 1, n), rng.uniform(0, 1, n) ** 0.7
+    x = np.column_stack([np.sin(6 * u) + v, v ** 2, np.cos(3 * v) + u])
+    return u, v, x + rng.normal(0, 0.1, x.shape)
+
+
+CLOSED = (("shared", "free"), (0.0, "free"), (-1.0, 0.5))
+
+
+@pytest.mark.parametrize(("n_ctrl", "deg", "periodic", "smoothing"), [
+    ((16, 12), (3, 3), True, 1e-6),
+    ((16, 12), (3, 3), True, 0.0),
+    ((9, 7), (2, 3), True, 1e-4),
+    ((7, 5), (1, 1), True, 1e-3),
+    ((8, 6), (3, 2), False, 0.0),
+    ((30, 20), (3, 3), True, 1e-6),
+])
+def test_matches_the_dense_design_matrix_solve(n_ctrl, deg, periodic, smoothing) -> None:
+    u, v, x = _data(20_000)
+    ku, kv = knots_for(n_ctrl, deg, periodic)
+    pole = CLOSED if periodic else (("free", "free"), ("free", 2.0), (1.0, "free"))
+    got = fit_scattered(u, v, x, ku, kv, deg, periodic, pole, smoothing)
+    want = _reference(u, v, x, ku, kv, deg, periodic, pole, smoothing)
+    assert np.abs(got - want).max() <= 1e-10 * np.abs(want).max()
+
+
+def test_non_uniform_knots_and_one_channel() -> None:
+    u, v, x = _data(5000, seed=1)
+    ku = knots_for((10, 6), (3, 3), True)[0]
+    kv = np.r_[[0.0] * 4, 0.1, 0.15, 0.5, [1.0] * 4]  # 7 functions, uneven spans
+    pole = ((0.0, "free"),)
+    got = fit_scattered(u, v, x[:, :1], ku, kv, (3, 3), True, pole, 1e-5)
+    want = _reference(u, v, x[:, :1], ku, kv, (3, 3), True, pole, 1e-5)
+    assert np.abs(got - want).max() <= 1e-10 * np.abs(want).max()
+
+
+def test_span_polynomials_reproduce_the_basis() -> None:
+    kv = np.r_[[0.0] * 4, 0.1, 0.1, 0.5, [1.0] * 4]  # a double knot: one empty span
+    inv, coef = span_polynomials(kv, 3)
+    assert inv[1] == 0.0 and not coef[1].any()
+    x = np.linspace(0, 1, 501)
+    dm = design_matrix(x, kv, 3).toarray()
+    span = np.searchsorted(kv, x, side="right") - 1
+    span = np.clip(span, 3, len(kv) - 5)
+    tau = (x - kv[span]) * inv[span - 3]
+    vals = np.einsum("na,nar->nr", tau[:, None] ** np.arange(4), coef[span - 3])
+    rows = np.arange(len(x))[:, None]
+    assert np.abs(dm[rows, span[:, None] - 3 + np.arange(4)] - vals).max() < 1e-13
+
+
+def test_large_net_is_banded_and_matches() -> None:
+    # 64 x 48 = 3072 unknowns: the banded solve against a sparse direct solve of the
+    # full system with the same constraints
+    u, v, x = _data(60_000, seed=2)
+    ku, kv = knots_for((64, 48), (3, 3), True)
+    got = fit_scattered(u, v, x, ku, kv, (3, 3), True, ((0.0, "free"),) * 3, 1e-6)
+    bu = design_matrix(u, ku, 3, periodic=True)
+    bv = design_matrix(v, kv, 3)
+    rows = np.repeat(np.arange(len(u)), 16)
+    cols = (bu.indices.reshape(-1, 4)[:, :, None] * 48
+            + bv.indices.reshape(-1, 4)[:, None, :]).reshape(-1)
+    vals = (bu.data.reshape(-1, 4)[:, :, None] * bv.data.reshape(-1, 4)[:, None, :]).ravel()
+    b = sparse.csr_array((vals, (rows, cols)), shape=(len(u), 64 * 48))
+    g = (b.T @ b) / len(u) + 1e-6 * roughness_matrix(64, 48, True)
+    keep = np.flatnonzero(np.arange(64 * 48) % 48 != 0)
+    sol = spsolve(sparse.csc_array(g[keep][:, keep]), (b.T @ x / len(u))[keep])
+    want = np.zeros((64 * 48, 3))
+    want[keep] = sol
+    assert np.abs(got.reshape(-1, 3) - want).max() <= 1e-9 * np.abs(want).max()
+
+
+def test_empty_cells_are_refused_without_smoothing() -> None:
+    u, v, x = _data(5000, seed=3)
+    gap = (u > 0.2) & (u < 0.5)
+    ku, kv = knots_for((16, 12), (3, 3), True)
+    with pytest.raises(FitError, match="singular"):
+        fit_scattered(u[~gap], v[~gap], x[~gap], ku, kv, (3, 3), True, CLOSED, 0.0)
+    # the penalty bridges the gap
+    net = fit_scattered(u[~gap], v[~gap], x[~gap], ku, kv, (3, 3), True, CLOSED, 1e-4)
+    assert np.isfinite(net).all()
