@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from heartspline._typing import FloatArray
+from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError, InputError
 
 __all__ = ["MeridianParametrization", "meridian_parametrization"]
@@ -190,19 +190,15 @@ def _rim_fit(rtz: FloatArray, z_apex: float) -> FloatArray | None:
     theta, z = rtz[:, 1], rtz[:, 2]
     n_sec = int(np.clip(len(z) // 30, 8, 90))
     sec = np.minimum((theta / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
-    # the index of the highest point per sector: sort by (sector, z), take each last
-    order = np.lexsort((z, sec))
-    last = np.flatnonzero(np.diff(np.append(sec[order], n_sec)) != 0)
-    top = order[last]
+    top, second_z, size = _two_highest(sec, z, n_sec)
     zt, tt = z[top], theta[top]
     height = float(z.max() - z_apex)
     if np.ptp(zt) <= 1e-6 * height:
         return None
     # How far below the rim a sector's highest datum may fall by sampling alone: the
     # gap to the sector's second-highest datum (median over sectors).
-    second = order[np.maximum(last - 1, 0)]
-    same = sec[second] == sec[top]
-    gap = float(np.median(zt[same] - z[second[same]])) if same.any() else 0.0
+    same = size >= 2
+    gap = float(np.median(zt[same] - second_z[same])) if same.any() else 0.0
     n_harm = int(min(6, len(top) // 4))
     k = np.arange(1, n_harm + 1)
     a = np.column_stack([np.ones_like(tt), *(f(kk * tt) for kk in k for f in (np.cos, np.sin))])
@@ -213,6 +209,30 @@ def _rim_fit(rtz: FloatArray, z_apex: float) -> FloatArray | None:
     if grid.min() <= z_apex:
         return None  # a rim reaching below the pole is no rim: the plane z = z_base
     return coef
+
+
+def _two_highest(sec: IntArray, z: FloatArray, n_sec: int
+                 ) -> tuple[IntArray, FloatArray, IntArray]:
+    """Per occupied sector: the index of its highest point, the second-highest height.
+
+    Ties go to the point with the larger index (as a stable sort by sector, then
+    height, would order them). Linear in the number of points (no sort). Returns the
+    top indices (S,), the second-highest heights (S,; the top height where it is
+    tied, -inf for a single point) and the sector sizes (S,), for the S occupied
+    sectors in increasing order.
+    """
+    size = np.bincount(sec, minlength=n_sec)
+    best = np.full(n_sec, -np.inf)
+    np.maximum.at(best, sec, z)
+    at_top = z == best[sec]
+    top = np.full(n_sec, -1)
+    np.maximum.at(top, sec[at_top], np.flatnonzero(at_top))
+    tied = np.bincount(sec[at_top], minlength=n_sec) >= 2
+    below = np.full(n_sec, -np.inf)
+    np.maximum.at(below, sec[~at_top], z[~at_top])
+    second = np.where(tied, best, below)
+    occ = size > 0
+    return top[occ], second[occ], size[occ]
 
 
 def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
@@ -229,13 +249,27 @@ def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
     else:
         nb = n_bins or 32
         edges = np.linspace(z.min(), z.max(), nb + 1)
-        which = np.clip(np.searchsorted(edges, z, side="right") - 1, 0, nb - 1)
+        which = _uniform_bins(z, edges)
     count = np.bincount(which, minlength=nb)
     with np.errstate(invalid="ignore", divide="ignore"):
         zc = np.bincount(which, weights=z, minlength=nb) / count
         rc = np.bincount(which, weights=r, minlength=nb) / count
         r2c = np.bincount(which, weights=r * r, minlength=nb) / count
     return zc, rc, r2c
+
+
+def _uniform_bins(z: FloatArray, edges: FloatArray) -> IntArray:
+    """``searchsorted(edges, z, "right") - 1`` clipped to the bins, for uniform edges.
+
+    By division, then one correction step either way for points within rounding of an
+    edge, so the result is that of the search exactly.
+    """
+    nb = len(edges) - 1
+    scale = nb / (edges[-1] - edges[0])
+    which = np.clip(((z - edges[0]) * scale).astype(np.intp), 0, nb - 1)
+    which -= (z < edges[which]) & (which > 0)
+    which += (z >= edges[which + 1]) & (which < nb - 1)
+    return which
 
 
 def _apex_height(zc: FloatArray, r2c: FloatArray) -> float:

@@ -28,8 +28,12 @@ from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
 from heartspline.spline.knots import clamped_uniform, n_basis, periodic_uniform
 
-__all__ = ["DEFAULT_SMOOTHING", "Prepared", "check_count", "check_graph", "default_frame",
+__all__ = ["DEFAULT_SMOOTHING", "GRAPH_SAMPLE", "Prepared", "check_count", "check_graph",
+           "default_frame",
            "fit_prepared", "knots_for", "prepare"]
+
+GRAPH_SAMPLE = 1 << 16
+"""Most points :func:`check_graph` looks at (a seeded random subset of larger sets)."""
 
 DEFAULT_SMOOTHING = 1e-6
 """Default second-difference weight for scattered data: small enough not to bias a
@@ -62,12 +66,15 @@ def _check_points(points: ArrayLike) -> FloatArray:
         raise InputError(f"points must be an (N, 3) array of world mm; got shape {p.shape}")
     if len(p) == 0:
         raise InputError("no points were given; a surface needs data")
-    if not np.isfinite(p).all():
-        bad = ~np.all(np.isfinite(p), axis=1)
-        raise InputError(f"{int(bad.sum())} points contain NaN or inf (first at index "
-                         f"{int(np.flatnonzero(bad)[0])}); remove them first")
     mean = p.mean(axis=0)
     cov = p.T @ p / len(p) - np.outer(mean, mean)  # no (N, 3) centred copy
+    if not np.isfinite(cov).all():  # NaN or inf somewhere (or an overflow)
+        bad = ~np.all(np.isfinite(p), axis=1)
+        if bad.any():
+            raise InputError(f"{int(bad.sum())} points contain NaN or inf (first at index "
+                             f"{int(np.flatnonzero(bad)[0])}); remove them first")
+        centred = p - mean
+        cov = centred.T @ centred / len(p)
     spread = np.sqrt(np.abs(np.linalg.eigvalsh(cov)))[::-1]
     if spread[1] <= 1e-7 * max(spread[0], 1e-300):
         raise InputError("the points are collinear (or all coincide): they span no surface")
@@ -103,15 +110,16 @@ def prepare(points: ArrayLike, model: str = "cylindrical", *, frame: AxisFrame |
     """
     if model not in MODEL_KINDS:
         raise InputError(f"unknown model {model!r}; expected one of {MODEL_KINDS}")
-    p = _check_points(points)
-    found = frame is None and closed
-    if frame is None:
-        frame = find_axis(p) if closed else default_frame(p)
-    local = frame.to_local(p)
-    rtz = to_cylindrical(local)
-    param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
-                                     z_base=z_base if closed else None)
-    u, v, values, pole = data_channels(model, local, rtz, param, closed)
+    with single_threaded_blas():  # (N, 3) @ (3, 3) products and small LAPACK calls
+        p = _check_points(points)
+        found = frame is None and closed
+        if frame is None:
+            frame = find_axis(p) if closed else default_frame(p)
+        local = frame.to_local(p)
+        rtz = to_cylindrical(local)
+        param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
+                                         z_base=z_base if closed else None)
+        u, v, values, pole = data_channels(model, local, rtz, param, closed)
     return Prepared(model, closed, frame, param, u, v, values, pole, len(p), found)
 
 
@@ -159,6 +167,12 @@ def check_graph(prep: Prepared, points: FloatArray) -> dict[str, float]:
     criteria apply: contours that do not enclose that axis at every level are still
     fitted, as the cylindrical model's theta channel allows.
 
+    Of more than :data:`GRAPH_SAMPLE` points a random subset of that size (seeded, so
+    the verdict is reproducible) is checked: the measures are fractions of points in
+    cells of a grid that stops growing at about 5000 points, and a subset of 65 536
+    still puts about 170 points in every cell, so the verdicts agree while the cost
+    stays bounded (1.9 s for 10^6 points checked whole).
+
     Parameters
     ----------
     prep : Prepared
@@ -179,7 +193,11 @@ def check_graph(prep: Prepared, points: FloatArray) -> dict[str, float]:
     """
     if not prep.closed:
         return {}
-    rtz = to_cylindrical(prep.frame.to_local(points))
+    if len(points) > GRAPH_SAMPLE:
+        pick = np.random.default_rng(0).integers(0, len(points), GRAPH_SAMPLE)
+        points = points[np.unique(pick)]
+    with single_threaded_blas():
+        rtz = to_cylindrical(prep.frame.to_local(points))
     return check_single_valued(rtz, *prep.param.uv(rtz), around=prep.axis_found)
 
 
