@@ -41,11 +41,13 @@ from typing import Any
 import numpy as np
 import scipy
 from _shapes import C_MM, FRAME, HEIGHT_MM, Data, errors, grid_data, scattered_data
+from scipy import sparse
 from scipy.interpolate import (
     LSQBivariateSpline,
     LSQSphereBivariateSpline,
     RectSphereBivariateSpline,
 )
+from threadpoolctl import threadpool_info, threadpool_limits
 
 import heartspline
 from heartspline.fitting import fit, fit_points
@@ -107,6 +109,48 @@ def _lsq_bivariate_eval(obj: Any, n: int) -> np.ndarray:
     r = spl(theta, z)
     t = theta[:, None]
     return np.stack([r * np.cos(t), r * np.sin(t), np.broadcast_to(z, r.shape)], axis=-1)
+
+
+# -- scipy: periodic least squares of r(theta, z), design matrix + sparse Cholesky ---------
+# The reference of issue 9: the same 16 x 12 budget (16 periodic in theta, 12 clamped
+# uniform in z over the data band), the N x K design matrix from scipy's
+# BSpline.design_matrix (theta periodic), normal equations B^T B c = B^T r solved by
+# scipy's sparse direct solver (SuperLU). No pole, no seam.
+def _periodic_lsq(n_ctrl: tuple[int, int]) -> Callable[[Data], Any]:
+    from scipy.interpolate import BSpline
+    from scipy.sparse.linalg import spsolve
+
+    def fit_(d: Data) -> Any:
+        theta, z, r = _cyl(d.points)
+        z0, z1 = float(z.min()), float(z.max())
+        nu, nv = n_ctrl
+        tu = np.arange(-3, nu + 4) / nu
+        tv = np.r_[[0.0] * 3, np.linspace(0.0, 1.0, nv - 2), [1.0] * 3]
+        bu = BSpline.design_matrix(theta / TWO_PI, tu, 3, extrapolate="periodic")
+        bv = BSpline.design_matrix((z - z0) / (z1 - z0), tv, 3)
+        rows = np.repeat(np.arange(len(r)), 16)
+        cols = ((bu.indices.reshape(-1, 4) % nu)[:, :, None] * nv  # wrap: periodic
+                + bv.indices.reshape(-1, 4)[:, None, :]).ravel()
+        vals = (bu.data.reshape(-1, 4)[:, :, None] * bv.data.reshape(-1, 4)[:, None, :]).ravel()
+        b = sparse.csr_array((vals, (rows, cols)), shape=(len(r), nu * nv))
+        c = spsolve(sparse.csc_array(b.T @ b), b.T @ r)
+        return BSpline(tv, c.reshape(nu, nv).T, 3), (tu, z0, z1, nu)
+
+    return fit_
+
+
+def _periodic_lsq_eval(obj: Any, n: int) -> np.ndarray:
+    from scipy.interpolate import BSpline
+
+    spl_v, (tu, z0, z1, nu) = obj
+    t = np.linspace(0.0, 1.0, n)
+    cv = spl_v(t)  # (n, nu): each column's v-curve at the z samples
+    bu = BSpline.design_matrix(t, tu, 3, extrapolate="periodic").toarray()
+    bu[:, :3] += bu[:, nu:]  # wrap the 3 extra functions of the periodic vector
+    r = bu[:, :nu] @ cv.T  # (theta, z)
+    th = TWO_PI * t[:, None]
+    zz = np.broadcast_to(z0 + (z1 - z0) * t, r.shape)
+    return np.stack([r * np.cos(th), r * np.sin(th), zz], axis=-1)
 
 
 # -- scipy: spheres, on the spheroid's parametric colatitude -------------------------------
@@ -246,45 +290,126 @@ def _memory(method: Method, d: Data) -> tuple[float, float]:
     return peak / 2**20, rss
 
 
-def _times(fn: Callable[[], Any], repeats: int) -> tuple[float, float]:
-    """(median, min) wall seconds of ``repeats`` calls."""
-    out = []
+def _alternating(fns: list[Callable[[], Any]], repeats: int) -> list[tuple[float, float]]:
+    """(median, min) wall seconds of each function, called in turn ``repeats`` times.
+
+    Alternating (round r calls every function once) spreads the load of a shared
+    machine evenly over the methods compared.
+    """
+    out: list[list[float]] = [[] for _ in fns]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return statistics.median(out), min(out)
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            out[i].append(time.perf_counter() - t0)
+    return [(statistics.median(t), min(t)) for t in out]
 
 
 def run_case(d: Data, methods: list[Method], repeats: int) -> list[dict[str, Any]]:
-    rows = []
+    rows, live, objs = [], [], []
     for m in methods:
         row: dict[str, Any] = {"case": d.name, "method": m.name, "load": os.getloadavg()[0]}
         try:
-            obj = m.fit(d)  # warm-up, and the object that is measured
+            objs.append(m.fit(d))  # warm-up, and the object that is measured
         except Skip as why:
             rows.append({**row, "skip": str(why)})
             print(f"  {m.name}: skipped ({why})", flush=True)
             continue
-        slow = m.name.startswith("geomdl")
-        row["fit_s"], row["fit_min_s"] = _times(lambda m=m: m.fit(d), repeats)
-        row["eval_s"], row["eval_min_s"] = _times(lambda m=m, o=obj: m.evaluate(o, N_EVAL),
-                                                  3 if slow else 21)
-        err = errors(m.evaluate(obj, N_DENSE), d.z_range)
+        live.append((m, row))
+        rows.append(row)
+    fast = [(m, row, o) for (m, row), o in zip(live, objs, strict=True)
+            if not m.name.startswith("geomdl")]
+    fits = _alternating([lambda m=m: m.fit(d) for m, _ in live], repeats)
+    evals = _alternating([lambda m=m, o=o: m.evaluate(o, N_EVAL) for m, _, o in fast], 21)
+    slow = {m.name: _alternating([lambda m=m, o=o: m.evaluate(o, N_EVAL)], 3)[0]
+            for (m, _), o in zip(live, objs, strict=True) if m.name.startswith("geomdl")}
+    ev = {m.name: t for (m, _, _), t in zip(fast, evals, strict=True)} | slow
+    for ((m, row), o), (fit_s, fit_min) in zip(zip(live, objs, strict=True), fits,
+                                                strict=True):
+        row["fit_s"], row["fit_min_s"] = fit_s, fit_min
+        row["eval_s"], row["eval_min_s"] = ev[m.name]
+        err = errors(m.evaluate(o, N_DENSE), d.z_range)
         row["rms_mm"], row["max_mm"], row["rms_off_bump_mm"] = err
         row["tracemalloc_mib"], row["rss_mib"] = _memory(m, d)
-        rows.append(row)
-        print(f"  {m.name}: fit {row['fit_s'] * 1e3:.3g} ms, eval {row['eval_s'] * 1e3:.3g} ms,"
-              f" rms {row['rms_mm']:.4f} mm (off bump {row['rms_off_bump_mm']:.4f}), max "
-              f"{row['max_mm']:.3f} mm, tracemalloc "
-              f"{row['tracemalloc_mib']:.1f} MiB, rss {row['rss_mib']:.1f} MiB, load "
-              f"{row['load']:.2f}", flush=True)
+        row["load_end"] = os.getloadavg()[0]
+        print(f"  {m.name}: fit {row['fit_s'] * 1e3:.3g} ms (min {fit_min * 1e3:.3g}), eval "
+              f"{row['eval_s'] * 1e3:.3g} ms, rms {row['rms_mm']:.4f} mm (off bump "
+              f"{row['rms_off_bump_mm']:.4f}), max {row['max_mm']:.3f} mm, tracemalloc "
+              f"{row['tracemalloc_mib']:.1f} MiB, rss {row['rss_mib']:.1f} MiB", flush=True)
     return rows
+
+
+def _threads_note() -> str:
+    """BLAS libraries and their default thread counts, for the table headers."""
+    info = threadpool_info()
+    libs = ", ".join(f"{i.get('internal_api')} {i.get('num_threads')} threads" for i in info
+                     if i.get("user_api") == "blas")
+    return (f"BLAS default: {libs or 'none found'}; OPENBLAS_NUM_THREADS="
+            f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")
+
+
+def run_threads(cases: list[Data], repeats: int) -> list[dict[str, Any]]:
+    """heartspline's scattered fit with the default BLAS threads and with one, alternating."""
+    rows = []
+    for d in cases:
+        for model in ("cylindrical", "cartesian"):
+            m = _hs(model)
+            m.fit(d)
+
+            def one(m: Method = m, d: Data = d) -> None:
+                with threadpool_limits(limits=1, user_api="blas"):
+                    m.fit(d)
+
+            (dflt, dmin), (single, smin) = _alternating([lambda m=m, d=d: m.fit(d), one],
+                                                        repeats)
+            rows.append({"case": d.name, "method": m.name, "default_s": dflt,
+                         "default_min_s": dmin, "one_s": single, "one_min_s": smin,
+                         "load": os.getloadavg()[0]})
+            print(f"  {d.name} {m.name}: default threads {dflt * 1e3:.4g} ms (min "
+                  f"{dmin * 1e3:.4g}), one thread {single * 1e3:.4g} ms (min {smin * 1e3:.4g}),"
+                  f" load {os.getloadavg()[0]:.2f}", flush=True)
+    return rows
+
+
+def run_big(repeats: int) -> list[dict[str, Any]]:
+    """Big nets and 3e6 points: heartspline cylindrical against the design-matrix solve."""
+    rows = []
+    specs = [(10**6, (64, 48)), (10**6, (128, 96)), (3 * 10**6, (16, 12))]
+    for n, net in specs:
+        d = scattered_data(n)
+        methods = [Method(f"heartspline cylindrical {net[0]}x{net[1]}",
+                          lambda dd, net=net: fit_points(dd.points, "cylindrical", DEGREE, net,
+                                                         frame=FRAME), _hs("").evaluate)]
+        if net[0] * net[1] <= 64 * 48:  # the reference's SuperLU fill grows too fast beyond
+            methods.append(Method(f"periodic LSQ r(theta,z) {net[0]}x{net[1]}",
+                                  _periodic_lsq(net), _periodic_lsq_eval))
+        print(f"\n## big: {d.name}, {net[0]} x {net[1]} net", flush=True)
+        for m in methods:
+            m.fit(d)
+        times = _alternating([lambda m=m, d=d: m.fit(d) for m in methods], repeats)
+        for m, (med, mn) in zip(methods, times, strict=True):
+            peak, rss = _memory(m, d)
+            rms = errors(m.evaluate(m.fit(d), N_DENSE), d.z_range)[0]
+            rows.append({"case": f"{d.name} {net[0]}x{net[1]}", "method": m.name, "fit_s": med,
+                         "fit_min_s": mn, "tracemalloc_mib": peak, "rss_mib": rss,
+                         "rms_mm": rms, "load": os.getloadavg()[0]})
+            print(f"  {m.name}: fit {med:.3g} s (min {mn:.3g}), rms {rms:.4f} mm, tracemalloc "
+                  f"{peak:.1f} MiB, rss {rss:.1f} MiB, load {os.getloadavg()[0]:.2f}",
+                  flush=True)
+    return rows
+
+
+def _conditions(rows: list[dict[str, Any]]) -> str:
+    loads = [r[k] for r in rows for k in ("load", "load_end") if k in r]
+    return (f"_load average {min(loads):.2f}-{max(loads):.2f} during these rows; "
+            f"{_threads_note()}; heartspline fits limit BLAS to one thread inside "
+            "(fitting/_threads.py)_")
 
 
 def table(rows: list[dict[str, Any]]) -> str:
     ref = next(r for r in rows if r["method"] == "heartspline cylindrical")
-    lines = ["| method | fit ms (min) | x cyl | eval 200^2 ms (min) | x cyl | RMS mm | x cyl | "
+    lines = [_conditions(rows), "",
+             "| method | fit ms (min) | x cyl | eval 200^2 ms (min) | x cyl | RMS mm | x cyl | "
              "max mm | RMS off bump mm | tracemalloc MiB | RSS MiB | load |", "|" + "---|" * 12]
     for r in rows:
         if "skip" in r:
@@ -300,10 +425,35 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def table_threads(rows: list[dict[str, Any]]) -> str:
+    lines = [_conditions(rows), "",
+             "| case | method | default BLAS threads ms (min) | one thread ms (min) | ratio | "
+             "load |", "|" + "---|" * 6]
+    for r in rows:
+        lines.append(f"| {r['case']} | {r['method']} | {r['default_s'] * 1e3:.4g} "
+                     f"({r['default_min_s'] * 1e3:.4g}) | {r['one_s'] * 1e3:.4g} "
+                     f"({r['one_min_s'] * 1e3:.4g}) | {r['default_s'] / r['one_s']:.2f} | "
+                     f"{r['load']:.2f} |")
+    return "\n".join(lines)
+
+
+def table_big(rows: list[dict[str, Any]]) -> str:
+    lines = [_conditions(rows), "",
+             "| case | method | fit s (min) | RMS mm | tracemalloc MiB | RSS MiB | load |",
+             "|" + "---|" * 7]
+    for r in rows:
+        lines.append(f"| {r['case']} | {r['method']} | {r['fit_s']:.3g} ({r['fit_min_s']:.3g})"
+                     f" | {r['rms_mm']:.4f} | {r['tracemalloc_mib']:.1f} | {r['rss_mib']:.1f} | "
+                     f"{r['load']:.2f} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path, help="also write the rows as JSON here")
     ap.add_argument("--quick", action="store_true", help="grids and 10^5 only, 3 repeats")
+    ap.add_argument("--scattered", action="store_true",
+                    help="scattered cases only (with the thread and big-net sections)")
     args = ap.parse_args()
 
     peers: list[Method] = [_hs("cylindrical"), _hs("cartesian"), _hs("radial"),
@@ -321,12 +471,14 @@ def main() -> None:
                platform.processor())
     print(f"python {platform.python_version()}, numpy {np.__version__}, scipy "
           f"{scipy.__version__}, heartspline {heartspline.__version__}; {os.cpu_count()} x "
-          f"{cpu}; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; "
-          f"load {os.getloadavg()}")
-    cases = [(grid_data(25, 40), 7), (grid_data(100, 200), 7), (scattered_data(10**5), 5)]
+          f"{cpu}; {_threads_note()}; load {os.getloadavg()}")
+    cases: list[tuple[Data, int]] = []
+    if not args.scattered:
+        cases += [(grid_data(25, 40), 7), (grid_data(100, 200), 7)]
+    cases += [(scattered_data(10**4), 7), (scattered_data(10**5), 5)]
     if not args.quick:
         cases.append((scattered_data(10**6), 3))
-    all_rows = []
+    all_rows: dict[str, list[dict[str, Any]]] = {"cases": []}
     for d, reps in cases:
         reps = 3 if args.quick else reps
         print(f"\n## {d.name} ({len(d.points)} points, z in {d.z_range})", flush=True)
@@ -338,9 +490,18 @@ def main() -> None:
         else:
             methods.append(Method("scipy LSQSphereBivariateSpline", _lsq_sphere_fit,
                                   _sphere_eval))
+            methods.append(Method("periodic LSQ r(theta,z) (scipy design matrix + SuperLU)",
+                                  _periodic_lsq(N_CTRL), _periodic_lsq_eval))
         rows = run_case(d, methods, reps)
         print("\n" + table(rows), flush=True)
-        all_rows.extend(rows)
+        all_rows["cases"].extend(rows)
+    print("\n## BLAS threads: heartspline scattered fits", flush=True)
+    scattered = [d for d, _ in cases if d.grid is None]
+    all_rows["threads"] = run_threads(scattered, 3 if args.quick else 5)
+    print("\n" + table_threads(all_rows["threads"]), flush=True)
+    if not args.quick:
+        all_rows["big"] = run_big(3)
+        print("\n" + table_big(all_rows["big"]), flush=True)
     if args.json:
         args.json.write_text(json.dumps(all_rows, indent=1))
 

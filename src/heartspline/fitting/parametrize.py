@@ -17,6 +17,11 @@ data. Where every sector's highest datum is at the same height (a stack of slice
 perpendicular to the axis, whose top slice is the rim) or a base plane is given,
 :math:`z_b` is that constant and v is :math:`s(z)` as before.
 
+Scattered heights (not on slices) carry noise, and their extremes move outwards with the
+number of points (the largest of N noise draws): the height bins and the base ring use
+the band's ends where the height density falls to half its plateau instead, so the
+knots, the pole and the base stay put as N grows; only noise lies beyond them.
+
 The apex pole is extrapolated below the lowest slice by the paraboloid
 :math:`r^2 \propto z - z_a` through the two lowest height bins (a rounded cap), never
 further than two radii of the lowest slice; a data set that reaches the apex (a tiny
@@ -144,7 +149,7 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     if z_hi - z_lo <= 1e-9 * max(1.0, abs(z_hi)):
         raise InputError("all points lie in one plane perpendicular to the axis (one slice); "
                          "a surface needs points on at least two slices")
-    zc, rc, r2c = _profile(z, r, n_bins)
+    zc, rc, r2c, top_edge = _profile(z, r, n_bins)
     ok = np.isfinite(rc)
     zc, rc, r2c = zc[ok], rc[ok], r2c[ok]
     if not pole:
@@ -155,8 +160,11 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     if pole and z_apex >= zc[0]:
         z_apex = zc[0] - 1e-3 * (zc[-1] - zc[0])
     # The profile runs from the pole to the highest point (the base rim), so no datum
-    # is clipped onto v = 1.
+    # is clipped onto v = 1; scattered heights end at the rim found from their density
+    # (see _density_ends), above which only noise lies.
     top = z_hi if z_base is None else max(float(z_base), z_hi)
+    if top_edge is not None and z_base is None and pole:
+        top = top_edge
     if top > zc[-1]:
         zc, rc = np.append(zc, top), np.append(rc, rc[-1])
     zs = np.concatenate([[z_apex], zc]) if pole else zc
@@ -236,8 +244,14 @@ def _two_highest(sec: IntArray, z: FloatArray, n_sec: int
 
 
 def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
-             ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Mean height, radius and squared radius per slice or per height bin."""
+             ) -> tuple[FloatArray, FloatArray, FloatArray, float | None]:
+    """Mean height, radius and squared radius per slice or per height bin.
+
+    Slices are exact heights. Height bins span the range between the data's lower and
+    upper edges as their density shows them (:func:`_density_ends`), not their extremes,
+    so noise in the heights moves neither the bins nor the pole with the number of
+    points; the upper edge is returned too (None for slices).
+    """
     step = max(1, len(z) // 20_000)
     levels = np.unique(np.round(z[::step], 6))
     sliced = len(levels) <= 256
@@ -248,14 +262,40 @@ def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
         nb = len(levels)
     else:
         nb = n_bins or 32
-        edges = np.linspace(z.min(), z.max(), nb + 1)
+        lo, hi = _density_ends(z)
+        edges = np.linspace(lo, hi, nb + 1)
         which = _uniform_bins(z, edges)
     count = np.bincount(which, minlength=nb)
     with np.errstate(invalid="ignore", divide="ignore"):
         zc = np.bincount(which, weights=z, minlength=nb) / count
         rc = np.bincount(which, weights=r, minlength=nb) / count
         r2c = np.bincount(which, weights=r * r, minlength=nb) / count
-    return zc, rc, r2c
+    return zc, rc, r2c, None if sliced and n_bins is None else float(edges[-1])
+
+
+_EDGE_BINS = 256
+_PLATEAU = 0.15
+
+
+def _density_ends(z: FloatArray) -> tuple[float, float]:
+    """Lower and upper edge of scattered heights: where their density falls to half.
+
+    A band of surface sampled with noise in height has, near each end, a density that
+    falls from its plateau to zero over a few noise widths; the true end is where it
+    is half the plateau (a step blurred by a symmetric kernel). The extremes instead
+    move outwards with the number of points (as the largest of N noise draws). The
+    heights are counted in 256 bins over their range; the plateau is the median count
+    of the 15 % of the bins next to each end, and the edge is the outer side of the
+    outermost bin holding at least half of it (the extreme itself for noise-free data,
+    whose end bins are full).
+    """
+    lo, hi = float(z.min()), float(z.max())
+    edges = np.linspace(lo, hi, _EDGE_BINS + 1)
+    count = np.bincount(_uniform_bins(z, edges), minlength=_EDGE_BINS)
+    k = max(1, int(_PLATEAU * _EDGE_BINS))
+    top = np.flatnonzero(count >= 0.5 * np.median(count[-k:]))
+    bottom = np.flatnonzero(count >= 0.5 * np.median(count[:k]))
+    return float(edges[bottom[0]]), float(edges[top[-1] + 1])
 
 
 def _uniform_bins(z: FloatArray, edges: FloatArray) -> IntArray:
