@@ -284,14 +284,15 @@ def _density_ends(z: FloatArray) -> tuple[float, float]:
     falls from its plateau to zero over a few noise widths; the true end is where it
     is half the plateau (a step blurred by a symmetric kernel). The extremes instead
     move outwards with the number of points (as the largest of N noise draws). The
-    heights are counted in 256 bins over their range; the plateau is the median count
-    of the 15 % of the bins next to each end, and the edge is the outer side of the
-    outermost bin holding at least half of it (the extreme itself for noise-free data,
-    whose end bins are full).
+    heights (at most about 2^18 of them, evenly strided) are counted in 256 bins over
+    their range; the plateau is the median count of the 15 % of the bins next to each
+    end, and the edge is the outer side of the outermost bin holding at least half of
+    it (the extreme itself for noise-free data, whose end bins are full).
     """
     lo, hi = float(z.min()), float(z.max())
     edges = np.linspace(lo, hi, _EDGE_BINS + 1)
-    count = np.bincount(_uniform_bins(z, edges), minlength=_EDGE_BINS)
+    step = max(1, len(z) >> 18)  # a quarter million heights describe the density well
+    count = np.bincount(_uniform_bins(z[::step], edges), minlength=_EDGE_BINS)
     k = max(1, int(_PLATEAU * _EDGE_BINS))
     top = np.flatnonzero(count >= 0.5 * np.median(count[-k:]))
     bottom = np.flatnonzero(count >= 0.5 * np.median(count[:k]))
