@@ -127,3 +127,17 @@ def test_empty_cells_are_refused_without_smoothing() -> None:
     # the penalty bridges the gap
     net = fit_scattered(u[~gap], v[~gap], x[~gap], ku, kv, (3, 3), True, CLOSED, 1e-4)
     assert np.isfinite(net).all()
+
+
+def test_compiled_moments_equal_the_numpy_ones(monkeypatch: pytest.MonkeyPatch) -> None:
+    from heartspline.fitting import _kernels, lsq
+
+    if _kernels.compiled_moments() is None:
+        pytest.skip("numba is not installed (pip install heartspline[fast]); numpy path only")
+    u, v, x = _data(30_000, seed=4)
+    ku, kv = knots_for((16, 12), (3, 3), True)
+    monkeypatch.setattr(lsq, "_COMPILED_MIN", 1)
+    fast = fit_scattered(u, v, x, ku, kv, (3, 3), True, CLOSED, 1e-6)
+    monkeypatch.setattr(lsq, "_COMPILED_MIN", 10**12)
+    slow = fit_scattered(u, v, x, ku, kv, (3, 3), True, CLOSED, 1e-6)
+    assert np.abs(fast - slow).max() <= 1e-12 * np.abs(slow).max()

@@ -45,6 +45,7 @@ from scipy import sparse
 
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError
+from heartspline.fitting._kernels import compiled_moments
 from heartspline.spline.basis import basis_values, find_spans, span_polynomials
 from heartspline.spline.knots import n_basis
 
@@ -52,6 +53,7 @@ __all__ = ["PoleRule", "RowRules", "fit_grid", "fit_scattered", "roughness_matri
 
 PoleRule = str | float
 RowRules = tuple[PoleRule, PoleRule]
+_COMPILED_MIN = 1 << 18  # points from which the compiled moments pay (if numba is there)
 _CHUNK = 1 << 17  # points per pass: ~17 MB of basis products, bounded memory
 
 
@@ -101,9 +103,11 @@ def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     :math:`M_c[\alpha, \beta] = \sum_{p \in c} \tau_u^\alpha \tau_v^\beta` for
     :math:`\alpha \le 2p, \beta \le 2q`, shape (C, 2p+1, 2q+1), and
     :math:`X_c[a, b, :] = \sum_{p \in c} \tau_u^a \tau_v^b x_p` for a <= p, b <= q,
-    shape (C, p+1, q+1, d). Points are taken a chunk at a time (a chunk's arrays stay
-    in cache while they are sorted by cell, in buffers reused from chunk to chunk);
-    each cell of a chunk is one small product
+    shape (C, p+1, q+1, d). With numba installed, uniform knots and at least
+    :data:`_COMPILED_MIN` points, one compiled pass adds them up
+    (:mod:`._kernels`); otherwise numpy does, a chunk of points at a time (a chunk's
+    arrays stay in cache while they are sorted by cell, in buffers reused from chunk
+    to chunk), each cell of a chunk one small product
     ``[tau_u^alpha; tau_u^a x] @ [tau_v^beta]^T``.
     """
     nsv = len(inv_v)
@@ -112,6 +116,38 @@ def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     nu_pow = 2 * p + 1
     n_left = nu_pow + d * (p + 1)
     mom = np.zeros((n_cells, n_left, 2 * q + 1))
+    ends_u, ends_v = _uniform_domain(knots_u, p), _uniform_domain(knots_v, q)
+    kernel = compiled_moments() if len(u) >= _COMPILED_MIN else None
+    if kernel is not None and ends_u is not None and ends_v is not None:
+        kernel(np.ascontiguousarray(u, float), np.ascontiguousarray(v, float),
+               np.ascontiguousarray(values, float), ends_u[0], len(inv_u) / ends_u[1],
+               len(inv_u), ends_v[0], len(inv_v) / ends_v[1], nsv, p, q, mom)
+    else:
+        _moments_numpy(u, v, values, knots_u, knots_v, p, q, inv_u, inv_v, mom)
+    used = np.flatnonzero(mom[:, 0, 0])  # the cell's point count
+    xm = mom[used, nu_pow:, :q + 1].reshape(len(used), d, p + 1, q + 1).transpose(0, 2, 3, 1)
+    return np.column_stack(np.divmod(used, nsv)), mom[used, :nu_pow], xm
+
+
+def _uniform_domain(knots: FloatArray, degree: int) -> tuple[float, float] | None:
+    """(start, length) of the domain when its knots are uniform (as ``find_spans`` tests)."""
+    n = len(knots) - degree - 1
+    steps = np.diff(knots[degree:n + 1])
+    lo, hi = float(knots[degree]), float(knots[n])
+    if len(steps) and steps.min() > 0 and steps.max() - steps.min() <= 1e-12 * (hi - lo):
+        return lo, hi - lo
+    return None
+
+
+def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
+                   knots_v: FloatArray, p: int, q: int, inv_u: FloatArray, inv_v: FloatArray,
+                   mom: FloatArray) -> None:
+    """The moments of :func:`_moments` in numpy, added into ``mom`` (cells, rows, 2q+1)."""
+    nsv = len(inv_v)
+    n_cells = len(inv_u) * nsv
+    d = values.shape[1]
+    nu_pow = 2 * p + 1
+    n_left = mom.shape[1]
     cell_type = np.int16 if n_cells <= np.iinfo(np.int16).max else np.int32
     chunk = min(len(u), max(_CHUNK, 32 * n_cells))  # >= ~32 points per cell and product
     left_buf = np.empty((n_left, chunk))
@@ -137,9 +173,6 @@ def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
             lo, hi = bounds[i], bounds[i + 1]
             np.matmul(left[:, lo:hi], pv[:, lo:hi].T, out=part[i])
         mom[cells] += part
-    used = np.flatnonzero(mom[:, 0, 0])  # the cell's point count
-    xm = mom[used, nu_pow:, :q + 1].reshape(len(used), d, p + 1, q + 1).transpose(0, 2, 3, 1)
-    return np.column_stack(np.divmod(used, nsv)), mom[used, :nu_pow], xm
 
 
 def _normal_equations(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
