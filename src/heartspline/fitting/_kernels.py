@@ -65,4 +65,4 @@ def compiled_moments() -> Callable[..., Any] | None:
         import numba
     except ImportError:
         return None
-    return numba.njit(cache=True, nogil=True)(_moments_loop)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, nogil=True)(_moments_loop)
