@@ -501,7 +501,7 @@ def main() -> None:
     print("\n" + table_threads(all_rows["threads"]), flush=True)
     if not args.quick:
         all_rows["big"] = run_big(3)
-        print("\n" + table_big(all_rows["big"]), flush=True)
+        print("\n## Big nets and 3 x 10^6 points\n\n" + table_big(all_rows["big"]), flush=True)
     if args.json:
         args.json.write_text(json.dumps(all_rows, indent=1))
 
