@@ -16,6 +16,7 @@ FLOORS = [
     {"prepare"},
     {"channels", "residuals"},
     {"axis", "graph", "parametrize", "lsq", "_threads"},
+    {"_kernels"},
 ]
 
 

@@ -65,4 +65,7 @@ def compiled_moments() -> Callable[..., Any] | None:
         import numba
     except ImportError:
         return None
-    return numba.njit(cache=True, nogil=True)(_moments_loop)
+    try:
+        return numba.njit(cache=True, nogil=True)(_moments_loop)
+    except RuntimeError:  # no writable cache location: compile in every process
+        return numba.njit(nogil=True)(_moments_loop)
