@@ -14,7 +14,8 @@ cell (:func:`~heartspline.spline.basis.span_polynomials`), so the cell's
 right-hand side from :math:`\sum \tau_u^a \tau_v^b x`: one small BLAS product per cell,
 (2p+1+d(p+1)) x (2q+1) numbers from every point, instead of a
 (p+1)^2 (q+1)^2 outer product. Points are processed in chunks (sorted by cell inside
-each) so extra memory stays bounded.
+each) so extra memory stays bounded; with numba installed, large point sets on uniform
+knots are summed by one compiled pass instead (:mod:`._kernels`, same moments).
 
 The K x K system (K = number of control points) is sparse: it is kept as a sparse
 matrix, its unknowns are ordered so that it is banded (u folded as 0, n-1, 1, n-2, ...
@@ -149,7 +150,7 @@ def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: Fl
     nu_pow = 2 * p + 1
     n_left = mom.shape[1]
     cell_type = np.int16 if n_cells <= np.iinfo(np.int16).max else np.int32
-    chunk = min(len(u), max(_CHUNK, 32 * n_cells))  # >= ~32 points per cell and product
+    chunk = max(1, min(len(u), max(_CHUNK, 32 * n_cells)))  # >= ~32 points per cell
     left_buf = np.empty((n_left, chunk))
     pv_buf = np.empty((2 * q + 1, chunk))
     for start in range(0, len(u), chunk):
