@@ -233,19 +233,15 @@ def _band_order(gram: sparse.csr_array, nu: int, nv: int, periodic_u: bool) -> I
     fu = _fold(nu, periodic_u)
     i, j = np.divmod(np.arange(nu * nv), nv)
     coo = gram.tocoo()
-    best = None
-    for pos in (fu[i] * nv + j, j * nu + fu[i]):
-        width = int(np.abs(pos[coo.row] - pos[coo.col]).max(initial=0))
-        if best is None or width < best[0]:
-            best = (width, pos)
-    assert best is not None
-    return best[1]
+    orders = (fu[i] * nv + j, j * nu + fu[i])
+    widths = [int(np.abs(pos[coo.row] - pos[coo.col]).max(initial=0)) for pos in orders]
+    return orders[int(np.argmin(widths))]
 
 
 def _structure(rules: RowRules) -> tuple[str, str]:
     """What a pair of row rules does to the unknowns, whatever the fixed values."""
-    return tuple("fixed" if r not in ("free", "shared") else str(r)  # type: ignore[return-value]
-                 for r in rules)
+    bottom, top = (str(r) if r in ("free", "shared") else "fixed" for r in rules)
+    return bottom, top
 
 
 def _reduced_solve(gram: sparse.csr_array, rhs: FloatArray, pos: IntArray, nu: int, nv: int,
