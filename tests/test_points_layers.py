@@ -16,6 +16,7 @@ FLOORS = [
     {"prepare"},
     {"channels", "residuals", "grid"},
     {"axis", "graph", "parametrize", "lsq", "_threads"},
+    {"_kernels"},
 ]
 
 

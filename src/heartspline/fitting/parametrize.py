@@ -17,6 +17,11 @@ data. Where every sector's highest datum is at the same height (a stack of slice
 perpendicular to the axis, whose top slice is the rim) or a base plane is given,
 :math:`z_b` is that constant and v is :math:`s(z)` as before.
 
+Scattered heights (not on slices) carry noise, and their extremes move outwards with the
+number of points (the largest of N noise draws): the height bins and the base ring use
+the band's ends where the height density falls to half its plateau instead, so the
+knots, the pole and the base stay put as N grows; only noise lies beyond them.
+
 The apex pole is extrapolated below the lowest slice by the paraboloid
 :math:`r^2 \propto z - z_a` through the two lowest height bins (a rounded cap), never
 further than two radii of the lowest slice; a data set that reaches the apex (a tiny
@@ -31,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from heartspline._typing import FloatArray
+from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError, InputError
 
 __all__ = ["MeridianParametrization", "meridian_parametrization"]
@@ -144,7 +149,7 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     if z_hi - z_lo <= 1e-9 * max(1.0, abs(z_hi)):
         raise InputError("all points lie in one plane perpendicular to the axis (one slice); "
                          "a surface needs points on at least two slices")
-    zc, rc, r2c = _profile(z, r, n_bins)
+    zc, rc, r2c, top_edge = _profile(z, r, n_bins)
     ok = np.isfinite(rc)
     zc, rc, r2c = zc[ok], rc[ok], r2c[ok]
     if not pole:
@@ -155,8 +160,11 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     if pole and z_apex >= zc[0]:
         z_apex = zc[0] - 1e-3 * (zc[-1] - zc[0])
     # The profile runs from the pole to the highest point (the base rim), so no datum
-    # is clipped onto v = 1.
+    # is clipped onto v = 1; scattered heights end at the rim found from their density
+    # (see _density_ends), above which only noise lies.
     top = z_hi if z_base is None else max(float(z_base), z_hi)
+    if top_edge is not None and z_base is None and pole:
+        top = top_edge
     if top > zc[-1]:
         zc, rc = np.append(zc, top), np.append(rc, rc[-1])
     zs = np.concatenate([[z_apex], zc]) if pole else zc
@@ -190,19 +198,15 @@ def _rim_fit(rtz: FloatArray, z_apex: float) -> FloatArray | None:
     theta, z = rtz[:, 1], rtz[:, 2]
     n_sec = int(np.clip(len(z) // 30, 8, 90))
     sec = np.minimum((theta / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
-    # the index of the highest point per sector: sort by (sector, z), take each last
-    order = np.lexsort((z, sec))
-    last = np.flatnonzero(np.diff(np.append(sec[order], n_sec)) != 0)
-    top = order[last]
+    top, second_z, size = _two_highest(sec, z, n_sec)
     zt, tt = z[top], theta[top]
     height = float(z.max() - z_apex)
     if np.ptp(zt) <= 1e-6 * height:
         return None
     # How far below the rim a sector's highest datum may fall by sampling alone: the
     # gap to the sector's second-highest datum (median over sectors).
-    second = order[np.maximum(last - 1, 0)]
-    same = sec[second] == sec[top]
-    gap = float(np.median(zt[same] - z[second[same]])) if same.any() else 0.0
+    same = size >= 2
+    gap = float(np.median(zt[same] - second_z[same])) if same.any() else 0.0
     n_harm = int(min(6, len(top) // 4))
     k = np.arange(1, n_harm + 1)
     a = np.column_stack([np.ones_like(tt), *(f(kk * tt) for kk in k for f in (np.cos, np.sin))])
@@ -215,9 +219,39 @@ def _rim_fit(rtz: FloatArray, z_apex: float) -> FloatArray | None:
     return coef
 
 
+def _two_highest(sec: IntArray, z: FloatArray, n_sec: int
+                 ) -> tuple[IntArray, FloatArray, IntArray]:
+    """Per occupied sector: the index of its highest point, the second-highest height.
+
+    Ties go to the point with the larger index (as a stable sort by sector, then
+    height, would order them). Linear in the number of points (no sort). Returns the
+    top indices (S,), the second-highest heights (S,; the top height where it is
+    tied, -inf for a single point) and the sector sizes (S,), for the S occupied
+    sectors in increasing order.
+    """
+    size = np.bincount(sec, minlength=n_sec)
+    best = np.full(n_sec, -np.inf)
+    np.maximum.at(best, sec, z)
+    at_top = z == best[sec]
+    top = np.full(n_sec, -1)
+    np.maximum.at(top, sec[at_top], np.flatnonzero(at_top))
+    tied = np.bincount(sec[at_top], minlength=n_sec) >= 2
+    below = np.full(n_sec, -np.inf)
+    np.maximum.at(below, sec[~at_top], z[~at_top])
+    second = np.where(tied, best, below)
+    occ = size > 0
+    return top[occ], second[occ], size[occ]
+
+
 def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
-             ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Mean height, radius and squared radius per slice or per height bin."""
+             ) -> tuple[FloatArray, FloatArray, FloatArray, float | None]:
+    """Mean height, radius and squared radius per slice or per height bin.
+
+    Slices are exact heights. Height bins span the range between the data's lower and
+    upper edges as their density shows them (:func:`_density_ends`), not their extremes,
+    so noise in the heights moves neither the bins nor the pole with the number of
+    points; the upper edge is returned too (None for slices).
+    """
     step = max(1, len(z) // 20_000)
     levels = np.unique(np.round(z[::step], 6))
     sliced = len(levels) <= 256
@@ -228,14 +262,55 @@ def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
         nb = len(levels)
     else:
         nb = n_bins or 32
-        edges = np.linspace(z.min(), z.max(), nb + 1)
-        which = np.clip(np.searchsorted(edges, z, side="right") - 1, 0, nb - 1)
+        lo, hi = _density_ends(z)
+        edges = np.linspace(lo, hi, nb + 1)
+        which = _uniform_bins(z, edges)
     count = np.bincount(which, minlength=nb)
     with np.errstate(invalid="ignore", divide="ignore"):
         zc = np.bincount(which, weights=z, minlength=nb) / count
         rc = np.bincount(which, weights=r, minlength=nb) / count
         r2c = np.bincount(which, weights=r * r, minlength=nb) / count
-    return zc, rc, r2c
+    return zc, rc, r2c, None if sliced and n_bins is None else float(edges[-1])
+
+
+_EDGE_BINS = 256
+_PLATEAU = 0.15
+
+
+def _density_ends(z: FloatArray) -> tuple[float, float]:
+    """Lower and upper edge of scattered heights: where their density falls to half.
+
+    A band of surface sampled with noise in height has, near each end, a density that
+    falls from its plateau to zero over a few noise widths; the true end is where it
+    is half the plateau (a step blurred by a symmetric kernel). The extremes instead
+    move outwards with the number of points (as the largest of N noise draws). The
+    heights (at most about 2^18 of them, evenly strided) are counted in 256 bins over
+    their range; the plateau is the median count of the 15 % of the bins next to each
+    end, and the edge is the outer side of the outermost bin holding at least half of
+    it (the extreme itself for noise-free data, whose end bins are full).
+    """
+    lo, hi = float(z.min()), float(z.max())
+    edges = np.linspace(lo, hi, _EDGE_BINS + 1)
+    step = max(1, len(z) >> 18)  # a quarter million heights describe the density well
+    count = np.bincount(_uniform_bins(z[::step], edges), minlength=_EDGE_BINS)
+    k = max(1, int(_PLATEAU * _EDGE_BINS))
+    top = np.flatnonzero(count >= 0.5 * np.median(count[-k:]))
+    bottom = np.flatnonzero(count >= 0.5 * np.median(count[:k]))
+    return float(edges[bottom[0]]), float(edges[top[-1] + 1])
+
+
+def _uniform_bins(z: FloatArray, edges: FloatArray) -> IntArray:
+    """``searchsorted(edges, z, "right") - 1`` clipped to the bins, for uniform edges.
+
+    By division, then one correction step either way for points within rounding of an
+    edge, so the result is that of the search exactly.
+    """
+    nb = len(edges) - 1
+    scale = nb / (edges[-1] - edges[0])
+    which = np.clip(((z - edges[0]) * scale).astype(np.intp), 0, nb - 1)
+    which -= (z < edges[which]) & (which > 0)
+    which += (z >= edges[which + 1]) & (which < nb - 1)
+    return which
 
 
 def _apex_height(zc: FloatArray, r2c: FloatArray) -> float:
