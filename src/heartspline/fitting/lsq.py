@@ -47,7 +47,7 @@ from scipy import sparse
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError
 from heartspline.fitting._kernels import compiled_moments
-from heartspline.spline.basis import basis_values, find_spans, span_polynomials
+from heartspline.spline.basis import find_spans, span_polynomials
 from heartspline.spline.knots import n_basis
 
 __all__ = ["PoleRule", "RowRules", "fit_scattered", "roughness_matrix"]
