@@ -403,7 +403,7 @@ def _conditions(rows: list[dict[str, Any]]) -> str:
     loads = [r[k] for r in rows for k in ("load", "load_end") if k in r]
     return (f"_load average {min(loads):.2f}-{max(loads):.2f} during these rows; "
             f"{_threads_note()}; heartspline fits limit BLAS to one thread inside "
-            "(fitting/_threads.py)_")
+            "(heartspline/_threads.py)_")
 
 
 def table(rows: list[dict[str, Any]]) -> str:

@@ -15,7 +15,7 @@ FLOORS = [
     {"refine", "bias", "paper"},
     {"prepare"},
     {"channels", "residuals", "grid"},
-    {"axis", "graph", "parametrize", "lsq", "_threads"},
+    {"axis", "graph", "parametrize", "lsq"},
     {"_kernels"},
 ]
 

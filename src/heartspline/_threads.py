@@ -6,6 +6,11 @@ the cores are busy: on the 2-core test machine the frame changes of one phantom
 extraction took 150-200 ms with the default threads under load and 6 ms in one thread.
 :func:`one_blas_thread` limits every loaded BLAS to one thread for the duration of a
 call (about 10 us to enter once the controller exists; 15 ms to build it, once).
+
+The systems of a fit are small too (a few hundred unknowns, tiny per-cell Gram
+products): a 192 x 192 Cholesky took 105 ms with the default threads under load and
+0.3 ms in one thread, and ``prepare``'s frame product 70 ms against 23.5 ms at 10^5
+points; so ``prepare``, ``check_graph`` and ``fit_prepared`` run in one thread as well.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ import scipy.linalg
 
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError
-from heartspline.fitting._threads import single_threaded_blas
+from heartspline._threads import blas_threads_limited
 from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.spline.basis import basis_values, find_spans
 from heartspline.spline.knots import n_basis
@@ -187,7 +187,7 @@ def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     u = np.ascontiguousarray(u, dtype=float)
     v = np.ascontiguousarray(v, dtype=float)
     _, mv, d = values.shape
-    with single_threaded_blas():
+    with blas_threads_limited():
         pinv_u = _u_solver(u.tobytes(), np.ascontiguousarray(knots_u, float).tobytes(), p,
                            periodic_u)
         nu = pinv_u.shape[0]
@@ -275,7 +275,7 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
     """
     p, q = degree
     n, m, d = values.shape
-    with single_threaded_blas():
+    with blas_threads_limited():
         along_v = np.ascontiguousarray(values.transpose(1, 0, 2)).reshape(m, n * d)
         rows = _banded_solve(v, knots_v, q, along_v).reshape(m, n, d).transpose(1, 0, 2)
         y = np.ascontiguousarray(rows).reshape(n, m * d)

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError, InputError
-from heartspline.fitting._threads import single_threaded_blas
+from heartspline._threads import blas_threads_limited
 from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
 from heartspline.fitting.graph import check_single_valued
@@ -111,7 +111,7 @@ def prepare(points: ArrayLike, model: str = "cylindrical", *, frame: AxisFrame |
     """
     if model not in MODEL_KINDS:
         raise InputError(f"unknown model {model!r}; expected one of {MODEL_KINDS}")
-    with single_threaded_blas():  # (N, 3) @ (3, 3) products and small LAPACK calls
+    with blas_threads_limited():  # (N, 3) @ (3, 3) products and small LAPACK calls
         p = _check_points(points)
         found = frame is None and closed
         if frame is None:
@@ -197,7 +197,7 @@ def check_graph(prep: Prepared, points: FloatArray) -> dict[str, float]:
     if len(points) > GRAPH_SAMPLE:
         pick = np.random.default_rng(0).integers(0, len(points), GRAPH_SAMPLE)
         points = points[np.unique(pick)]
-    with single_threaded_blas():
+    with blas_threads_limited():
         rtz = to_cylindrical(prep.frame.to_local(points))
     return check_single_valued(rtz, *prep.param.uv(rtz), around=prep.axis_found)
 
@@ -214,7 +214,7 @@ def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
     """
     deg = (int(degree[0]), int(degree[1]))
     check_count(prep, knots_u, knots_v, deg, smoothing)
-    with single_threaded_blas():
+    with blas_threads_limited():
         net = _solve(prep, knots_u, knots_v, deg, smoothing, grid_shape)
     meta = {"method": "lsq", "smoothing": smoothing, "n_points": prep.n_points,
             "degree": list(deg), "n_ctrl": list(net.shape[:2]), **(info or {})}
