@@ -17,9 +17,9 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg
 
+from heartspline._threads import blas_threads_limited
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError
-from heartspline._threads import blas_threads_limited
 from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.spline.basis import basis_values, find_spans
 from heartspline.spline.knots import n_basis

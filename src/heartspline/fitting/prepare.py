@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from heartspline._threads import blas_threads_limited
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError, InputError
-from heartspline._threads import blas_threads_limited
 from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
 from heartspline.fitting.graph import check_single_valued
