@@ -56,3 +56,25 @@ def test_bivme_guide_points_lie_near_the_segmented_contours() -> None:
     assert bv["distances"]["ED endo"]["median_mm"] < 1.5
     assert bv["distances"]["ED epi"]["median_mm"] < 2.0
     assert bv["ef_discs_pct"] == pytest.approx(S.BIVME_REFERENCE["ef_pct"], abs=5.0)
+
+
+def test_the_same_cavity_when_the_image_grid_is_mirrored_and_rescaled() -> None:
+    """The method may not depend on the image's orientation or grey scale: the columns
+    reversed (the affine following) and the intensities scaled by 3 give the same volumes
+    within 2 %."""
+    import numpy as np
+
+    from heartspline.imaging.volume import Volume
+    from heartspline.io.contours import read_sunnybrook
+    from heartspline.segment.cycle import segment_cine
+
+    vol = read_sunnybrook(DATA / "sunnybrook-SC-HF-I-1").volume
+    aff = vol.affine.copy()
+    aff[:3, 3] = vol.affine[:3, 3] + vol.affine[:3, 0] * (vol.shape[2] - 1)
+    aff[:3, 0] = -vol.affine[:3, 0]
+    mirrored = Volume(3.0 * vol.data[..., ::-1], aff, None, vol.trigger_times_ms, vol.meta)
+    a, b = segment_cine(vol).report["phases"], segment_cine(mirrored).report["phases"]
+    for t in (7, 18):
+        assert b[t]["volume_discs_ml"] == pytest.approx(a[t]["volume_discs_ml"], rel=0.02)
+    assert np.isclose(sum(p["volume_discs_ml"] for p in a.values()),
+                      sum(p["volume_discs_ml"] for p in b.values()), rtol=0.02)
