@@ -29,8 +29,11 @@ the right ventricle and lung all differ from the myocardium, brighter or darker.
 pull towards the median thickness (``thickness_prior``) holds the surface where the
 image shows no boundary (the wall against the liver).
 
-The iteration stops when the largest radius change of a step is below ``tol_mm`` (an
-evolution that reaches ``max_iter`` is reported as not converged).
+The step shrinks geometrically (``step_decay``: the surface travels at most
+``step_mm / (1 - step_decay)``), a bound on the radius (the localisation, the ED surface)
+is kept by re-projecting the net, and the iteration stops when the largest radius change
+of a step is below ``tol_mm``; an evolution that reaches ``max_iter`` is reported as not
+converged, and its iterations and step history are recorded in :class:`Evolution`.
 """
 
 from __future__ import annotations
