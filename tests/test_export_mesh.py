@@ -152,3 +152,16 @@ def test_unwritable_target_raises_output_error(model: ModelBase, tmp_path: Path)
     blocker.write_text("x")
     with pytest.raises(OutputError, match="cannot create the folder"):
         write_mesh(model, blocker / "sub" / "a.stl", res=RES)
+
+
+def test_stl_records_equal_trimeshs_own_export(model: ModelBase, tmp_path: Path) -> None:
+    """The numpy binary STL writer against trimesh's: same faces, vertices and normals."""
+    verts, faces = model.mesh(RES)
+    ours = write_mesh((verts, faces), tmp_path / "ours.stl").read_bytes()
+    theirs = trimesh.Trimesh(verts, faces, process=False).export(file_type="stl")
+    assert len(ours) == len(theirs) == 84 + 50 * len(faces)
+    rec = np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    a, b = np.frombuffer(ours[84:], rec), np.frombuffer(theirs[84:], rec)
+    assert ours[80:84] == theirs[80:84]
+    assert np.array_equal(a["v"], b["v"])
+    assert np.allclose(a["n"], b["n"], atol=1e-6)

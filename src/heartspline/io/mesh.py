@@ -74,12 +74,27 @@ def _no_point_data(fmt: str, point_data: _PointData) -> None:
                          f"({sorted(point_data)}); write .ply or .vtp to keep them")
 
 
+_STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)),
+                        ("attribute", "<u2")])
+
+
 def _write_stl(vertices: FloatArray, faces: IntArray, point_data: _PointData,
                path: Path) -> None:
+    """Binary STL: an 80-byte header, the face count, one 50-byte record per face.
+
+    Written with numpy (the format is that small; importing trimesh for it cost 0.3-0.6 s
+    of every study). Face normals are the unit cross products, as trimesh writes them.
+    """
     _no_point_data("stl", point_data)
-    data = _trimesh(vertices, faces).export(file_type="stl")  # binary STL
+    tri = vertices[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    records = np.zeros(len(faces), dtype=_STL_RECORD)
+    records["normal"] = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+    records["vertices"] = tri
+    header = b"heartspline binary STL".ljust(80, b" ")
     with atomic_open(path, "wb") as fh:
-        fh.write(data)
+        fh.write(header + np.uint32(len(faces)).tobytes() + records.tobytes())
 
 
 def _write_obj(vertices: FloatArray, faces: IntArray, point_data: _PointData,
