@@ -126,7 +126,11 @@ class ActiveSegmentation(SunnybrookCase):
                 for t in self.report["failed_phases"]]
 
     def require(self, phase: int) -> None:
-        """Raise :class:`FitError` when ``phase`` failed its checks."""
+        """Raise when ``phase`` does not exist (InputError) or failed its checks (FitError)."""
+        n = self.volume.n_phases
+        if not 0 <= phase < n:
+            raise InputError(f"phase {phase} does not exist: the cine has {n} phases "
+                             f"(0..{n - 1})")
         if phase in self.report["failed_phases"]:
             raise FitError(f"the active surface failed at phase {phase} "
                            f"({'; '.join(self.report['phases'][phase]['problems'])}), so it "

@@ -229,6 +229,10 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
             geometry["kind"] = "label map"
             geometry["labels"] = ident
         return stacks, geometry
+    from heartspline.study.segmentation import looks_like_chest_ct
+
+    if options.method == "auto" and looks_like_chest_ct(vol):
+        return _chest_ct_stacks(vol, options, progress, geometry)
     geometry["method"] = "active" if options.method == "active" else "paper"
     kinds = {"auto": ["outer"], "myo": ["endo", "epi"]}.get(options.target, [options.target])
     seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
@@ -245,6 +249,25 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
             st = refine_stack(vol, st)
         extracted[k] = st
     return extracted, geometry
+
+
+def _chest_ct_stacks(vol: Volume, options: FitOptions, progress: Progress,
+                     geometry: dict[str, Any]) -> tuple[Stacks, dict[str, Any]]:
+    """The heart's outer surface and the LV blood pool of a real contrast chest CT."""
+    from heartspline.imaging.ct_heart import segment_ct_heart
+
+    wanted = {"auto": ["outer", "endo"], "outer": ["outer"], "endo": ["endo"]}.get(
+        options.target)
+    if wanted is None:
+        raise UsageError(f"--target {options.target}: a chest CT gives the heart's outer "
+                         "surface (outer) and the LV blood pool (endo); the myocardium's "
+                         "outer border is not found in CT; leave --target out or name one")
+    progress("finding the heart in the chest CT (contrast-filled chambers, myocardium)")
+    ct = segment_ct_heart(vol, n_angles=max(options.n_angles, 120))
+    geometry.update({"method": "chest CT: contrast chambers and myocardium "
+                               "(imaging.ct_heart)", "ct_heart": ct.report})
+    found = {"outer": ct.stack, "endo": ct.lv_stack}
+    return {k: found[k] for k in wanted}, geometry
 
 
 def _label_stacks(vol: Volume, options: FitOptions) -> Stacks:

@@ -8,7 +8,10 @@ mesh, points) is never segmented. An intensity image is segmented by the method 
   (:func:`heartspline.segment.cycle.segment_cine`): the LV is found in the images, the
   endocardium and epicardium are evolved at every phase, and the study goes on with those
   contours exactly as with expert ones;
-- anything else (CT, the paper's phantoms, one MRI volume): the paper's threshold and
+- a real contrast chest CT (:func:`looks_like_chest_ct`): the heart and its LV blood
+  pool found among the lung, fat, vessels and bone
+  (:func:`heartspline.imaging.ct_heart.segment_ct_heart`);
+- anything else (CT phantoms, one MRI volume): the paper's threshold and
   grey-level slope pipeline (:func:`heartspline.imaging.extract`); with ``"active"``
   asked for, its edges then start the active surface on the unsmoothed image
   (:func:`heartspline.segment.refine.refine_stack`, in
@@ -25,11 +28,26 @@ from heartspline.imaging import Volume
 from heartspline.study.options import FitOptions
 from heartspline.study.progress import Progress, quiet
 
-__all__ = ["chosen_method", "segment_if_asked"]
+__all__ = ["CHEST_CT_LUNG_SHARE", "chosen_method", "looks_like_chest_ct", "segment_if_asked"]
+
+#: A CT holding more than this share of lung (-950 to -400 HU) and some contrast blood
+#: (> 200 HU) is a real chest CT: the heart lies among lung, fat, vessels and bone, and
+#: is found by :func:`heartspline.imaging.ct_heart.segment_ct_heart`. The paper's
+#: phantoms (an object in air at -1000 HU, or in fat) hold no lung.
+CHEST_CT_LUNG_SHARE = 0.05
 
 
 def _is_cine_mri(vol: Volume) -> bool:
     return vol.n_phases > 1 and str(vol.meta.get("modality", "")).upper() == "MR"
+
+
+def looks_like_chest_ct(vol: Volume) -> bool:
+    """Whether a single-phase intensity image is a real contrast chest CT (HU)."""
+    if vol.n_phases != 1 or str(vol.meta.get("modality", "CT")).upper() != "CT":
+        return False
+    v = np.asarray(vol.data)[::2, ::2, ::2]
+    lung = np.count_nonzero((v > -950) & (v < -400)) / v.size
+    return bool(lung > CHEST_CT_LUNG_SHARE and np.count_nonzero(v > 200) > 0.001 * v.size)
 
 
 def chosen_method(data: Any, options: FitOptions) -> str | None:
