@@ -28,15 +28,16 @@ from scipy.spatial import cKDTree
 from skimage.measure import marching_cubes
 
 from heartspline.analysis.measure import model_volume_ml
+from heartspline.errors import FitError
 from heartspline.fitting import fit
 from heartspline.imaging import Volume
 from heartspline.imaging.ct_heart import segment_ct_heart
-from heartspline.imaging.star import star_axis, star_stack
+from heartspline.imaging.star import MISS_WEIGHT, star_axis, star_stack
 from heartspline.io import read
 from heartspline.models import ModelBase
 
 CT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "ct-cta-crop"
-NETS = ((24, 16), (32, 24))
+NETS = ((24, 16), (32, 24), (48, 32))
 TARGET_VOLUME_PCT = 5.0
 TARGET_MEAN_MM = 2.0
 
@@ -98,17 +99,32 @@ def study() -> dict[str, Any]:
     axis = star_axis(ref_mask)
     out["ref_axis"] = axis
     out["ref_axis_s"] = time.perf_counter() - t0
-    ref_stack = star_stack(ref_mask, axis.frame, min_radius_mm=3.0)
-    out["ref_stack_ml"] = ref_stack.meta["volume_ml"]
+    ref_stack = star_stack(ref_mask, axis.frame)
+    out["ref_stack"] = ref_stack
     out["ref_fits"] = _fits(ref_stack, ref)
+    # the star-hull excess alone: sees more of the mask, but its rays miss it more often
+    plain = star_axis(ref_mask, miss_weight=0.0)
+    out["plain_axis"] = plain
+    out["plain_stack"] = star_stack(ref_mask, plain.frame)
+    out["plain_fits"] = _fits(out["plain_stack"], ref)
 
     t0 = time.perf_counter()
     seg = segment_ct_heart(ct)
     out["seg_s"] = time.perf_counter() - t0
     out["seg"] = seg
+    try:
+        fit(star_stack(seg.heart, star_axis(seg.heart, miss_weight=0.0).frame),
+            n_ctrl=NETS[1])
+        out["seg_plain"] = "is fitted"
+    except FitError as exc:
+        out["seg_plain"] = f"is refused: \"{str(exc).split(' (')[0]}\""
     mine = np.asarray(seg.heart.data) > 0
     out["seg_dice"] = dice(mine, ref_bool)
     out["seg_raw"] = distances(mask_surface(seg.heart)[1], *ref)
+    voxel_ml = float(np.prod(ref_mask.spacing)) / 1000.0
+    for name, wrong in (("extra", mine & ~ref_bool), ("missed", ref_bool & ~mine)):
+        lumps = ndimage.binary_opening(wrong, iterations=2)  # thicker than 2 voxels
+        out[name] = {"ml": float(wrong.sum()) * voxel_ml, "lumps_ml": float(lumps.sum()) * voxel_ml}
     out["seg_fits"] = _fits(seg.stack, ref)
 
     lv = np.asarray(seg.lv_blood.data) > 0
@@ -116,7 +132,15 @@ def study() -> dict[str, Any]:
     centre = np.argwhere(lv).mean(axis=0)
     shell = ndimage.binary_dilation(lv, iterations=2) & ~lv
     hu = np.asarray(ct.data)
+    contact = shell & (hu > 200)
+    world = seg.lv_blood.index_to_world(np.argwhere(lv))
+    height = seg.lv_axis.frame.to_local(world)[:, 2]
+    lo, hi = float(height.min()), float(height.max())
+    touch = seg.lv_axis.frame.to_local(seg.lv_blood.index_to_world(np.argwhere(contact)))[:, 2]
     out["lv"] = {
+        "length_mm": hi - lo,
+        "contact_wide_third": float((touch >= lo + 2.0 * (hi - lo) / 3.0).mean()),
+        "contact_narrow_third": float((touch <= lo + (hi - lo) / 3.0).mean()),
         "ml": seg.lv_ml, "model_ml": model_volume_ml(lv_model),
         "mean_hu": float(hu[lv].mean()), "median_hu": float(np.median(hu[lv])),
         "inside_ref": float(ref_bool[lv].mean()),
@@ -124,7 +148,24 @@ def study() -> dict[str, Any]:
         "shell_blood": float((hu[shell] > 200).mean()),
         "axis_excess": seg.lv_axis.excess,
     }
+    out["phantoms"] = phantom_rows()
     return out
+
+
+def phantom_rows() -> list[dict[str, Any]]:
+    """The LV blood pool of the LV phantoms (blood 350 HU) against their true cavity."""
+    from heartspline import phantom
+
+    rows = []
+    for phase in ("ed", "es"):
+        for oblique in (False, True):
+            for noise in (0.0, 15.0, 30.0):
+                ph = phantom.lv_phantom(phase, oblique=oblique, noise_hu=noise)
+                seg = segment_ct_heart(ph.volume)
+                rows.append({"phase": phase, "oblique": oblique, "noise": noise,
+                             "true_ml": ph.surfaces["endo"].volume_ml(), "lv_ml": seg.lv_ml,
+                             "model_ml": model_volume_ml(fit(seg.lv_stack, n_ctrl=(16, 12)))})
+    return rows
 
 
 def _pct(v: float, ref: float) -> str:
@@ -149,10 +190,17 @@ def _fit_table(rows: list[dict[str, Any]], ref_ml: float) -> list[str]:
     return lines
 
 
+def _dropped(stack: Any) -> str:
+    """Share of the rays without a point (the CLI refuses more than 15 %)."""
+    n = stack.meta["n_angles"] * len(stack.meta["heights_mm"])
+    return f"{100 * stack.meta['n_dropped_rays'] / n:.1f} %"
+
+
 def report(r: dict[str, Any]) -> str:
     """docs/accuracy_ct.md from :func:`study`'s numbers."""
     seg = r["seg"]
     ax = r["ref_axis"]
+    pl = r["plain_axis"]
     lv = r["lv"]
     raw = r["seg_raw"]
     lines = [
@@ -184,22 +232,34 @@ def report(r: dict[str, Any]) -> str:
         "crosses two layers; the stack is then fitted by `heartspline.fitting.fit` "
         "(cylindrical, closed; the graph check passes).",
         "",
-        f"- axis: star-hull excess {100 * ax.excess:.1f} % ({ax.hull_ml:.1f} ml seen from "
-        f"the axis vs {ax.mask_ml:.1f} ml), rays meeting the mask {100 * ax.coverage:.1f} %, "
-        f"found in {r['ref_axis_s']:.0f} s",
-        f"- the equal-area stack holds {r['ref_stack_ml']:.1f} ml",
+        f"- axis (score: excess + {MISS_WEIGHT} x rays missing): star-hull excess "
+        f"{100 * ax.excess:.1f} % ({ax.hull_ml:.1f} ml seen from the axis vs "
+        f"{ax.mask_ml:.1f} ml), rays meeting the mask {100 * ax.coverage:.1f} %, found in "
+        f"{r['ref_axis_s']:.0f} s; the equal-area stack holds "
+        f"{r['ref_stack'].meta['volume_ml']:.1f} ml, rays without a point "
+        f"{_dropped(r['ref_stack'])}",
         "",
         *_fit_table(r["ref_fits"], r["ref_ml"]),
         "",
-        "The volume is reachable (the equal-area rule keeps it to under 1 %). The distance "
-        "is reachable as the symmetric mean; one way, the mask's surface lies on average "
-        "about 2 mm from the model, because about a tenth of the mask's border (95th "
-        "percentile 9-10 mm) cannot be seen from any straight axis: the pulmonary trunk and "
-        "right pulmonary artery above the left atrium, the grooves between the atria and "
-        "the great vessels. No graph r(theta, z) reaches those: they are a second layer on "
-        "the same ray, and the model passes between the layers (equal area) or outside "
-        "them (outermost crossing: volume +7 to +8 %, measured). A model with a curved axis "
-        "or a second layer is outside the project's models.",
+        f"- the star-hull excess alone (`miss_weight=0`): excess {100 * pl.excess:.1f} %, "
+        f"rays meeting the mask {100 * pl.coverage:.1f} %, rays without a point "
+        f"{_dropped(r['plain_stack'])}",
+        "",
+        *_fit_table(r["plain_fits"], r["ref_ml"]),
+        "",
+        "**The bound is reachable with the project's models, narrowly, and only as the "
+        "symmetric mean.** The volume is (the equal-area rule keeps it within 1 % when "
+        "the net is fine enough). One way, the mask's surface lies on average 2-3 mm from "
+        "any such model, because about a tenth of the mask's border (95th percentile "
+        "8-11 mm) cannot be seen from any straight axis: the pulmonary trunk and right "
+        "pulmonary artery above the left atrium, the grooves between the atria and the "
+        "great vessels. No graph r(theta, z) reaches those: they are a second layer on the "
+        "same ray, and the model passes between the layers (equal area) or outside them "
+        "(outermost crossing: volume +7 to +8 %, measured). The axis of the excess alone "
+        "sees the most, but more than 15 % of its rays miss the mask near the ends (the "
+        "CLI's ray check refuses that), and on the segmentation below its fit "
+        f"{r['seg_plain']}; hence the weight on missing rays. A curved axis or a second "
+        "layer is outside the project's models.",
         "",
         "## 2. Unaided: `imaging.ct_heart.segment_ct_heart`",
         "",
@@ -217,11 +277,17 @@ def report(r: dict[str, Any]) -> str:
         f"the reference {raw['from_ref_mean']:.2f} mm (p95 {raw['from_ref_p95']:.1f}) from "
         f"it: symmetric mean {raw['symmetric_mean']:.2f} mm",
         f"- axis: star-hull excess {100 * seg.heart_axis.excess:.1f} %, rays meeting the "
-        f"mask {100 * seg.heart_axis.coverage:.1f} %",
+        f"mask {100 * seg.heart_axis.coverage:.1f} %, rays without a point "
+        f"{_dropped(seg.stack)}",
         "",
         *_fit_table(r["seg_fits"], r["ref_ml"]),
         "",
-        "Where it differs from the reference (figures in the session notes, not kept): "
+        f"Voxels it adds to the reference: {r['extra']['ml']:.0f} ml, of which "
+        f"{r['extra']['lumps_ml']:.0f} ml in lumps thicker than 2 voxels (the rest a rim "
+        f"along the border); voxels it misses: {r['missed']['ml']:.0f} ml, "
+        f"{r['missed']['lumps_ml']:.0f} ml in lumps. "
+        "Where it differs (figures in the session, not kept; the largest lumps: about 21 ml "
+        "around the aortic root, 11 ml of right and 5 ml of left pulmonary artery): "
         "the aortic root and its wall are included up to 4 mm beyond the chambers' core "
         "(the reference stops at the valve); the pulmonary trunk and right pulmonary "
         "artery are left out (the reference keeps them); the inferior wall on the liver "
@@ -243,15 +309,44 @@ def report(r: dict[str, Any]) -> str:
         f"- inside the reference heart mask: {100 * lv['inside_ref']:.1f} % of its voxels; "
         f"its centroid inside: {_yes(lv['centre_inside_ref'])}",
         f"- {100 * lv['shell_blood']:.0f} % of the 2-voxel shell around it is contrast "
-        "blood (> 200 HU): where it meets the left atrium through the mitral valve and the "
-        "aortic root (the basins it borders), the rest is myocardium",
+        f"blood (> 200 HU): along its own axis ({lv['length_mm']:.0f} mm), "
+        f"{100 * lv['contact_narrow_third']:.0f} % of that contact lies in the third at "
+        f"the narrow end and {100 * lv['contact_wide_third']:.0f} % in the third at the "
+        "wide end; the rest of the shell is myocardium",
         "",
-        "Candidate basins (ml, wall lower quartile mm, fraction inside the heart found):",
+        "**Caveat: the volume is a lower bound.** In axial slices through its middle the "
+        "contrast-filled LV lumen reaches 15-25 mm beyond the basin towards the septum and "
+        "the base (figures in the session, not kept): the watershed cuts the LV where its "
+        "blood narrows towards the outflow tract and the mitral orifice, and gives that "
+        "part to the neighbouring basin. Shallower cores (12 or 10 mm instead of 14) merge "
+        "the LV with the other chambers (236 and 570 ml, measured), so this rule cannot "
+        "be loosened: the LV needs its valve planes (mitral annulus, aortic root), which "
+        "this classical pipeline does not find. The phantoms, whose LV has no outflow "
+        "tract, are within 1 % (section 4).",
         "",
-        "| basin | ml | wall p25 (mm) | inside heart |",
-        "|---|---|---|---|",
-        *[f"| {b['basin']} | {b['ml']:.1f} | {b['wall_p25_mm']:.2f} | {b['inside_heart']:.2f} |"
-          for b in seg.report["lv_basins"]],
+        "Basins of at least 10 ml or touching the LV (wall: lower quartile of the distance to "
+        "fat or lung, mm; inside: fraction inside the heart found):",
+        "",
+        "| basin | ml | wall p25 (mm) | inside heart | in the LV |",
+        "|---|---|---|---|---|",
+        *[f"| {b['basin']} | {b['ml']:.1f} | {b['wall_p25_mm']:.2f} | {b['inside_heart']:.2f} "
+          f"| {'yes' if b['joined'] else ''} |" for b in seg.report["lv_basins"]],
+        "",
+        "## 4. The LV phantoms (exact truth)",
+        "",
+        "`segment_ct_heart` on `phantom.lv_phantom` (blood 350 HU, myocardium 80 HU, "
+        "background -50 HU): the LV blood pool against the true cavity. The phantom's "
+        "myocardium is below the enhanced-myocardium threshold (90 HU), so no wall "
+        "grows and its *heart* is the cavity: the phantoms stay with the paper's "
+        "threshold pipeline (`heartspline.extract`, unchanged: its results in "
+        "`docs/accuracy.md`), which this module does not touch.",
+        "",
+        "| phase | oblique | noise (HU) | true (ml) | voxels (ml) | error | model (ml) | error |",
+        "|---|---|---|---|---|---|---|---|",
+        *[f"| {p['phase'].upper()} | {'yes' if p['oblique'] else 'no'} | {p['noise']:.0f} | "
+          f"{p['true_ml']:.1f} | {p['lv_ml']:.1f} | {_pct(p['lv_ml'], p['true_ml'])} | "
+          f"{p['model_ml']:.1f} | {_pct(p['model_ml'], p['true_ml'])} |"
+          for p in r["phantoms"]],
         "",
     ]
     return "\n".join(lines)

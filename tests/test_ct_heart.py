@@ -127,3 +127,20 @@ def test_real_cta_lv_blood_pool_is_a_contrast_chamber_inside_the_heart(
     assert seg.lv_stack.label == "endo"
     assert model_volume_ml(fit(seg.lv_stack, n_ctrl=(16, 12))) == pytest.approx(
         seg.lv_ml, rel=0.1)
+
+
+@pytest.mark.parametrize(("phase", "oblique", "noise"),
+                         [("ed", False, 0.0), ("es", False, 30.0), ("es", True, 15.0)])
+def test_lv_phantom_blood_pool_matches_its_true_cavity(phase: str, oblique: bool,
+                                                       noise: float) -> None:
+    from heartspline import phantom
+
+    ph = phantom.lv_phantom(phase, oblique=oblique, noise_hu=noise)
+    seg = segment_ct_heart(ph.volume)
+    true_ml = ph.surfaces["endo"].volume_ml()
+    # measured +1.0 % (ED, 0 HU), +0.9 % (ES, 30 HU): blood 350 HU against a myocardium
+    # of 80 HU, cut at 200 HU, 15 HU below their midpoint; +0.2 % (oblique ES, whose
+    # narrow cavity splits into two basins that the like-wall rule joins: -13 % without)
+    assert seg.lv_ml == pytest.approx(true_ml, rel=0.02)
+    assert model_volume_ml(fit(seg.lv_stack, n_ctrl=(16, 12))) == pytest.approx(true_ml,
+                                                                               rel=0.02)

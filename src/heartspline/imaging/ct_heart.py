@@ -22,8 +22,10 @@ sets the heart apart, step by step (HU after a Gaussian of :data:`SMOOTH_MM`):
 4. **LV blood pool.** The blood splits again with deeper cores (:data:`LV_CORE_MM`);
    the LV is the basin, of at least 10 ml and inside the heart, whose non-blood
    surroundings lie furthest from fat or lung (its lower quartile): the chamber with
-   the thick wall. Papillary muscles and trabeculae stay in the cavity (closed by
-   :data:`CLOSE_MM`, holes filled), the smooth-endocardium convention.
+   the thick wall; neighbouring basins inside the heart with at least three quarters
+   of that wall join it (a narrowing inside the cavity splits it too). Papillary
+   muscles and trabeculae stay in the cavity (closed by :data:`CLOSE_MM`, holes
+   filled), the smooth-endocardium convention.
 
 The surface of each mask is then sampled as a graph about its own straight axis
 (:func:`heartspline.imaging.star.star_axis`, :func:`~heartspline.imaging.star.star_stack`):
@@ -71,6 +73,7 @@ LV_CORE_MM = 14.0
 """Depth of the cores that split the blood into single chambers, mm."""
 
 _MIN_LV_ML = 10.0
+_LIKE_WALL = 0.75  # a neighbouring basin with at least this share of the LV's wall joins it
 _THICK_SOFT = (20.0, 140.0, 10.0, 12.0)  # HU range, depth mm, guard grown mm
 
 
@@ -95,8 +98,10 @@ class CTHeart:
         The LV blood pool's surface, ``label="endo"``.
     report : dict
         JSON-ready: ``heart_ml``, ``lv_ml`` (voxel counts), ``lv_mean_hu``,
-        ``lv_inside_heart`` (fraction of the LV inside the heart mask), the
-        parameters and the chamber basins considered for the LV.
+        ``lv_inside_heart`` (fraction of the LV inside the heart mask),
+        ``heart_axis_excess`` and ``lv_axis_excess`` (star-hull excess of each axis),
+        ``lv_basins`` (the chamber basins considered for the LV: ml, wall lower
+        quartile mm, fraction inside the heart) and ``parameters``.
     """
 
     heart: Volume
@@ -185,32 +190,50 @@ def _grow_wall(chambers: np.ndarray, sm: FloatArray,
     return np.asarray(lab == int(np.argmax(np.bincount(lab.ravel())[1:])) + 1)
 
 
-def _lv(blood: np.ndarray, depth: FloatArray, sm: FloatArray, heart: np.ndarray,
-        spacing: tuple[float, float, float]) -> tuple[np.ndarray, list[dict[str, Any]]]:
-    """The basin with the thickest surrounding wall (see the module docstring)."""
-    basins, _, n = _basins(blood, depth, LV_CORE_MM)
-    to_fat = ndimage.distance_transform_edt(sm >= -30.0, sampling=spacing)
-    voxel_ml = float(np.prod(spacing)) / 1000.0
-    rows: list[dict[str, Any]] = []
-    best, best_wall = 0, -1.0
+def _basin_table(basins: np.ndarray, n: int, blood: np.ndarray, heart: np.ndarray,
+                 to_fat: FloatArray, voxel_ml: float) -> list[dict[str, Any]]:
+    """Volume, wall lower quartile and fraction inside the heart of every basin."""
+    rows = []
     for k in range(1, n + 1):
         b = basins == k
-        ml = float(b.sum()) * voxel_ml
-        inside = float(heart[b].mean()) if b.any() else 0.0
-        if ml < _MIN_LV_ML:
-            continue
         around = ndimage.binary_dilation(b) & ~blood
-        wall = float(np.percentile(to_fat[around], 25)) if around.any() else 0.0
-        rows.append({"basin": k, "ml": round(ml, 1), "wall_p25_mm": round(wall, 2),
-                     "inside_heart": round(inside, 3)})
-        if inside >= 0.9 and wall > best_wall:
-            best, best_wall = k, wall
-    if best == 0:
+        rows.append({"basin": k, "ml": round(float(b.sum()) * voxel_ml, 1),
+                     "wall_p25_mm": round(float(np.percentile(to_fat[around], 25))
+                                          if around.any() else 0.0, 2),
+                     "inside_heart": round(float(heart[b].mean()) if b.any() else 0.0, 3)})
+    return rows
+
+
+def _lv(blood: np.ndarray, depth: FloatArray, sm: FloatArray, heart: np.ndarray,
+        spacing: tuple[float, float, float]) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """The basin with the thickest surrounding wall and its like neighbours (docstring)."""
+    basins, _, n = _basins(blood, depth, LV_CORE_MM)
+    to_fat = ndimage.distance_transform_edt(sm >= -30.0, sampling=spacing)
+    rows = _basin_table(basins, n, blood, heart, to_fat, float(np.prod(spacing)) / 1000.0)
+    inside = [r for r in rows if r["inside_heart"] >= 0.9]
+    candidates = [r for r in inside if r["ml"] >= _MIN_LV_ML]
+    if not candidates:
         raise InputError(f"no blood chamber of at least {_MIN_LV_ML:.0f} ml lies inside the "
                          "heart found; expected a contrast-filled LV")
-    lv = basins == best
+    best = max(candidates, key=lambda r: r["wall_p25_mm"])
+    lv = basins == best["basin"]
+    # a narrowing inside the cavity splits it into several basins: the neighbours
+    # walled as thickly belong to it, and theirs in turn
+    like = {r["basin"] for r in inside
+            if r["wall_p25_mm"] >= _LIKE_WALL * best["wall_p25_mm"]}
+    joined = {best["basin"]}
+    touching: set[int] = set()
+    while True:
+        touching = set(np.unique(basins[ndimage.binary_dilation(lv) & ~lv]).tolist())
+        new = (touching & like) - joined
+        if not new:
+            break
+        joined |= new
+        lv = np.isin(basins, sorted(joined))
     lv |= ndimage.binary_closing(lv, _ball(CLOSE_MM, spacing))
-    return np.asarray(ndimage.binary_fill_holes(lv) & heart), rows
+    return np.asarray(ndimage.binary_fill_holes(lv) & heart), [
+        {**r, "joined": r["basin"] in joined} for r in rows
+        if r["ml"] >= _MIN_LV_ML or r["basin"] in touching | joined]
 
 
 def segment_ct_heart(volume: Volume, *, n_angles: int = 120, step_mm: float = 1.5
@@ -239,9 +262,11 @@ def segment_ct_heart(volume: Volume, *, n_angles: int = 120, step_mm: float = 1.
 
     Examples
     --------
-    >>> from heartspline.io import read                          # doctest: +SKIP
+    >>> from heartspline.fitting import fit
+    >>> from heartspline.io import read
     >>> ct = segment_ct_heart(read("ct.nii.gz"))                  # doctest: +SKIP
-    >>> model = heartspline.fit(ct.stack, n_ctrl=(32, 24))        # doctest: +SKIP
+    >>> heart = fit(ct.stack, n_ctrl=(32, 24))                    # doctest: +SKIP
+    >>> lv_cavity = fit(ct.lv_stack, n_ctrl=(16, 12))             # doctest: +SKIP
     """
     data = np.asarray(volume.data)
     if data.ndim != 3:

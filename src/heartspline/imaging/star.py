@@ -56,8 +56,9 @@ MISS_WEIGHT = 0.2
 (its planes' rays find nothing) makes the graph extrapolate there, so it costs even
 where the star hull's excess is small."""
 
-_COARSE = {"n_angles": 32, "step_mm": 4.5, "dr_mm": 1.5}
-_FINE = {"n_angles": 120, "step_mm": 1.5, "dr_mm": 0.5}
+# (rays per plane, plane spacing mm, sample spacing mm) of the search and of the result
+_COARSE: tuple[int, float, float] = (32, 4.5, 1.5)
+_FINE: tuple[int, float, float] = (120, 1.5, 0.5)
 
 
 @dataclass(frozen=True)
@@ -86,10 +87,9 @@ class StarFit:
         """Relative volume the axis cannot see: ``hull_ml / mask_ml - 1``."""
         return self.hull_ml / max(self.mask_ml, 1e-12) - 1.0
 
-    @property
-    def score(self) -> float:
-        """What :func:`star_axis` minimises: ``excess + MISS_WEIGHT * (1 - coverage)``."""
-        return self.excess + MISS_WEIGHT * (1.0 - self.coverage)
+    def score(self, miss_weight: float = MISS_WEIGHT) -> float:
+        """What :func:`star_axis` minimises: ``excess + miss_weight * (1 - coverage)``."""
+        return self.excess + miss_weight * (1.0 - self.coverage)
 
 
 def _check_mask(mask: Volume) -> FloatArray:
@@ -131,7 +131,8 @@ def _ray_profiles(m: FloatArray, mask: Volume, frame: AxisFrame, n_angles: int,
     dirs = np.cos(theta)[:, None] * rot[0] + np.sin(theta)[:, None] * rot[1]
     world = (frame.origin + heights[:, None, None, None] * rot[2]
              + radii[None, None, :, None] * dirs[None, :, None, :])
-    return _sample(m, mask, world, order), heights, theta, radii
+    return (_sample(m, mask, world, order), np.asarray(heights, float), theta,
+            np.asarray(radii, float))
 
 
 def star_measures(mask: Volume, frame: AxisFrame, *, n_angles: int = 48,
@@ -158,10 +159,10 @@ def star_measures(mask: Volume, frame: AxisFrame, *, n_angles: int = 48,
 def _measures(m: FloatArray, mask: Volume, frame: AxisFrame, n_angles: int,
               step_mm: float, dr_mm: float) -> StarFit:
     s, _, _, radii = _ray_profiles(m, mask, frame, n_angles, step_mm, dr_mm, 0)
-    inside = s > 0.5
+    inside = np.asarray(s > 0.5, dtype=bool)
     dtheta = 2.0 * np.pi / n_angles
     area = (inside * radii).sum(axis=2) * dr_mm                    # int m rho drho
-    has = inside.any(axis=2)
+    has = np.asarray(inside.any(axis=2), dtype=bool)
     last = inside.shape[2] - 1 - np.argmax(inside[:, :, ::-1], axis=2)
     r_out = np.where(has, radii[last] + 0.5 * dr_mm, 0.0)
     mask_ml = float(area.sum() * dtheta * step_mm / 1000.0)
@@ -188,7 +189,8 @@ def _oriented(m: FloatArray, mask: Volume, frame: AxisFrame) -> AxisFrame:
     return AxisFrame(origin=frame.origin, axis=axis)
 
 
-def star_axis(mask: Volume, *, n_directions: int = N_DIRECTIONS) -> StarFit:
+def star_axis(mask: Volume, *, n_directions: int = N_DIRECTIONS,
+              miss_weight: float = MISS_WEIGHT) -> StarFit:
     """The straight axis about which ``mask`` is closest to a graph r(theta, z).
 
     Parameters
@@ -197,25 +199,29 @@ def star_axis(mask: Volume, *, n_directions: int = N_DIRECTIONS) -> StarFit:
         Binary mask (whole heart, a chamber), non-zero inside.
     n_directions : int
         Directions tried over the hemisphere before refinement.
+    miss_weight : float
+        Weight of the rays that meet no mask in the score (:data:`MISS_WEIGHT`); 0
+        scores the star-hull excess alone.
 
     Returns
     -------
     StarFit
         The axis with the smallest score (module docstring) and its measures, on
-        120 rays per plane every 1.5 mm; the frame's origin is the mask's centroid moved onto the axis,
-        its axis oriented from the smaller-section end to the larger.
+        120 rays per plane every 1.5 mm; the frame's origin is the mask's centroid
+        moved onto the axis, its axis oriented from the smaller-section end to the
+        larger.
     """
     m = _check_mask(mask)
 
-    def score(frame: AxisFrame) -> StarFit:
-        return _measures(m, mask, frame, **_COARSE)
+    def coarse(frame: AxisFrame) -> StarFit:
+        return _measures(m, mask, frame, *_COARSE)
 
     pts = mask.index_to_world(np.argwhere(m > 0))
     centre = pts.mean(axis=0)
     principal = np.linalg.eigh(np.cov(pts.T))[1].T
     dirs = np.vstack([principal, _hemisphere(n_directions)])
-    tried = sorted((score(AxisFrame(origin=centre, axis=a)) for a in dirs),
-                   key=lambda f: f.score)
+    tried = sorted((coarse(AxisFrame(origin=centre, axis=a)) for a in dirs),
+                   key=lambda f: f.score(miss_weight))
     best = tried[0]
     for start in tried[:2]:
         cur = start
@@ -230,13 +236,13 @@ def star_axis(mask: Volume, *, n_directions: int = N_DIRECTIONS) -> StarFit:
                 cands += [AxisFrame(origin=cur.frame.origin,
                                     axis=cur.frame.axis + sgn * tilt * rot[k])
                           for k in (0, 1) for sgn in (-1, 1)]
-                for cand in map(score, cands):
-                    if cand.score < cur.score - 1e-4:
+                for cand in map(coarse, cands):
+                    if cand.score(miss_weight) < cur.score(miss_weight) - 1e-4:
                         cur, improved = cand, True
-        if cur.score < best.score:
+        if cur.score(miss_weight) < best.score(miss_weight):
             best = cur
     frame = _oriented(m, mask, best.frame)
-    return _measures(m, mask, frame, **_FINE)
+    return _measures(m, mask, frame, *_FINE)
 
 
 def star_stack(mask: Volume, frame: AxisFrame, *, n_angles: int = 120, step_mm: float = 1.5,
