@@ -37,7 +37,7 @@ from heartspline.io import read
 from heartspline.models import ModelBase
 
 CT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "ct-cta-crop"
-NETS = ((24, 16), (32, 24), (48, 32))
+NETS = ((16, 12), (24, 16), (32, 24), (48, 32))
 TARGET_VOLUME_PCT = 5.0
 TARGET_MEAN_MM = 2.0
 
@@ -114,7 +114,7 @@ def study() -> dict[str, Any]:
     out["seg"] = seg
     try:
         fit(star_stack(seg.heart, star_axis(seg.heart, miss_weight=0.0).frame),
-            n_ctrl=NETS[1])
+            n_ctrl=(32, 24))
         out["seg_plain"] = "is fitted"
     except FitError as exc:
         out["seg_plain"] = f"is refused: \"{str(exc).split(' (')[0]}\""
@@ -168,6 +168,10 @@ def phantom_rows() -> list[dict[str, Any]]:
     return rows
 
 
+def _net(rows: list[dict[str, Any]], net: tuple[int, int]) -> dict[str, Any]:
+    return next(r for r in rows if r["net"] == net)
+
+
 def _pct(v: float, ref: float) -> str:
     return f"{100 * (v / ref - 1):+.1f} %"
 
@@ -219,6 +223,22 @@ def report(r: dict[str, Any]) -> str:
         "marching-cubes surface (level 0.5) with every face sampled at 15 points; nearest "
         "point distances, mean and 95th percentile, both ways; the *symmetric mean* is the "
         "average of the two means (the usual average symmetric surface distance).",
+        "",
+        "## Summary",
+        "",
+        f"- The reference mask as a graph about one straight axis, 32 x 24 net: volume "
+        f"{_pct(_net(r['ref_fits'], (32, 24))['volume_ml'], r['ref_ml'])}, symmetric mean "
+        f"distance {_net(r['ref_fits'], (32, 24))['symmetric_mean']:.2f} mm (mask -> model "
+        f"{_net(r['ref_fits'], (32, 24))['from_ref_mean']:.2f} mm): the bound is reached, "
+        "narrowly; the default 16 x 12 net does not reach it.",
+        f"- Unaided (`segment_ct_heart`), 32 x 24 net: volume "
+        f"{_pct(_net(r['seg_fits'], (32, 24))['volume_ml'], r['ref_ml'])} (within 5 %), "
+        f"symmetric mean distance {_net(r['seg_fits'], (32, 24))['symmetric_mean']:.2f} mm "
+        "(**not** within 2 mm; the segmented mask itself is "
+        f"{r['seg_raw']['symmetric_mean']:.2f} mm from the reference).",
+        f"- LV blood pool: {r['lv']['ml']:.1f} ml, inside the reference heart mask "
+        f"{100 * r['lv']['inside_ref']:.0f} %, median {r['lv']['median_hu']:.0f} HU; a "
+        "lower bound (section 3). LV phantoms within 1.5 % (section 4).",
         "",
         "## 1. Can the models hold this heart? The mask itself as a graph about one axis",
         "",
