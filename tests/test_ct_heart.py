@@ -144,3 +144,26 @@ def test_lv_phantom_blood_pool_matches_its_true_cavity(phase: str, oblique: bool
     assert seg.lv_ml == pytest.approx(true_ml, rel=0.02)
     assert model_volume_ml(fit(seg.lv_stack, n_ctrl=(16, 12))) == pytest.approx(true_ml,
                                                                                rel=0.02)
+
+
+def test_fit_command_on_the_real_cta_finds_the_heart_unaided(tmp_path: Path) -> None:
+    """`heartspline fit ct.nii.gz` with no option: the chest-CT path, both surfaces, the
+    heart's volume within 5 % of the reference mask, and a warning on what it leaves out;
+    the phantoms stay on the paper's pipeline."""
+    import json
+
+    from heartspline.cli import main
+    from heartspline.phantom import lv_phantom
+    from heartspline.study.segmentation import looks_like_chest_ct
+
+    src = CT / "ct.nii.gz"
+    if not src.is_file():
+        pytest.skip(f"real CT not found at {src}")
+    out = tmp_path / "ct"
+    assert main(["fit", str(src), "--out", str(out), "--no-figures", "-q"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["method"].startswith("chest CT")
+    assert set(m["surfaces"]) == {"outer", "endo"}
+    assert m["surfaces"]["outer"]["volume_ml"] == pytest.approx(668.8, rel=0.05)
+    assert any("lower bound" in w for w in m["warnings"])
+    assert not looks_like_chest_ct(lv_phantom("ed", noise_hu=30).volume)

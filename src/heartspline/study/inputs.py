@@ -9,6 +9,7 @@ structure, with a JSON-ready description of the input; :func:`cine_phases` and
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any, cast
 
@@ -266,6 +267,12 @@ def _chest_ct_stacks(vol: Volume, options: FitOptions, progress: Progress,
     ct = segment_ct_heart(vol, n_angles=max(options.n_angles, 120))
     geometry.update({"method": "chest CT: contrast chambers and myocardium "
                                "(imaging.ct_heart)", "ct_heart": ct.report})
+    warnings.warn("chest CT found unaided (docs/accuracy_ct.md): the heart's outer surface "
+                  "keeps the aortic root a few mm beyond the chambers and leaves out the "
+                  "pulmonary trunk (volume within 5 %, surface ~3.4 mm from a whole-heart "
+                  "segmentation on the one case measured); the LV blood pool is cut at the "
+                  "valve planes by a watershed and is likely too small (a lower bound)",
+                  stacklevel=2)
     found = {"outer": ct.stack, "endo": ct.lv_stack}
     return {k: found[k] for k in wanted}, geometry
 
