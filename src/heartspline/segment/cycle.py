@@ -252,7 +252,7 @@ def _problems(ev: Evolution, polar: PolarSlices, what: str) -> list[str]:
 
 
 def segment_cine(cine: Volume, seed: ArrayLike | None = None,
-                 options: ActiveOptions | None = None, *, n_angles: int = 64,
+                 options: ActiveOptions | None = None, *, n_angles: int = 96,
                  phases: list[int] | None = None) -> ActiveSegmentation:
     """Segment the LV endocardium and epicardium of every phase, ED first.
 

@@ -75,4 +75,4 @@ def segment_if_asked(data: Any, options: FitOptions, progress: Progress = quiet)
 
     progress(f"segmenting the LV in {data.n_phases} phases (B-spline active surface)")
     seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
-    return segment_cine(data, seed, n_angles=max(options.n_angles, 64))
+    return segment_cine(data, seed, n_angles=max(options.n_angles, 96))
