@@ -27,6 +27,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 from skimage.measure import marching_cubes
 
+from heartspline._atomic import atomic_open
 from heartspline.analysis.measure import model_volume_ml
 from heartspline.errors import FitError
 from heartspline.fitting import fit
@@ -381,7 +382,8 @@ def main() -> None:
     if not (CT / "ct.nii.gz").exists():
         raise SystemExit(f"{CT} not found: the study needs ../shared/data/ct-cta-crop")
     text = report(study())
-    Path(args.out).write_text(text)
+    with atomic_open(args.out) as fh:
+        fh.write(text)
     print(text)
 
 

@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from heartspline._atomic import atomic_open
+
 SHAPE = (300, 512, 512)
 SPACING = (0.5, 0.7, 0.7)             # dz, dy, dx mm
 CENTRE = np.array([179.0, 170.0, 75.0])
@@ -198,11 +200,9 @@ def main() -> None:
     lines.append("")
     text = "\n".join(lines)
     print(text)
-    out_path = Path(args.out)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp_out = out_path.with_suffix(".md.tmp")
-    tmp_out.write_text(text)
-    os.replace(tmp_out, out_path)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_open(args.out) as fh:
+        fh.write(text)
 
 
 if __name__ == "__main__":

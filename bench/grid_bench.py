@@ -46,6 +46,7 @@ from scipy.interpolate import LSQBivariateSpline, NdBSpline, RectBivariateSpline
 from threadpoolctl import threadpool_info, threadpool_limits
 
 import heartspline
+from heartspline._atomic import atomic_open
 from heartspline.analysis.measure import measure
 from heartspline.fitting import fit
 from heartspline.fitting.grid import fit_grid, interpolate_net
@@ -267,7 +268,8 @@ def main() -> None:
     parts += ["## Targets", "", summary(results), "", "## Tables", "", *tables]
     print(summary(results))
     if args.out:
-        args.out.write_text("\n".join(parts))
+        with atomic_open(args.out) as fh:
+            fh.write("\n".join(parts))
 
 
 if __name__ == "__main__":

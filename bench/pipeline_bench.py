@@ -40,6 +40,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from heartspline._atomic import atomic_open
+
 HERE = Path(__file__).resolve().parent
 SRC = HERE.parent / "src"
 
@@ -201,11 +203,9 @@ def main() -> None:
     loads.append(os.getloadavg()[0])
     text = render(res, settings, loads, args.rounds, args.compare)
     print(text)
-    out_path = Path(args.out)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp_out = out_path.with_suffix(".md.tmp")
-    tmp_out.write_text(text)
-    os.replace(tmp_out, out_path)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_open(args.out) as fh:
+        fh.write(text)
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from heartspline._atomic import atomic_open
 from heartspline.analysis.baselines import polygon_area_mm2
 from heartspline.analysis.segmentation_metrics import (
     average_perpendicular_distance_mm,
@@ -279,7 +280,8 @@ def main() -> None:
     sb = sunnybrook_study(args.data)
     bv = bivme_study(args.data) if (args.data / BIVME).is_dir() else None
     text = report(sb, bv, phantom_study())
-    args.out.write_text(text + "\n")
+    with atomic_open(args.out) as fh:
+        fh.write(text + "\n")
     if args.json:
         args.json.write_text(json.dumps({"sunnybrook": sb, "bivme": bv}, default=float,
                                         indent=1))
