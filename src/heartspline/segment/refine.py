@@ -25,10 +25,13 @@ __all__ = ["CT_OPTIONS", "refine_stack"]
 
 #: The active surface for CT: the edge half-way between the two tissues (no trabeculae
 #: convention: the paper's surfaces are the boundaries themselves), no convex hull (the
-#: artificial heart has dents), more control values round the axis for its bumps, a
-#: short band (the phantom's wall is 4-8 mm thick).
+#: artificial heart has dents), a short band (the phantom's wall is 4-8 mm thick), and a
+#: field as fine as the dense data carry: 36 control values round the axis for 48 rays and
+#: a control row every 4.5 mm for planes every 1.5 mm (24 x 6 mm smoothed the artificial
+#: heart's bumps: edge points 0.08 mm RMS from the truth at level 3 against 0.04 for the
+#: paper's own points; 36 x 4.5 mm: 0.025, measured by bench/segmentation_study.py).
 CT_OPTIONS = ActiveOptions(band_mm=3.0, global_weight=0.5, edge_level=0.5, convex=False,
-                           n_theta=24, z_spacing_mm=6.0, smoothing=0.02, step_mm=0.25,
+                           n_theta=36, z_spacing_mm=4.5, smoothing=0.02, step_mm=0.25,
                            tol_mm=0.002)
 
 
