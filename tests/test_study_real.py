@@ -14,7 +14,7 @@ from heartspline.cli import main
 from heartspline.geometry import ContourStack
 from heartspline.study import FitOptions, run_ef, run_fit
 from heartspline.study import run as study_run
-from heartspline.study.metrics import plausibility
+from heartspline.study.metrics import MASS_AGREEMENT, mass_consistency, plausibility
 
 ROOT = Path(__file__).resolve().parents[1]
 SB = ROOT / ".." / "shared" / "data" / "sunnybrook-SC-HF-I-1"
@@ -126,6 +126,17 @@ def _rings(radius: float, heights: np.ndarray) -> ContourStack:
     pts = np.concatenate([np.column_stack([radius * np.cos(t), radius * np.sin(t),
                                            np.full(40, z)]) for z in heights])
     return ContourStack(pts, np.repeat(np.arange(len(heights)), 40), label="endo")
+
+
+def test_ed_and_es_masses_that_disagree_are_warned_about():
+    # within the bound, or either mass missing: nothing
+    assert mass_consistency(120.0, 120.0 * (1 + MASS_AGREEMENT) - 1e-9) == []
+    assert mass_consistency(120.0, None) == [] and mass_consistency(None, 140.0) == []
+    more = mass_consistency(120.8, 145.8)          # the automatic Sunnybrook segmentation
+    assert len(more) == 1 and "+21 %" in more[0] and "trabeculae" in more[0]
+    assert "145.8 g at ES" in more[0] and "120.8 g at ED" in more[0]
+    less = mass_consistency(150.0, 100.0)
+    assert len(less) == 1 and "-33 %" in less[0] and "ESV too large" in less[0]
 
 
 def test_identical_contours_and_implausible_numbers_are_warned_about():

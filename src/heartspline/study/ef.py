@@ -173,6 +173,7 @@ def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
                      f"input's ({volumes[0]:.1f} ml): are the inputs swapped?")
     notes += M.plausibility({k: metrics[k] for k in ("edv_ml", "ef_percent", "lv_mass_g")
                              if k in metrics}, {}, {})
+    notes += M.mass_consistency(metrics.get("lv_mass_g"), metrics.get("lv_mass_es_g"))
     for label, sub in (("ed", "ED"), ("es", "ES")):
         (out / label).mkdir()
         write_study(analysed[sub], out / label, replace(options, figures=False), progress)

@@ -28,8 +28,8 @@ from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
-__all__ = ["PLAUSIBLE", "body_indices", "plausibility", "slice_layout", "summary",
-           "surface_metrics", "voxel_volumes_ml"]
+__all__ = ["MASS_AGREEMENT", "PLAUSIBLE", "body_indices", "mass_consistency", "plausibility",
+           "slice_layout", "summary", "surface_metrics", "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
 PLAUSIBLE = {"lv_mass_g": (30.0, 400.0), "edv_ml": (20.0, 600.0), "ef_percent": (5.0, 90.0)}
@@ -39,6 +39,11 @@ _THIN_SHARE = 0.10      # warn when more than this share of the wall is under 2 
 #: interpolation between slices: measured within 1.2 % on every real case with closed
 #: contours; more than this means contours the model does not follow.
 DISC_AGREEMENT = 0.05
+#: Heart muscle is nearly incompressible: the LV masses measured at ED and at ES of one
+#: cycle agree closely, and a difference beyond this share means one of the four surfaces
+#: is off (measured on the automatic segmentations: +21 % and +35 % where the ES
+#: endocardium lies inside the trabeculae, docs/accuracy_segmentation.md).
+MASS_AGREEMENT = 0.20
 
 
 # -- one surface -------------------------------------------------------------------------
@@ -295,6 +300,33 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
             out.append(f"{len(dropped)} slice(s) of the {name} surface were left out: {listing}")
         out += _coverage_warnings(name, st, metrics.get("surfaces", {}).get(name, {}))
     return out
+
+
+def mass_consistency(ed_g: float | None, es_g: float | None) -> list[str]:
+    """A warning when the LV masses at ED and ES differ by more than :data:`MASS_AGREEMENT`.
+
+    Parameters
+    ----------
+    ed_g, es_g : float or None
+        LV mass at end-diastole and at end-systole, g (None: not measured, no check).
+
+    Returns
+    -------
+    list of str
+        Empty, or one warning naming both masses and what they suggest.
+    """
+    if ed_g is None or es_g is None or not ed_g > 0:
+        return []
+    change = es_g / ed_g - 1.0
+    if abs(change) <= MASS_AGREEMENT:
+        return []
+    likely = ("the ES endocardium lies inside the trabeculae and papillary muscles (ESV too "
+              "small, EF too high)" if change > 0 else
+              "the ES endocardium or epicardium cuts into the wall (ESV too large, EF too low)")
+    return [f"the LV mass is {es_g:.1f} g at ES against {ed_g:.1f} g at ED "
+            f"({100 * change:+.0f} %; heart muscle is nearly incompressible, so they should "
+            f"agree within {100 * MASS_AGREEMENT:.0f} %): probably {likely}, or an "
+            "epicardium is off; check the ES contours (es/ figures) before using ESV and EF"]
 
 
 def _coverage_warnings(name: str, stack: Any, surface: Mapping[str, Any]) -> list[str]:
