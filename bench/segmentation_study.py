@@ -79,6 +79,56 @@ def score_slices(case: SunnybrookCase, seg: ActiveSegmentation, phase: int, kind
     return rows
 
 
+def grey_levels(case: SunnybrookCase, seg: ActiveSegmentation, phase: int
+                ) -> list[dict[str, Any]]:
+    """Where the two endocardia lie in the grey levels, per slice with both contours.
+
+    On the image the active surface sees (each slice smoothed by
+    :data:`~heartspline.segment.cycle.SMOOTHING_MM`), the grey value along a contour as a
+    level between the wall (0: the median 4 mm outside the automatic contour) and the blood
+    (1: the median half-way from its centroid): the median level along the expert's
+    contour and along the automatic one. The active surface places the edge at
+    ``ActiveOptions.edge_level``.
+    """
+    from scipy import ndimage
+
+    from heartspline.segment.cycle import SMOOTHING_MM
+
+    vol = case.volume
+    auto = dict(seg.contours.get((phase, "endo"), []))
+    sigma = [SMOOTHING_MM / d for d in vol.spacing[1:]]
+    out = []
+    for z, expert in case.contours[(phase, "endo")]:
+        if z not in auto:
+            continue
+        image = ndimage.gaussian_filter(np.asarray(vol.data[phase, z], dtype=float), sigma)
+
+        def at(points: np.ndarray, image: np.ndarray = image) -> np.ndarray:
+            ij = vol.world_to_index(points)
+            return ndimage.map_coordinates(image, [ij[:, 1], ij[:, 2]], order=1)
+
+        a = auto[z]
+        out_dir = (a - a.mean(axis=0)) / np.linalg.norm(a - a.mean(axis=0), axis=1)[:, None]
+        blood = float(np.median(at(a.mean(axis=0) + 0.5 * (a - a.mean(axis=0)))))
+        wall = float(np.median(at(a + 4.0 * out_dir)))
+        out.append({"slice": int(z),
+                    "expert_level": float(np.median((at(expert) - wall) / (blood - wall))),
+                    "auto_level": float(np.median((at(a) - wall) / (blood - wall)))})
+    return out
+
+
+def wall_volumes(seg: ActiveSegmentation) -> dict[int, float]:
+    """Disc volume between the epicardium and the endocardium of every phase, ml."""
+    step = seg.volume.spacing[0]
+    out = {}
+    for (t, kind), contours in seg.contours.items():
+        if kind == "endo" and (t, "epi") in seg.contours:
+            endo = sum(polygon_area_mm2(c) for _, c in contours)
+            epi = sum(polygon_area_mm2(c) for _, c in seg.contours[(t, "epi")])
+            out[int(t)] = float((epi - endo) * step / 1e3)
+    return dict(sorted(out.items()))
+
+
 def summary(rows: list[dict[str, Any]]) -> dict[str, float]:
     """Mean APD and Dice over the slices, and the share of good contours."""
     apd = np.array([r["apd_mm"] for r in rows], dtype=float)
@@ -101,13 +151,15 @@ def sunnybrook_study(root: Path) -> dict[str, Any]:
                                 "ED epi": (ED, "epi")}.items():
         rows = score_slices(case, seg, phase, kind)
         out["slices"][name] = {"rows": rows, **summary(rows)}
+    out["levels"] = {"ED": grey_levels(case, seg, ED), "ES": grey_levels(case, seg, ES)}
+    out["wall_ml"] = wall_volumes(seg)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         m = run_ef(root / SUNNYBROOK / "images", None, Path(tmp) / "ef",
                    FitOptions(figures=False))
         out["ef_seconds"] = time.perf_counter() - t0
     out["ef"] = {k: m.get(k) for k in ("edv_ml", "esv_ml", "ef_percent", "lv_mass_g",
-                                       "ed_phase", "es_phase", "edv_discs_ml",
+                                       "lv_mass_es_g", "ed_phase", "es_phase", "edv_discs_ml",
                                        "esv_discs_ml", "lv_mass_discs_g", "convention",
                                        "warnings")}
     return out
@@ -146,7 +198,7 @@ def bivme_study(root: Path) -> dict[str, Any]:
                            "failed_phases": rep["failed_phases"], "ed_phase": ed,
                            "es_phase": es, "edv_discs_ml": vols[ed], "esv_discs_ml": vols[es],
                            "ef_discs_pct": 100 * (vols[ed] - vols[es]) / vols[ed],
-                           "distances": {}}
+                           "wall_ml": wall_volumes(seg), "distances": {}}
     for label, phase in (("ED", BIVME_REFERENCE["ed"]), ("ES", BIVME_REFERENCE["es"])):
         gp = read_guidepoints(root / BIVME / "guidepoints" / f"GPFile_{phase:03d}.txt")
         for kind, types in (("endo", ("SAX_LV_ENDOCARDIAL",)),
@@ -157,6 +209,17 @@ def bivme_study(root: Path) -> dict[str, Any]:
                 "median_mm": float(np.median(d)) if len(d) else float("nan"),
                 "p95_mm": float(np.percentile(d, 95)) if len(d) else float("nan")}
     return out
+
+
+def _radial_error(surface: Any, points: np.ndarray) -> dict[str, float]:
+    """Signed radial offset of contour points from the analytic surface, mm.
+
+    ``rho - r(theta, z)`` in the surface's own frame (negative inside), over the points
+    of the data band: the accuracy of the edge points themselves, before any fit closes
+    the ends beyond the first and last plane.
+    """
+    d = surface.signed_radial_distance(points)
+    return {"mean_mm": float(np.mean(d)), "rms_mm": float(np.sqrt(np.mean(d ** 2)))}
 
 
 def phantom_study() -> list[dict[str, Any]]:
@@ -178,9 +241,12 @@ def phantom_study() -> list[dict[str, Any]]:
             t0 = time.perf_counter()
             active = refine_stack(ph.volume, paper)
             seconds = time.perf_counter() - t0
+            surface = ph.surfaces[target]
             rows.append({"case": name, "noise_hu": noise, "truth_ml": truth,
                          "paper_pct": 100 * (model_volume_ml(hs.fit(paper)) / truth - 1),
                          "active_pct": 100 * (model_volume_ml(hs.fit(active)) / truth - 1),
+                         "paper_points": _radial_error(surface, paper.points),
+                         "active_points": _radial_error(surface, active.points),
                          "iterations": active.meta["active"]["iterations"],
                          "seconds": seconds})
     return rows
@@ -188,6 +254,59 @@ def phantom_study() -> list[dict[str, Any]]:
 
 def _f(x: Any, nd: int = 2) -> str:
     return "—" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{nd}f}"
+
+
+def _wall_line(wall: dict[int, float], ed: int, es: int) -> str:
+    lo, hi = min(wall.values()), max(wall.values())
+    return (f"wall volume (discs) {wall[ed]:.0f} ml at ED (phase {ed}), {wall[es]:.0f} ml at "
+            f"ES (phase {es}, {100 * (wall[es] / wall[ed] - 1):+.0f} %), {lo:.0f}-{hi:.0f} ml "
+            "over the cycle")
+
+
+def _shortfall(sb: dict[str, Any]) -> list[str]:
+    """The section on why the endocardium misses its target: sizes and grey levels."""
+    rows = {name: {r["slice"]: r for r in sb["slices"][name]["rows"]}
+            for name in ("ED endo", "ES endo")}
+    levels = {k: {r["slice"]: r for r in v} for k, v in sb["levels"].items()}
+    L = ["### Where the endocardium falls short", "",
+         "Per slice (basal first): the automatic section's area over the expert's, and the "
+         "grey level along each contour between the wall (0) and the blood (1), medians "
+         "(`grey_levels` in this script; the active surface puts its edge at "
+         "`edge_level` 0.15 of the slice's blood-wall contrast, then closes the convex "
+         "hull).", "",
+         "| slice | ED area ratio | ED level expert / auto | ES area ratio | "
+         "ES level expert / auto |", "|---|---|---|---|---|"]
+    for z in sorted(rows["ED endo"]):
+        cells = []
+        for name, key in (("ED endo", "ED"), ("ES endo", "ES")):
+            r, lv = rows[name].get(z, {}), levels[key].get(z)
+            cells.append(_f(r.get("area_ratio")))
+            cells.append("—" if lv is None else
+                         f"{lv['expert_level']:.2f} / {lv['auto_level']:.2f}")
+        L.append(f"| {z} | " + " | ".join(cells) + " |")
+    e = sb["ef"]
+    L += ["", f"Through the cycle: {_wall_line(sb['wall_ml'], e['ed_phase'], e['es_phase'])}; "
+          f"LV mass {_f(e.get('lv_mass_g'), 1)} g at ED and {_f(e.get('lv_mass_es_g'), 1)} g "
+          "at ES (`heartspline ef` warns beyond 20 %: `study.metrics.mass_consistency`).", "",
+          "Reading (measured 2026-12-16 with this script's functions and other "
+          "`ActiveOptions`, not rerun here): on the mid and apical slices the experts' "
+          "contour lies nearer the wall's grey value than the automatic one (they keep the "
+          "darker trabecular band and the papillary muscles in the cavity), so the automatic "
+          "sections are smaller; on the basal slice the experts cut through bright blood "
+          "(they close the section below the outflow tract and the mitral valve) and the "
+          "automatic section is larger. The two partly cancel in the volumes. A lower "
+          "`edge_level` moves the mid slices out but opens the basal sections into the "
+          "outflow tract (0.05: ED APD 3.15 mm, ES 3.72 mm); a basal section capped at the "
+          "size of the one below brings this case's base in but moves biv-me's ED "
+          "endocardium from 1.0 to 2.1 mm off its guide points (its basal section is wider "
+          "than the one below); a looser localisation bound, a lower local-term weight, a "
+          "finer field or other grey-level estimates moved the means by under 0.1 mm. None "
+          "is a rule for unseen studies, so none is taken. The wall volume rising towards "
+          "ES says the same from inside the product: at ES the endocardium stops at the "
+          "compacted trabeculae (biv-me's ES guide points lie 4-6 mm outside the automatic "
+          "contour on its two mid slices). Valve planes from long-axis views, or a learned "
+          "appearance of the trabecular band, are what the remaining error needs.", ""]
+    return L
 
 
 def report(sb: dict[str, Any], bv: dict[str, Any] | None,
@@ -230,7 +349,7 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
           + (f"{100 * (e['lv_mass_g'] / REFERENCE['mass_g'] - 1):+.1f} % |"
              if e.get("lv_mass_g") else "— |"),
           f"| ED / ES phase | {e['ed_phase']} / {e['es_phase']} | — | {ED} / {ES} | |", "",
-          f"Warnings printed: {e['warnings'] or 'none'}.", ""]
+          f"Warnings printed: {'; '.join(e['warnings']) or 'none'}.", ""]
     rep = sb["report"]["phases"]
     secs = np.array([p["seconds"] for p in rep.values()])
     L += [f"Run time: the whole cine ({len(rep)} phases, localisation included) "
@@ -238,6 +357,7 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
           f"{secs.max():.2f} s (target <= 5 s per phase); `heartspline ef` end to end "
           f"(segmentation, one fit per phase for the volume curve, full fits at ED and ES, "
           f"files) {sb['ef_seconds']:.1f} s.", ""]
+    L += _shortfall(sb)
     if bv is not None:
         L += ["## biv-me patient 1 (normal function; guide points produced automatically)",
               "", "Distance of each short-axis guide point to the segmented contour of its "
@@ -253,19 +373,40 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
               f"above the short-axis stack included): {BIVME_REFERENCE['edv_ml']} / "
               f"{BIVME_REFERENCE['esv_ml']} ml, EF {BIVME_REFERENCE['ef_pct']} %. Failed "
               f"phases: {bv['failed_phases'] or 'none'}; run time {bv['segment_seconds']:.2f} s "
-              f"for {bv['n_phases']} phases.", ""]
+              f"for {bv['n_phases']} phases; "
+              f"{_wall_line(bv['wall_ml'], bv['ed_phase'], bv['es_phase'])}.", ""]
     if phantoms:
         L += ["## CT phantoms: the paper's pipeline and the active surface started from it", "",
               "Model volume (cylindrical, 16 x 12) against the exact truth; the active surface "
               "evolves on the unsmoothed image with the edge half-way between the tissues "
               "(`heartspline fit --method active`; `auto` keeps the paper's pipeline for CT).",
-              "", "| case | noise (HU) | truth (ml) | paper | active | iterations | active (s) |",
-              "|---|---|---|---|---|---|---|"]
+              "The edge points themselves are scored too, within the data band (the planes "
+              "of the extraction; the fit then closes the ends beyond the first and last "
+              "plane): their signed radial offset from the analytic surface, mean and RMS "
+              "(mm, negative inside).",
+              "", "| case | noise (HU) | truth (ml) | paper | active | paper points mean / RMS "
+              "(mm) | active points mean / RMS (mm) | iterations | active (s) |",
+              "|---|---|---|---|---|---|---|---|---|"]
         for r in phantoms:
+            pp, ap = r["paper_points"], r["active_points"]
             L.append(f"| {r['case']} | {r['noise_hu']:g} | {r['truth_ml']:.2f} | "
-                     f"{r['paper_pct']:+.3f} % | {r['active_pct']:+.3f} % | {r['iterations']} | "
+                     f"{r['paper_pct']:+.3f} % | {r['active_pct']:+.3f} % | "
+                     f"{pp['mean_mm']:+.3f} / {pp['rms_mm']:.3f} | "
+                     f"{ap['mean_mm']:+.3f} / {ap['rms_mm']:.3f} | {r['iterations']} | "
                      f"{r['seconds']:.2f} |")
-        L.append("")
+        better = sum(r["active_points"]["rms_mm"] <= r["paper_points"]["rms_mm"]
+                     for r in phantoms)
+        closer = sum(abs(r["active_points"]["mean_mm"]) <= abs(r["paper_points"]["mean_mm"])
+                     for r in phantoms)
+        vol_better = sum(abs(r["active_pct"]) <= abs(r["paper_pct"]) for r in phantoms)
+        L += ["", f"Edge points: the active surface's RMS offset is at most the paper's in "
+              f"{better} of {len(phantoms)} cases and its mean offset is the smaller in "
+              f"{closer}; its model volume error is the smaller in {vol_better}. The model "
+              "volume also holds the fit's closure beyond the first and last plane (the apex "
+              "cap, the last millimetres below the base plane), the same for both stacks: "
+              "where the paper's inward edge bias happens to offset that closure's excess "
+              "(the LV at ED), the active surface's more accurate points give the larger "
+              "volume error.", ""]
     return "\n".join(L)
 
 
