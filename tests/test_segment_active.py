@@ -185,3 +185,27 @@ def test_fit_of_a_cine_defaults_to_ed_and_refuses_a_failed_phase(phantom, segmen
     with pytest.raises(FitError, match="failed at phase 3"):
         stacks_from_input(failed, FitOptions(phase=3))
     assert failed.failures() == ["phase 3: the endocardium did not converge"]
+
+
+@pytest.mark.parametrize(("phase", "oblique"), [("ed", False), ("es", False), ("es", True)])
+def test_refined_ends_lie_nearer_the_true_apex_and_base(phase: str, oblique: bool) -> None:
+    import heartspline as hs
+    from heartspline.phantom import lv_phantom
+    from heartspline.segment.refine import refine_ends
+
+    ph = lv_phantom(phase, oblique=oblique, noise_hu=15.0)
+    stack = hs.extract(ph.volume, "endo", n_angles=48)
+    ends = refine_ends(ph.volume, stack)
+    assert ends is not None
+    truth = ph.truth["surfaces"]["endo"]
+    axis = stack.frame.axis
+
+    def off(z: float, key: str) -> float:     # signed, along the axis, mm
+        return float((stack.frame.to_world([0.0, 0.0, z]) - np.asarray(truth[key])) @ axis)
+
+    was = stack.meta["extent"]
+    # the half-level rule: within 0.16 mm of both true ends (the extraction's maximum
+    # slope is 0.16-0.39 mm out at the apex on these cases)
+    assert abs(off(ends["z_apex_mm"], "apex_world")) < 0.16
+    assert abs(off(ends["z_base_mm"], "base_world")) < 0.12
+    assert abs(off(ends["z_apex_mm"], "apex_world")) < abs(off(was["z_apex_mm"], "apex_world"))

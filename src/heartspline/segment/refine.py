@@ -8,6 +8,13 @@ the grey levels of the two tissues it separates (:func:`~heartspline.segment.act
 and the edge at the half-way level: the boundary of a blurred step, where the extraction's
 smoothing had moved the edge of a small, strongly curved cavity inwards. Noise is averaged
 by the region bands along each ray and by the spline, not by smoothing the image.
+
+The two ends, which the rays across the axis cannot see, are found by the same rule
+(:func:`refine_ends`): on profiles along the axis through the apical cap and the basal
+footprint, where the grey value crosses half-way between the plateaus inside and beyond
+the end; the apex is the vertex of a paraboloid through the apical crossings. The
+extraction's maximum-slope rule on the smoothed image placed them 0.1-0.4 mm outwards on
+the phantoms (its slope peak moves with the edge's position between voxel centres).
 """
 
 from __future__ import annotations
@@ -21,7 +28,13 @@ from heartspline.imaging.volume import Volume
 from heartspline.segment.active import ActiveOptions, evolve_endo, ring_levels
 from heartspline.segment.polar import sample_polar_frame
 
-__all__ = ["CT_OPTIONS", "refine_stack"]
+__all__ = ["CT_OPTIONS", "refine_ends", "refine_stack"]
+
+#: Half-length of the axial profiles about the extraction's end, mm; the plateaus are
+#: taken beyond a third of it on each side.
+END_SEARCH_MM = 9.0
+#: Fewest profiles with a crossing for an end to be refined (else the extraction's stays).
+MIN_END_PROFILES = 6
 
 #: The active surface for CT: the edge half-way between the two tissues (no trabeculae
 #: convention: the paper's surfaces are the boundaries themselves), no convex hull (the
@@ -49,6 +62,78 @@ def _initial_radius(stack: ContourStack, angles: FloatArray) -> tuple[FloatArray
         radius.append(np.interp(angles, theta[order], r, period=2 * np.pi))
         heights.append(float(np.mean(p[:, 2])))
     return np.asarray(heights), np.asarray(radius)
+
+
+def _half_level_crossings(volume: Volume, starts: FloatArray, direction: FloatArray
+                          ) -> FloatArray:
+    """Offset (mm, along ``direction``) of the half-level crossing nearest each start.
+
+    The image is sampled linearly (a partial-volume step crosses its half level at the
+    boundary) on ``starts + t * direction``, ``|t| <= END_SEARCH_MM``; the half level lies
+    between the medians of the first and the last third of each profile. NaN where the
+    profile has no contrast or no crossing.
+    """
+    from scipy import ndimage
+
+    dt = 0.25 * min(volume.spacing)
+    t = np.arange(-END_SEARCH_MM, END_SEARCH_MM + dt / 2, dt)
+    pts = starts[:, None, :] + t[None, :, None] * direction
+    idx = volume.world_to_index(pts.reshape(-1, 3)).T
+    prof = ndimage.map_coordinates(np.asarray(volume.data, dtype=np.float32), idx, order=1,
+                                   mode="nearest").reshape(len(starts), len(t))
+    third = len(t) // 3
+    inner = np.median(prof[:, :third], axis=1)
+    outer = np.median(prof[:, -third:], axis=1)
+    f = prof - 0.5 * (inner + outer)[:, None]
+    out = np.full(len(starts), np.nan)
+    for i in np.flatnonzero(np.abs(inner - outer) > 1e-6):
+        j = np.flatnonzero(np.sign(f[i, :-1]) != np.sign(f[i, 1:]))
+        if len(j):
+            k = j[np.argmin(np.abs(t[j]))]
+            out[i] = t[k] + dt * f[i, k] / (f[i, k] - f[i, k + 1])
+    return out
+
+
+def refine_ends(volume: Volume, stack: ContourStack) -> dict[str, float] | None:
+    r"""Heights of the apex tip and of the base plane by the half-level rule, local mm.
+
+    Profiles along the axis start at the extraction's end heights
+    (``stack.meta["extent"]``): through the basal plane at the points of the last contour
+    drawn in to 0.6 of its radius, and through the apical cap at the first contour's
+    points drawn in to 0.1 and 0.2 of its radius (near the tip, where the cap meets the
+    profiles nearly square on); the base is the median crossing, the apex the vertex of
+    the paraboloid :math:`z = z_0 + a \rho^2` through the apical
+    crossings (a least-squares fit, the axis through the tip as the extraction's).
+
+    Returns
+    -------
+    dict or None
+        ``z_apex_mm`` and ``z_base_mm`` where each end had :data:`MIN_END_PROFILES`
+        crossings (the other keeps the extraction's value); None without an extent.
+    """
+    ext = stack.meta.get("extent")
+    if not ext or "z_base_mm" not in ext or "z_apex_mm" not in ext:
+        return None
+    frame = stack.frame
+    loc = frame.to_local(stack.points)
+    first, last = loc[stack.slice_index == 0], loc[stack.slice_index == stack.n_slices - 1]
+    out = {"z_apex_mm": float(ext["z_apex_mm"]), "z_base_mm": float(ext["z_base_mm"])}
+    base_xy = 0.6 * last[:, :2]
+    d = _half_level_crossings(volume, frame.to_world(np.column_stack(
+        [base_xy, np.full(len(base_xy), out["z_base_mm"])])), frame.axis)
+    if np.sum(np.isfinite(d)) >= MIN_END_PROFILES:
+        out["z_base_mm"] += float(np.nanmedian(d))
+    apex_xy = np.concatenate([0.1 * first[:, :2], 0.2 * first[:, :2]])
+    d = _half_level_crossings(volume, frame.to_world(np.column_stack(
+        [apex_xy, np.full(len(apex_xy), out["z_apex_mm"])])), -frame.axis)
+    ok = np.isfinite(d)
+    if np.sum(ok) >= MIN_END_PROFILES:
+        z = out["z_apex_mm"] - d[ok]
+        rho2 = np.sum(apex_xy[ok] ** 2, axis=1)
+        z0, a = np.linalg.lstsq(np.column_stack([np.ones_like(rho2), rho2]), z, rcond=None)[0]
+        if a > 0:                                  # a rounded cap: its vertex is the tip
+            out["z_apex_mm"] = float(z0)
+    return out
 
 
 def refine_stack(volume: Volume, stack: ContourStack, options: ActiveOptions = CT_OPTIONS,
@@ -94,6 +179,13 @@ def refine_stack(volume: Volume, stack: ContourStack, options: ActiveOptions = C
     meta = {**stack.meta, "active": {"iterations": ev.iterations, "converged": ev.converged,
                                      "options": {k: v for k, v in vars(options).items()},
                                      "levels": [lv.tolist() for lv in levels]}}
+    ends = refine_ends(volume, stack)
+    if ends is not None:
+        meta["extent"] = {**stack.meta["extent"], **ends,
+                          "method": "half level between the plateaus along the axis "
+                                    "(active surface), apex at the paraboloid vertex",
+                          "extraction": {k: stack.meta["extent"][k]
+                                         for k in ("z_apex_mm", "z_base_mm")}}
     return ContourStack(pts.reshape(-1, 3), np.repeat(np.arange(len(heights)), m),
                         stack.frame, np.transpose(pts, (1, 0, 2)), stack.label,
                         {**meta, "n_angles": m})
