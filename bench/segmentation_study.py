@@ -398,15 +398,19 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
                      for r in phantoms)
         closer = sum(abs(r["active_points"]["mean_mm"]) <= abs(r["paper_points"]["mean_mm"])
                      for r in phantoms)
-        vol_better = sum(abs(r["active_pct"]) <= abs(r["paper_pct"]) for r in phantoms)
+        worse = [r for r in phantoms if abs(r["active_pct"]) > abs(r["paper_pct"])]
+        gap = max((abs(r["active_pct"]) - abs(r["paper_pct"]) for r in worse), default=0.0)
         L += ["", f"Edge points: the active surface's RMS offset is at most the paper's in "
               f"{better} of {len(phantoms)} cases and its mean offset is the smaller in "
-              f"{closer}; its model volume error is the smaller in {vol_better}. The model "
-              "volume also holds the fit's closure beyond the first and last plane (the apex "
-              "cap, the last millimetres below the base plane), the same for both stacks: "
-              "where the paper's inward edge bias happens to offset that closure's excess "
-              "(the LV at ED), the active surface's more accurate points give the larger "
-              "volume error.", ""]
+              f"{closer}. Model volume: the active surface's error is the smaller in "
+              f"{len(phantoms) - len(worse)} of {len(phantoms)} cases"
+              + (f", larger by at most {gap:.3f} points in the others "
+                 f"({', '.join(sorted({r['case'] for r in worse}))})" if worse else "")
+              + ". The model volume also holds the fit's closure beyond the first and last "
+              "plane, whose ends the active surface places by its own half-level rule "
+              "(`segment.refine.refine_ends`; the extraction's maximum slope puts the apex "
+              "0.16-0.39 mm out on the LV phantoms); there the paper's inward edge bias can "
+              "offset the closure's own excess.", ""]
     return "\n".join(L)
 
 
