@@ -222,6 +222,13 @@ def _radial_error(surface: Any, points: np.ndarray) -> dict[str, float]:
     return {"mean_mm": float(np.mean(d)), "rms_mm": float(np.sqrt(np.mean(d ** 2)))}
 
 
+def _in_band(stack: Any, band: Any) -> np.ndarray:
+    """Points of ``stack`` on planes within the height range of ``band``'s planes."""
+    h = band.frame.to_local(band.points)[:, 2]
+    z = band.frame.to_local(stack.points)[:, 2]
+    return np.asarray(stack.points[(z >= h.min() - 1e-6) & (z <= h.max() + 1e-6)])
+
+
 def phantom_study() -> list[dict[str, Any]]:
     """Volume errors of the paper's pipeline and of the active surface on the CT phantoms."""
     import heartspline as hs
@@ -246,7 +253,7 @@ def phantom_study() -> list[dict[str, Any]]:
                          "paper_pct": 100 * (model_volume_ml(hs.fit(paper)) / truth - 1),
                          "active_pct": 100 * (model_volume_ml(hs.fit(active)) / truth - 1),
                          "paper_points": _radial_error(surface, paper.points),
-                         "active_points": _radial_error(surface, active.points),
+                         "active_points": _radial_error(surface, _in_band(active, paper)),
                          "iterations": active.meta["active"]["iterations"],
                          "seconds": seconds})
     return rows
@@ -380,10 +387,9 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
               "Model volume (cylindrical, 16 x 12) against the exact truth; the active surface "
               "evolves on the unsmoothed image with the edge half-way between the tissues "
               "(`heartspline fit --method active`; `auto` keeps the paper's pipeline for CT).",
-              "The edge points themselves are scored too, within the data band (the planes "
-              "of the extraction; the fit then closes the ends beyond the first and last "
-              "plane): their signed radial offset from the analytic surface, mean and RMS "
-              "(mm, negative inside).",
+              "The edge points themselves are scored too, within the data band (on the "
+              "extraction's planes only, for both): their signed radial offset from the "
+              "analytic surface, mean and RMS (mm, negative inside).",
               "", "| case | noise (HU) | truth (ml) | paper | active | paper points mean / RMS "
               "(mm) | active points mean / RMS (mm) | iterations | active (s) |",
               "|---|---|---|---|---|---|---|---|---|"]
@@ -406,11 +412,14 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
               f"{len(phantoms) - len(worse)} of {len(phantoms)} cases"
               + (f", larger by at most {gap:.3f} points in the others "
                  f"({', '.join(sorted({r['case'] for r in worse}))})" if worse else "")
-              + ". The model volume also holds the fit's closure beyond the first and last "
-              "plane, whose ends the active surface places by its own half-level rule "
-              "(`segment.refine.refine_ends`; the extraction's maximum slope puts the apex "
-              "0.16-0.39 mm out on the LV phantoms); there the paper's inward edge bias can "
-              "offset the closure's own excess.", ""]
+              + ". Beyond the extraction's planes the active surface places the two ends "
+              "by its own half-level rule (`segment.refine.refine_ends`; the extraction's "
+              "maximum slope puts the apex 0.16-0.39 mm out on the LV phantoms) and adds ray "
+              "planes in the end margins, so the fit closes the surface over about a "
+              "millimetre; on the axis-aligned LV at ED its base plane is found 0.1 mm high "
+              "(the oblique one within 0.01 mm, measured with `segment.refine.refine_ends`), "
+              "where the "
+              "paper's inward edge bias happens to offset the extraction's own.", ""]
     return "\n".join(L)
 
 

@@ -145,11 +145,12 @@ def test_ef_command_on_a_cine_mri_series_without_contours(phantom, tmp_path: Pat
                  str(tmp_path / "paper"), "--no-figures", "-q"]) in (0, 3, 4)
 
 
-@pytest.mark.parametrize(("kind", "low", "high"), [("lv-es", -0.45, 0.0), ("heart3", -0.04, 0.04)])
+@pytest.mark.parametrize(("kind", "low", "high"), [("lv-es", -0.30, 0.0), ("heart3", -0.03, 0.03)])
 def test_active_surface_on_ct_phantoms_against_exact_volumes(kind: str, low: float,
                                                              high: float) -> None:
-    """From the paper's extraction, on the unsmoothed image: the ES cavity's smoothing
-    bias (-0.69 % with the paper's pipeline alone) halved, the heart within 0.04 %."""
+    """From the paper's extraction, on the unsmoothed image, with ray planes in the end
+    margins: the ES cavity's smoothing bias (-0.69 % with the paper's pipeline alone) down
+    to a third (-0.22 % measured), the heart within 0.03 % (-0.005 % measured)."""
     import heartspline as hs
     from heartspline.analysis import model_volume_ml
     from heartspline.phantom import artificial_heart, lv_phantom
@@ -163,6 +164,7 @@ def test_active_surface_on_ct_phantoms_against_exact_volumes(kind: str, low: flo
     err = 100 * (model_volume_ml(hs.fit(active)) / truth - 1)
     err_paper = 100 * (model_volume_ml(hs.fit(paper)) / truth - 1)
     assert active.meta["active"]["converged"]
+    assert active.n_slices > paper.n_slices             # planes added in the end margins
     assert low <= err <= high
     assert abs(err) <= abs(err_paper)
 

@@ -13,8 +13,10 @@ The two ends, which the rays across the axis cannot see, are found by the same r
 (:func:`refine_ends`): on profiles along the axis through the apical cap and the basal
 footprint, where the grey value crosses half-way between the plateaus inside and beyond
 the end; the apex is the vertex of a paraboloid through the apical crossings. The
-extraction's maximum-slope rule on the smoothed image placed them 0.1-0.4 mm outwards on
-the phantoms (its slope peak moves with the edge's position between voxel centres).
+extraction's maximum-slope rule on the smoothed image placed the apex 0.16-0.39 mm out on
+the LV phantoms. Ray planes are then added in the extraction's end margins (which it
+leaves for its smoothing), so the fit closes the surface over a millimetre or so instead
+of 4: the LV phantom's ES cavity -0.69 % (paper) -> -0.22 %.
 """
 
 from __future__ import annotations
@@ -35,6 +37,10 @@ __all__ = ["CT_OPTIONS", "refine_ends", "refine_stack"]
 END_SEARCH_MM = 9.0
 #: Fewest profiles with a crossing for an end to be refined (else the extraction's stays).
 MIN_END_PROFILES = 6
+#: Ray planes are added in the extraction's end margins up to this far from the apex tip
+#: and from the base plane, mm (a voxel's partial volume at the base plane).
+APEX_GAP_MM = 1.0
+BASE_GAP_MM = 1.5
 
 #: The active surface for CT: the edge half-way between the two tissues (no trabeculae
 #: convention: the paper's surfaces are the boundaries themselves), no convex hull (the
@@ -136,6 +142,26 @@ def refine_ends(volume: Volume, stack: ContourStack) -> dict[str, float] | None:
     return out
 
 
+def _with_end_planes(heights: FloatArray, radius: FloatArray, ends: dict[str, float]
+                     ) -> tuple[FloatArray, FloatArray]:
+    """Add ray planes in the extraction's end margins, at its own plane step.
+
+    Down to :data:`APEX_GAP_MM` above the apex tip, started on a paraboloid through the
+    first contour; up to :data:`BASE_GAP_MM` below the base plane, started at the last.
+    """
+    step = float(np.median(np.diff(heights)))
+    z_apex, z_base = ends["z_apex_mm"], ends["z_base_mm"]
+    low = heights[0] - step * np.arange(1, 64)
+    low = low[low > z_apex + APEX_GAP_MM][::-1]
+    high = heights[-1] + step * np.arange(1, 64)
+    high = high[high < z_base - BASE_GAP_MM]
+    span = max(heights[0] - z_apex, 1e-6)
+    r_low = radius[0] * np.sqrt(np.clip((low - z_apex) / span, 0.0, 1.0))[:, None]
+    r_high = np.repeat(radius[-1:], len(high), axis=0)
+    return (np.concatenate([low, heights, high]),
+            np.concatenate([r_low, radius, r_high], axis=0))
+
+
 def refine_stack(volume: Volume, stack: ContourStack, options: ActiveOptions = CT_OPTIONS,
                  *, n_angles: int | None = None) -> ContourStack:
     """Evolve the active surface from an extracted contour stack.
@@ -165,6 +191,9 @@ def refine_stack(volume: Volume, stack: ContourStack, options: ActiveOptions = C
     m = int(n_angles or stack.meta.get("n_angles") or 48)
     angles = 2 * np.pi * np.arange(m) / m
     heights, r0 = _initial_radius(stack, angles)
+    ends = refine_ends(volume, stack)
+    if ends is not None and len(heights) > 1:
+        heights, r0 = _with_end_planes(heights, r0, ends)
     polar = sample_polar_frame(volume, stack.frame, heights, n_angles=m,
                                max_radius_mm=float(r0.max()) * 1.5 + 10.0)
     levels = ring_levels(polar, r0)
@@ -179,7 +208,6 @@ def refine_stack(volume: Volume, stack: ContourStack, options: ActiveOptions = C
     meta = {**stack.meta, "active": {"iterations": ev.iterations, "converged": ev.converged,
                                      "options": {k: v for k, v in vars(options).items()},
                                      "levels": [lv.tolist() for lv in levels]}}
-    ends = refine_ends(volume, stack)
     if ends is not None:
         meta["extent"] = {**stack.meta["extent"], **ends,
                           "method": "half level between the plateaus along the axis "
