@@ -149,7 +149,7 @@ def test_lv_phantom_blood_pool_matches_its_true_cavity(phase: str, oblique: bool
 def test_fit_command_on_the_real_cta_finds_the_heart_unaided(tmp_path: Path) -> None:
     """`heartspline fit ct.nii.gz` with no option: the chest-CT path, both surfaces, the
     heart's volume within 5 % of the reference mask, and a warning on what it leaves out;
-    the phantoms stay on the paper's pipeline."""
+    the same with ``--method active``; the phantoms stay on the paper's pipeline."""
     import json
 
     from heartspline.cli import main
@@ -167,3 +167,9 @@ def test_fit_command_on_the_real_cta_finds_the_heart_unaided(tmp_path: Path) -> 
     assert m["surfaces"]["outer"]["volume_ml"] == pytest.approx(668.8, rel=0.05)
     assert any("lower bound" in w for w in m["warnings"])
     assert not looks_like_chest_ct(lv_phantom("ed", noise_hu=30).volume)
+    # --method active takes the same unaided path (the paper's pipeline fails on it)
+    out = tmp_path / "ct-active"
+    assert main(["fit", str(src), "--method", "active", "--target", "outer", "--out",
+                 str(out), "--no-figures", "-q"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["method"].startswith("chest CT") and set(m["surfaces"]) == {"outer"}

@@ -87,9 +87,11 @@ def _add_fit_options(p: argparse.ArgumentParser) -> None:
     e = p.add_argument_group("segmentation of an image")
     e.add_argument("--method", choices=["auto", "paper", "active"], default="auto",
                    help="paper: the threshold and grey-level slope edges of the paper "
-                        "(Sec. 4.1, CT); active: the B-spline active surface, which finds the "
-                        "LV in a cine MRI series by itself; auto: active for MR cine series, "
-                        "paper otherwise [auto]")
+                        "(Sec. 4.1, CT); active: find the heart unaided (the LV of a cine MRI "
+                        "series by the B-spline active surface, the heart of a real chest CT "
+                        "by its contrast chambers) or, on another CT volume, evolve the "
+                        "active surface from the paper's edges; auto: active for MR cine "
+                        "series and real chest CT, paper otherwise [auto]")
     e.add_argument("--target", choices=["auto", "outer", "endo", "epi", "myo"], default="auto",
                    help="surface to model: the object's outer surface, the blood pool, the "
                         "epicardium, or both myocardial borders; auto: what a label map or "

@@ -232,7 +232,9 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
         return stacks, geometry
     from heartspline.study.segmentation import looks_like_chest_ct
 
-    if options.method == "auto" and looks_like_chest_ct(vol):
+    if options.method in ("auto", "active") and looks_like_chest_ct(vol):
+        # finding the heart unaided is the active method's first step; "paper" keeps the
+        # paper's threshold pipeline, which a chest full of other contrast defeats
         return _chest_ct_stacks(vol, options, progress, geometry)
     geometry["method"] = "active" if options.method == "active" else "paper"
     kinds = {"auto": ["outer"], "myo": ["endo", "epi"]}.get(options.target, [options.target])
