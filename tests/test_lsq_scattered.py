@@ -16,7 +16,7 @@ from scipy.sparse.linalg import spsolve
 from heartspline.errors import FitError
 from heartspline.fitting.lsq import fit_scattered, roughness_matrix
 from heartspline.fitting.prepare import knots_for
-from heartspline.spline.basis import design_matrix, span_polynomials
+from heartspline.spline.basis import design_matrix, find_spans, span_polynomials
 
 
 def _reference(u, v, x, ku, kv, deg, periodic, pole, smoothing):
@@ -137,7 +137,46 @@ def test_compiled_moments_equal_the_numpy_ones(monkeypatch: pytest.MonkeyPatch) 
     u, v, x = _data(30_000, seed=4)
     ku, kv = knots_for((16, 12), (3, 3), True)
     monkeypatch.setattr(lsq, "_COMPILED_MIN", 1)
+    monkeypatch.setattr(lsq, "_COMPILED_MIN_CELLS", 1)
     fast = fit_scattered(u, v, x, ku, kv, (3, 3), True, CLOSED, 1e-6)
     monkeypatch.setattr(lsq, "_COMPILED_MIN", 10**12)
     slow = fit_scattered(u, v, x, ku, kv, (3, 3), True, CLOSED, 1e-6)
     assert np.abs(fast - slow).max() <= 1e-12 * np.abs(slow).max()
+
+
+def _naive_moments(u, v, x, ku, kv, p, q):
+    """Per-cell moments point by point (np.add.at), spans by ``find_spans``."""
+    inv_u, _ = span_polynomials(ku, p)
+    inv_v, _ = span_polynomials(kv, q)
+    su, sv = find_spans(u, ku, p), find_spans(v, kv, q)
+    tu = (u - ku[su]) * inv_u[su - p]
+    tv = (v - kv[sv]) * inv_v[sv - q]
+    cell = (su - p) * len(inv_v) + sv - q
+    pu = tu[:, None] ** np.arange(2 * p + 1)
+    pv = tv[:, None] ** np.arange(2 * q + 1)
+    left = np.concatenate([pu, (pu[:, None, :p + 1] * x[:, :, None]).reshape(len(u), -1)], 1)
+    mom = np.zeros((len(inv_u) * len(inv_v), left.shape[1], 2 * q + 1))
+    np.add.at(mom, cell, left[:, :, None] * pv[:, None, :])
+    return mom
+
+
+@pytest.mark.parametrize("uniform", [True, False])
+def test_moments_match_a_point_by_point_sum(uniform, monkeypatch: pytest.MonkeyPatch) -> None:
+    # several chunks (the chunk is 32 points per cell at least), parameters on knots
+    # and at both ends of the domain, uniform knots (spans by division) and uneven ones
+    from heartspline.fitting import lsq
+
+    monkeypatch.setattr(lsq, "_CHUNK", 1)
+    monkeypatch.setattr(lsq, "_COMPILED_MIN", 10**12)
+    u, v, x = _data(9000, seed=5)
+    ku = knots_for((10, 6), (3, 3), True)[0]
+    kv = (knots_for((10, 6), (3, 3), True)[1] if uniform
+          else np.r_[[0.0] * 4, 0.1, 0.15, 0.5, [1.0] * 4])
+    u[:40] = np.r_[ku[3:14], [0.0, 1.0] * 14, ku[3]][:40]
+    v[40:80] = np.r_[kv[3:-3], [0.0, 1.0] * 20][:40]
+    inv_u = span_polynomials(ku, 3)[0]
+    inv_v = span_polynomials(kv, 3)[0]
+    mom = np.zeros((len(inv_u) * len(inv_v), 7 + 12, 7))
+    lsq._moments_numpy(u, v, x, ku, kv, 3, 3, inv_u, inv_v, mom)
+    want = _naive_moments(u, v, x, ku, kv, 3, 3)
+    assert np.abs(mom - want).max() <= 1e-12 * np.abs(want).max()

@@ -14,8 +14,10 @@ cell (:func:`~heartspline.spline.basis.span_polynomials`), so the cell's
 right-hand side from :math:`\sum \tau_u^a \tau_v^b x`: one small BLAS product per cell,
 (2p+1+d(p+1)) x (2q+1) numbers from every point, instead of a
 (p+1)^2 (q+1)^2 outer product. Points are processed in chunks (sorted by cell inside
-each) so extra memory stays bounded; with numba installed, large point sets on uniform
-knots are summed by one compiled pass instead (:mod:`._kernels`, same moments).
+each) so extra memory stays bounded. With numba installed, large point sets on
+uniform knots with many cells (big nets, where numpy's one product per cell and chunk
+costs most) are summed by one compiled pass instead (:mod:`._kernels`, same moments);
+on the default 16 x 12 net numpy is as fast, so numba is never needed.
 
 The K x K system (K = number of control points) is sparse: it is kept as a sparse
 matrix, its unknowns are ordered so that it is banded (u folded as 0, n-1, 1, n-2, ...
@@ -55,7 +57,9 @@ __all__ = ["PoleRule", "RowRules", "fit_scattered", "roughness_matrix"]
 PoleRule = str | float
 RowRules = tuple[PoleRule, PoleRule]
 _COMPILED_MIN = 1 << 18  # points from which the compiled moments pay (if numba is there)
-_CHUNK = 1 << 17  # points per pass: ~17 MB of basis products, bounded memory
+_COMPILED_MIN_CELLS = 256  # knot cells from which they do: 1e6 points, 16 x 12 (144 cells)
+# numpy 56 ms, numba 62; 24 x 18 (360) 66 / 63; 32 x 24 (672) 89 / 64; 64 x 48 140 / 76
+_CHUNK = 1 << 15  # points per pass: ~7 MB of power rows, in the cache
 
 
 def _second_differences(n: int, periodic: bool) -> sparse.csr_array:
@@ -105,10 +109,9 @@ def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     :math:`\alpha \le 2p, \beta \le 2q`, shape (C, 2p+1, 2q+1), and
     :math:`X_c[a, b, :] = \sum_{p \in c} \tau_u^a \tau_v^b x_p` for a <= p, b <= q,
     shape (C, p+1, q+1, d). With numba installed, uniform knots and at least
-    :data:`_COMPILED_MIN` points, one compiled pass adds them up
-    (:mod:`._kernels`); otherwise numpy does, a chunk of points at a time (a chunk's
-    arrays stay in cache while they are sorted by cell, in buffers reused from chunk
-    to chunk), each cell of a chunk one small product
+    :data:`_COMPILED_MIN` points in at least :data:`_COMPILED_MIN_CELLS` cells, one
+    compiled pass adds them up (:mod:`._kernels`); otherwise numpy does
+    (:func:`_moments_numpy`), each cell of a chunk one small product
     ``[tau_u^alpha; tau_u^a x] @ [tau_v^beta]^T``.
     """
     nsv = len(inv_v)
@@ -118,7 +121,8 @@ def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     n_left = nu_pow + d * (p + 1)
     mom = np.zeros((n_cells, n_left, 2 * q + 1))
     ends_u, ends_v = _uniform_domain(knots_u, p), _uniform_domain(knots_v, q)
-    kernel = compiled_moments() if len(u) >= _COMPILED_MIN else None
+    pays = len(u) >= _COMPILED_MIN and n_cells >= _COMPILED_MIN_CELLS
+    kernel = compiled_moments() if pays else None
     if kernel is not None and ends_u is not None and ends_v is not None:
         kernel(np.ascontiguousarray(u, float), np.ascontiguousarray(v, float),
                np.ascontiguousarray(values, float), ends_u[0], len(inv_u) / ends_u[1],
@@ -143,37 +147,85 @@ def _uniform_domain(knots: FloatArray, degree: int) -> tuple[float, float] | Non
 def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
                    knots_v: FloatArray, p: int, q: int, inv_u: FloatArray, inv_v: FloatArray,
                    mom: FloatArray) -> None:
-    """The moments of :func:`_moments` in numpy, added into ``mom`` (cells, rows, 2q+1)."""
-    nsv = len(inv_v)
-    n_cells = len(inv_u) * nsv
+    """The moments of :func:`_moments` in numpy, added into ``mom`` (cells, rows, 2q+1).
+
+    A chunk of :data:`_CHUNK` points at a time: spans and local coordinates (by
+    division on uniform knots, in place), a stable radix sort of the chunk by cell,
+    the gathers straight into the power rows, the data rows ``tau_u^a x`` by one
+    broadcast product, then one ``(rows, m) @ (m, 2q+1)`` product per cell. Every
+    buffer is allocated once and reused, and a chunk's ~26 rows stay in the cache.
+    """
+    nsu, nsv = len(inv_u), len(inv_v)
+    n_cells = nsu * nsv
     d = values.shape[1]
     nu_pow = 2 * p + 1
     n_left = mom.shape[1]
-    cell_type = np.int16 if n_cells <= np.iinfo(np.int16).max else np.int32
     chunk = max(1, min(len(u), max(_CHUNK, 32 * n_cells)))  # >= ~32 points per cell
-    left_buf = np.empty((n_left, chunk))
-    pv_buf = np.empty((2 * q + 1, chunk))
+    cell_type = np.int16 if n_cells <= np.iinfo(np.int16).max else np.int32
+    left = np.empty((n_left, chunk))
+    right = np.empty((2 * q + 1, chunk))
+    left[0] = 1.0
+    right[0] = 1.0
+    tau = np.empty((2, chunk))
+    span = np.empty((2, chunk), dtype=np.intp)
+    xs = np.empty((2, d, chunk))  # the chunk's data values, in order and by cell
+    axes = ((u, knots_u, p, inv_u, _uniform_domain(knots_u, p)),
+            (v, knots_v, q, inv_v, _uniform_domain(knots_v, q)))
     for start in range(0, len(u), chunk):
-        uc, vc = u[start:start + chunk], v[start:start + chunk]
-        su = find_spans(uc, knots_u, p)
-        sv = find_spans(vc, knots_v, q)
-        cell = ((su - p) * nsv + sv - q).astype(cell_type)
-        order = np.argsort(cell, kind="stable")  # a radix sort on 16-bit cell numbers
-        count = np.bincount(cell, minlength=n_cells)
-        left, pv = left_buf[:, :len(uc)], pv_buf[:, :len(uc)]
-        _powers(np.take(_local(uc, su, knots_u, p, inv_u), order), left[:nu_pow])
-        _powers(np.take(_local(vc, sv, knots_v, q, inv_v), order), pv)
-        xs = np.take(values[start:start + chunk], order, axis=0)
+        n = min(chunk, len(u) - start)
+        for k, (x, knots, deg, inv, uniform) in enumerate(axes):
+            _span_and_local(x[start:start + n], knots, deg, inv, uniform, span[k, :n],
+                            tau[k, :n])
+        cell = span[0, :n]
+        cell *= nsv
+        cell += span[1, :n]
+        cell16 = cell.astype(cell_type)
+        order = np.argsort(cell16, kind="stable")  # a radix sort on 16-bit cell numbers
+        count = np.bincount(cell16, minlength=n_cells)
+        lt, rt = left[:, :n], right[:, :n]
+        # mode="clip": order is a permutation; it skips the bounds check (2x faster)
+        np.take(tau[0, :n], order, out=lt[1], mode="clip")
+        np.take(tau[1, :n], order, out=rt[1], mode="clip")
+        for a in range(2, nu_pow):
+            np.multiply(lt[a - 1], lt[1], out=lt[a])
+        for b in range(2, 2 * q + 1):
+            np.multiply(rt[b - 1], rt[1], out=rt[b])
+        # the data rows: read the chunk once in order (a transposing copy that the
+        # prefetcher streams), then gather each channel from the cache
+        np.copyto(xs[0, :, :n], values[start:start + n].T)
         for ch in range(d):
-            for a in range(p + 1):
-                np.multiply(left[a], xs[:, ch], out=left[nu_pow + ch * (p + 1) + a])
+            np.take(xs[0, ch, :n], order, out=xs[1, ch, :n], mode="clip")
+        np.multiply(lt[None, :p + 1], xs[1, :, None, :n],
+                    out=lt[nu_pow:].reshape(d, p + 1, n))
         cells = np.flatnonzero(count)
         bounds = np.concatenate([[0], np.cumsum(count[cells])]).tolist()
         part = np.empty((len(cells), n_left, 2 * q + 1))
         for i in range(len(cells)):
             lo, hi = bounds[i], bounds[i + 1]
-            np.matmul(left[:, lo:hi], pv[:, lo:hi].T, out=part[i])
+            np.matmul(lt[:, lo:hi], rt[:, lo:hi].T, out=part[i])
         mom[cells] += part
+
+
+def _span_and_local(x: FloatArray, knots: FloatArray, degree: int, inv_width: FloatArray,
+                    uniform: tuple[float, float] | None, span: IntArray, tau: FloatArray
+                    ) -> None:
+    """Span numbers counted from 0 and local coordinates of ``x`` into ``span``, ``tau``.
+
+    On uniform knots (``uniform`` = (start, length) of the domain) by division in
+    place, as :func:`~heartspline.spline.basis.find_spans` finds them (a parameter
+    within rounding of a knot may land in the span on its left, where every basis
+    function has the same value); otherwise by that search and :func:`_local`.
+    """
+    if uniform is None:
+        s = find_spans(x, knots, degree)
+        tau[:] = _local(x, s, knots, degree, inv_width)
+        np.subtract(s, degree, out=span)
+        return
+    np.subtract(x, uniform[0], out=tau)
+    tau *= len(inv_width) / uniform[1]
+    np.floor(tau, out=span, casting="unsafe")
+    np.clip(span, 0, len(inv_width) - 1, out=span)
+    tau -= span
 
 
 def _normal_equations(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,

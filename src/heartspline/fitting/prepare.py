@@ -243,7 +243,9 @@ def _solve(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray, deg: tuple[
                 net = None
                 smoothing = smoothing or DEFAULT_SMOOTHING
     if net is None:
-        u = np.mod(prep.u, 1.0) if prep.closed else prep.u
+        u = prep.u  # theta / 2 pi is in [0, 1] already: skip a 10 ms pass at 10^6
+        if prep.closed and not (u.min() >= 0.0 and u.max() <= 1.0):
+            u = np.mod(u, 1.0)
         net = fit_scattered(u, prep.v, prep.values, knots_u, knots_v, deg, prep.closed,
                             prep.pole, smoothing)
     return net
