@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import dataclasses
 import gc
 import json
 import os
@@ -33,7 +34,8 @@ import platform
 import statistics
 import time
 import tracemalloc
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,6 +59,7 @@ DEGREE = (3, 3)
 N_CTRL = (16, 12)
 N_EVAL = 200
 N_DENSE = 301
+END_MM = 5.0  # the apex and base ends of the data band, reported apart
 Z_CENTRE = HEIGHT_MM - 20.0  # spheroid centre, z = c = 50 mm
 TWO_PI = 2.0 * np.pi
 _LIBC = ctypes.CDLL("libc.so.6")
@@ -87,6 +90,36 @@ def _hs(model: str) -> Method:
         return np.asarray(m.evaluate_grid(t, t))
 
     return Method(f"heartspline {model}", fit_, eval_)
+
+
+# -- the reference kernel: heartspline with numba's fused moments pass ---------------------
+@contextmanager
+def _compiled_moments() -> Iterator[None]:
+    """Make heartspline's scattered fits sum their moments with the numba kernel."""
+    from heartspline.fitting import _kernels, lsq
+
+    if _kernels.compiled_moments() is None:
+        raise Skip("numba is not installed (pip install heartspline[fast])")
+    saved = lsq._COMPILED_MIN, lsq._COMPILED_MIN_CELLS
+    lsq._COMPILED_MIN, lsq._COMPILED_MIN_CELLS = 0, 0
+    try:
+        yield
+    finally:
+        lsq._COMPILED_MIN, lsq._COMPILED_MIN_CELLS = saved
+
+
+def _hs_numba(model: str) -> Method:
+    """heartspline's fit with the fused numba moments kernel in place of numpy's."""
+    plain = _hs(model)
+
+    def fit_(d: Data) -> Any:
+        if d.grid is not None:
+            raise Skip("scattered fits only (grids are solved separably)")
+        with _compiled_moments():
+            return plain.fit(d)
+
+    return Method(f"heartspline {model}, numba moments (reference kernel)", fit_,
+                  plain.evaluate)
 
 
 # -- scipy: r(theta, z) on a rectangle, not periodic ---------------------------------------
@@ -328,8 +361,12 @@ def run_case(d: Data, methods: list[Method], repeats: int) -> list[dict[str, Any
                                                 strict=True):
         row["fit_s"], row["fit_min_s"] = fit_s, fit_min
         row["eval_s"], row["eval_min_s"] = ev[m.name]
-        err = errors(m.evaluate(o, N_DENSE), d.z_range)
+        dense = m.evaluate(o, N_DENSE)
+        err = errors(dense, d.z_range)
         row["rms_mm"], row["max_mm"], row["rms_off_bump_mm"] = err
+        lo, hi = d.z_range
+        row["rms_apex_mm"] = errors(dense, (lo, lo + END_MM))[0]
+        row["rms_base_mm"] = errors(dense, (hi - END_MM, hi))[0]
         row["tracemalloc_mib"], row["rss_mib"] = _memory(m, d)
         row["load_end"] = os.getloadavg()[0]
         print(f"  {m.name}: fit {row['fit_s'] * 1e3:.3g} ms (min {fit_min * 1e3:.3g}), eval "
@@ -399,6 +436,58 @@ def run_big(repeats: int) -> list[dict[str, Any]]:
     return rows
 
 
+@contextmanager
+def _bump_at(z0: float) -> Iterator[None]:
+    """Move the truth's bump to height ``z0`` (mm) for the data and the error measure."""
+    import _shapes
+
+    saved = _shapes.SURFACE
+    bump = dataclasses.replace(saved.bumps[0], z0=z0)
+    _shapes.SURFACE = dataclasses.replace(saved, bumps=(bump,))
+    try:
+        yield
+    finally:
+        _shapes.SURFACE = saved
+
+
+PHASES_MM = (30.0, 33.0, 36.0, 38.0, 40.0, 42.0, 44.0, 47.0, 50.0)
+
+
+def run_phases(n: int) -> list[dict[str, Any]]:
+    """Accuracy with the bump moved along the band (its phase against each knot set)."""
+    rows = []
+    methods = [_hs("cylindrical"), _hs("cartesian"),
+               Method("periodic LSQ r(theta,z)", _periodic_lsq(N_CTRL), _periodic_lsq_eval)]
+    for z0 in PHASES_MM:
+        with _bump_at(z0):
+            d = scattered_data(n)
+            for m in methods:
+                dense = m.evaluate(m.fit(d), N_DENSE)
+                row = {"z0": z0, "method": m.name, "rms_mm": errors(dense, d.z_range)[0],
+                       "rms_apex_mm": errors(dense, (0.0, END_MM))[0],
+                       "rms_mid_mm": errors(dense, (END_MM, HEIGHT_MM - END_MM))[0],
+                       "rms_base_mm": errors(dense, (HEIGHT_MM - END_MM, HEIGHT_MM))[0]}
+                rows.append(row)
+                print(f"  bump z0 {z0:g}: {m.name}: rms {row['rms_mm']:.4f} (apex "
+                      f"{row['rms_apex_mm']:.4f}, mid {row['rms_mid_mm']:.4f}, base "
+                      f"{row['rms_base_mm']:.4f})", flush=True)
+    return rows
+
+
+def table_phases(rows: list[dict[str, Any]]) -> str:
+    names = list(dict.fromkeys(r["method"] for r in rows))
+    lines = ["| bump z0 mm | " + " | ".join(f"{nm} RMS (apex / mid / base)" for nm in names)
+             + " |", "|" + "---|" * (len(names) + 1)]
+    for z0 in dict.fromkeys(r["z0"] for r in rows):
+        cells = [r for r in rows if r["z0"] == z0]
+        lines.append(f"| {z0:g} | " + " | ".join(
+            f"{r['rms_mm']:.4f} ({r['rms_apex_mm']:.4f} / {r['rms_mid_mm']:.4f} / "
+            f"{r['rms_base_mm']:.4f})" for r in cells) + " |")
+    means = [statistics.mean(r["rms_mm"] for r in rows if r["method"] == nm) for nm in names]
+    lines.append("| mean | " + " | ".join(f"{m:.4f}" for m in means) + " |")
+    return "\n".join(lines)
+
+
 def _conditions(rows: list[dict[str, Any]]) -> str:
     loads = [r[k] for r in rows for k in ("load", "load_end") if k in r]
     return (f"_load average {min(loads):.2f}-{max(loads):.2f} during these rows; "
@@ -410,17 +499,18 @@ def table(rows: list[dict[str, Any]]) -> str:
     ref = next(r for r in rows if r["method"] == "heartspline cylindrical")
     lines = [_conditions(rows), "",
              "| method | fit ms (min) | x cyl | eval 200^2 ms (min) | x cyl | RMS mm | x cyl | "
-             "max mm | RMS off bump mm | tracemalloc MiB | RSS MiB | load |", "|" + "---|" * 12]
+             "max mm | RMS off bump mm | RMS apex 5 mm | RMS base 5 mm | tracemalloc MiB | "
+             "RSS MiB | load |", "|" + "---|" * 14]
     for r in rows:
         if "skip" in r:
-            lines.append(f"| {r['method']} | skipped: {r['skip']} |" + " |" * 10)
+            lines.append(f"| {r['method']} | skipped: {r['skip']} |" + " |" * 12)
             continue
         lines.append(
             f"| {r['method']} | {r['fit_s'] * 1e3:.3g} ({r['fit_min_s'] * 1e3:.3g}) | "
             f"{r['fit_s'] / ref['fit_s']:.2g} | {r['eval_s'] * 1e3:.3g} "
             f"({r['eval_min_s'] * 1e3:.3g}) | {r['eval_s'] / ref['eval_s']:.2g} | "
             f"{r['rms_mm']:.4f} | {r['rms_mm'] / ref['rms_mm']:.2g} | {r['max_mm']:.3f} | "
-            f"{r['rms_off_bump_mm']:.4f} | "
+            f"{r['rms_off_bump_mm']:.4f} | {r['rms_apex_mm']:.4f} | {r['rms_base_mm']:.4f} | "
             f"{r['tracemalloc_mib']:.1f} | {r['rss_mib']:.1f} | {r['load']:.2f} |")
     return "\n".join(lines)
 
@@ -454,7 +544,15 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="grids and 10^5 only, 3 repeats")
     ap.add_argument("--scattered", action="store_true",
                     help="scattered cases only (with the thread and big-net sections)")
+    ap.add_argument("--phases", action="store_true",
+                    help="only the accuracy with the bump moved along the band (10^5 points)")
     args = ap.parse_args()
+    if args.phases:
+        rows = run_phases(10**5)
+        print("\n" + table_phases(rows), flush=True)
+        if args.json:
+            args.json.write_text(json.dumps({"phases": rows}, indent=1))
+        return
 
     peers: list[Method] = [_hs("cylindrical"), _hs("cartesian"), _hs("radial"),
                            Method("scipy LSQBivariateSpline r(theta,z)", _lsq_bivariate_fit,
@@ -492,6 +590,7 @@ def main() -> None:
                                   _sphere_eval))
             methods.append(Method("periodic LSQ r(theta,z) (scipy design matrix + SuperLU)",
                                   _periodic_lsq(N_CTRL), _periodic_lsq_eval))
+            methods.append(_hs_numba("cylindrical"))
         rows = run_case(d, methods, reps)
         print("\n" + table(rows), flush=True)
         all_rows["cases"].extend(rows)
