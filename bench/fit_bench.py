@@ -436,6 +436,56 @@ def run_big(repeats: int) -> list[dict[str, Any]]:
     return rows
 
 
+def run_head_to_head(n: int, rounds: int) -> list[dict[str, Any]]:
+    """Item 1 of issue 9 in one alternating run: numpy moments, numba's, scipy's fit.
+
+    Wall and CPU seconds (``time.process_time``, less disturbed by other jobs) of each
+    method, called in turn for ``rounds`` rounds after a warm-up.
+    """
+    d = scattered_data(n)
+    methods = [_hs("cylindrical"), _hs_numba("cylindrical"), _hs("cartesian"),
+               _hs_numba("cartesian"),
+               Method("scipy LSQBivariateSpline r(theta,z)", _lsq_bivariate_fit,
+                      _lsq_bivariate_eval)]
+    live = []
+    for m in methods:
+        try:
+            m.fit(d)
+            live.append(m)
+        except Skip as why:
+            print(f"  {m.name}: skipped ({why})", flush=True)
+    wall: list[list[float]] = [[] for _ in live]
+    cpu: list[list[float]] = [[] for _ in live]
+    load = [os.getloadavg()[0]]
+    for _ in range(rounds):
+        for i, m in enumerate(live):
+            c0, w0 = time.process_time(), time.perf_counter()
+            m.fit(d)
+            cpu[i].append(time.process_time() - c0)
+            wall[i].append(time.perf_counter() - w0)
+        load.append(os.getloadavg()[0])
+    rows = []
+    for m, w, c in zip(live, wall, cpu, strict=True):
+        rows.append({"case": d.name, "method": m.name, "wall_min_s": min(w),
+                     "wall_s": statistics.median(w), "cpu_min_s": min(c),
+                     "cpu_s": statistics.median(c), "load": min(load), "load_end": max(load)})
+        print(f"  {m.name}: wall {min(w):.3f} / {statistics.median(w):.3f} s, CPU "
+              f"{min(c):.3f} / {statistics.median(c):.3f} s (min / median)", flush=True)
+    return rows
+
+
+def table_head_to_head(rows: list[dict[str, Any]]) -> str:
+    ref = next(r for r in rows if r["method"] == "heartspline cylindrical")
+    lines = [_conditions(rows), "",
+             "| method | wall s min / median | CPU s min / median | CPU median x cyl |",
+             "|" + "---|" * 4]
+    for r in rows:
+        lines.append(f"| {r['method']} | {r['wall_min_s']:.3f} / {r['wall_s']:.3f} | "
+                     f"{r['cpu_min_s']:.3f} / {r['cpu_s']:.3f} | "
+                     f"{r['cpu_s'] / ref['cpu_s']:.2f} |")
+    return "\n".join(lines)
+
+
 @contextmanager
 def _bump_at(z0: float) -> Iterator[None]:
     """Move the truth's bump to height ``z0`` (mm) for the data and the error measure."""
@@ -544,9 +594,18 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="grids and 10^5 only, 3 repeats")
     ap.add_argument("--scattered", action="store_true",
                     help="scattered cases only (with the thread and big-net sections)")
+    ap.add_argument("--head-to-head", action="store_true",
+                    help="only 10^6 points: numpy and numba moments and LSQBivariateSpline, "
+                         "9 alternating rounds, wall and CPU time")
     ap.add_argument("--phases", action="store_true",
                     help="only the accuracy with the bump moved along the band (10^5 points)")
     args = ap.parse_args()
+    if args.head_to_head:
+        rows = run_head_to_head(10**6, 9)
+        print("\n" + table_head_to_head(rows), flush=True)
+        if args.json:
+            args.json.write_text(json.dumps({"head_to_head": rows}, indent=1))
+        return
     if args.phases:
         rows = run_phases(10**5)
         print("\n" + table_phases(rows), flush=True)

@@ -3,10 +3,12 @@
 The numpy assembly sorts each chunk of points by knot cell and takes one small BLAS
 product per cell; a compiled loop needs no sort: every point adds its
 ``tau_u^alpha tau_v^beta`` and ``tau_u^a tau_v^b x`` straight into its cell's moments,
-which stay in cache (about 1 KB per cell). It is used for uniform knots and large
-point sets when numba is installed (``pip install heartspline[fast]``); the tests
-hold it to the numpy path at 1e-12. Compiled once per machine (``cache=True``, about
-3 s), loaded in about 0.1 s after that.
+which stay in cache (about 1 KB per cell). It is used for uniform knots, large
+point sets and big nets (many cells, where numpy's one product per cell and chunk
+costs most: 64 x 48 at 10^6 points 76 ms against 140) when numba is installed
+(``pip install heartspline[fast]``); on the default 16 x 12 net numpy's moments are
+as fast (56 ms against 62). The tests hold it to the numpy path at 1e-12. Compiled
+once per machine (``cache=True``, about 3 s), loaded in about 0.1 s after that.
 """
 
 from __future__ import annotations

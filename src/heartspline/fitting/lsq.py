@@ -17,7 +17,7 @@ right-hand side from :math:`\sum \tau_u^a \tau_v^b x`: one small BLAS product pe
 each) so extra memory stays bounded. With numba installed, large point sets on
 uniform knots with many cells (big nets, where numpy's one product per cell and chunk
 costs most) are summed by one compiled pass instead (:mod:`._kernels`, same moments);
-on the default 16 x 12 net numpy is as fast, so numba is never needed.
+on the default 16 x 12 net numpy is as fast, and no fit needs numba.
 
 The K x K system (K = number of control points) is sparse: it is kept as a sparse
 matrix, its unknowns are ordered so that it is banded (u folded as 0, n-1, 1, n-2, ...
