@@ -179,9 +179,9 @@ def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: Fl
         cell = span[0, :n]
         cell *= nsv
         cell += span[1, :n]
-        cell16 = cell.astype(cell_type)
-        order = np.argsort(cell16, kind="stable")  # a radix sort on 16-bit cell numbers
-        count = np.bincount(cell16, minlength=n_cells)
+        cell_id = cell.astype(cell_type)
+        order = np.argsort(cell_id, kind="stable")  # a radix sort on 16-bit cell numbers
+        count = np.bincount(cell_id, minlength=n_cells)
         lt, rt = left[:, :n], right[:, :n]
         # mode="clip": order is a permutation; it skips the bounds check (2x faster)
         np.take(tau[0, :n], order, out=lt[1], mode="clip")
