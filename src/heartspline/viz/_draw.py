@@ -26,6 +26,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DPI",
     "MAX_SCATTER",
+    "PNG_COMPRESSION",
     "RASTER_ABOVE",
     "SURFACE_GRID",
     "check_3d",
@@ -50,6 +51,9 @@ MAX_SCATTER = 20_000
 #: Collections of more elements than this (facets, markers, mesh cells) are drawn as an
 #: image inside the SVG: thousands of vector paths cost seconds to write and to display.
 RASTER_ABOVE = 1000
+#: zlib level of the PNGs: 1 writes them 3-4 times faster than the default 6, 10-15 %
+#: larger.
+PNG_COMPRESSION = 1
 #: u samples (closing the seam) x v samples of a 3-D surface plot.
 SURFACE_GRID = (73, 41)
 
@@ -85,10 +89,16 @@ def _rasterize_heavy(fig: Figure) -> None:
 def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     """Write ``fig`` as ``<path>.png`` and ``<path>.svg`` atomically; return both paths.
 
-    The layout is computed once (drawing the PNG) and kept for the SVG; collections of
-    more than :data:`RASTER_ABOVE` elements are images inside the SVG.
+    Each format is drawn once, straight through its canvas (``savefig`` draws a figure
+    with a layout engine twice per format): the PNG first, which computes the layout,
+    kept for the SVG. The PNG is opaque RGB at :data:`PNG_COMPRESSION` (the same pixels
+    as ``savefig``'s RGBA at zlib level 6, written in a third of the time); collections
+    of more than :data:`RASTER_ABOVE` elements are images inside the SVG.
     """
     import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.backends.backend_svg import FigureCanvasSVG
+    from PIL import Image
 
     base = Path(path)
     if base.suffix.lower() in (".png", ".svg"):
@@ -96,10 +106,15 @@ def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     png = base.with_name(base.name + ".png")
     svg = base.with_name(base.name + ".svg")
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "heartspline"}):
-        atomic_write(png, lambda tmp: fig.savefig(tmp, format="png", dpi=DPI))
+        agg = FigureCanvasAgg(fig)
+        agg.draw()
+        rgb = Image.fromarray(np.asarray(agg.buffer_rgba())[..., :3])
+        atomic_write(png, lambda tmp: rgb.save(tmp, format="png", dpi=(DPI, DPI),
+                                               compress_level=PNG_COMPRESSION))
         fig.set_layout_engine("none")
         _rasterize_heavy(fig)
-        atomic_write(svg, lambda tmp: fig.savefig(tmp, format="svg", metadata={"Date": None}))
+        atomic_write(svg, lambda tmp: FigureCanvasSVG(fig).print_svg(
+            tmp, metadata={"Date": None}))
     return [png, svg]
 
 
