@@ -85,13 +85,50 @@ def sniff(path: str | Path) -> bool:
     return any(_is_image(f) for f in plain_files(p)[:16])
 
 
-def _imread(path: Path) -> np.ndarray:
+#: PNG modes that Pillow decodes to the array imageio gives (grey, 16-bit, RGB, RGBA),
+#: with their channel count; other formats and modes go through imageio.
+_PNG_MODES = {"L": 1, "I;16": 1, "I": 1, "F": 1, "RGB": 3, "RGBA": 4}
+
+
+def _open_png(path: Path) -> Any:
+    """The file as a lazy Pillow image when it is a one-frame PNG of a plain mode; else None.
+
+    The header alone is read here; the pixels are decoded on ``np.asarray``. Pillow
+    directly is 5-10 times faster than imageio's plugin layer for a stack of small slices.
+    """
+    if head_bytes(path, 8) != IMAGE_MAGIC["png"][0]:
+        return None
+    try:
+        from PIL import Image
+
+        with warnings.catch_warnings():  # Pillow's decompression-bomb warning: judged below
+            warnings.simplefilter("ignore")
+            img = Image.open(path)
+    except Exception:  # an unreadable image is reported by _imread with its reason
+        return None
+    if img.mode not in _PNG_MODES or getattr(img, "n_frames", 1) != 1:
+        img.close()
+        return None
+    return img
+
+
+def _decode(path: Path) -> np.ndarray:
+    img = _open_png(path)
+    if img is not None:
+        with img:
+            return np.asarray(img)
     try:
         import imageio.v3 as iio
     except ImportError as exc:  # pragma: no cover - imageio comes with scikit-image
         raise DependencyError("reading bitmaps needs imageio: pip install imageio") from exc
+    return np.asarray(iio.imread(path))
+
+
+def _imread(path: Path) -> np.ndarray:
     try:
-        img = np.asarray(iio.imread(path))
+        img = _decode(path)
+    except DependencyError:
+        raise
     except Exception as exc:  # the plugins raise many types for a damaged image
         raise ReaderError(f"{path}: not a readable image ({exc}); expected PNG, TIFF, BMP "
                           "or JPEG") from exc
@@ -107,6 +144,12 @@ def _imread(path: Path) -> np.ndarray:
 
 def _header_shape(path: Path) -> tuple[int, ...] | None:
     """Shape of an image from its header, without decoding; None if unknown."""
+    img = _open_png(path)
+    if img is not None:
+        with img:
+            w, h = img.size
+            channels = _PNG_MODES[img.mode]
+        return (h, w) if channels == 1 else (h, w, channels)
     try:
         import imageio.v3 as iio
 
