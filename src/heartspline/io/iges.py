@@ -57,6 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from heartspline._atomic import atomic_open
+from heartspline._threads import one_blas_thread
 from heartspline._typing import FloatArray
 from heartspline._version import __version__
 from heartspline.errors import InputError
@@ -203,10 +204,32 @@ def _clamped(breaks: FloatArray, degree: int) -> FloatArray:
 
 
 def _design(x: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
-    """Dense B-spline basis (len(x), n) at ``x`` (scipy's interpolation imported here, on use)."""
-    from scipy.interpolate import BSpline
+    """Dense B-spline basis (len(x), n) at ``x`` in ``[t_p, t_n]``, n = len(knots) - p - 1.
 
-    return np.asarray(BSpline.design_matrix(x, knots, degree).toarray())
+    Cox-de Boor's recursion in the order of operations of scipy's
+    ``BSpline.design_matrix`` (the same values to the last bit), vectorised over ``x``,
+    without importing ``scipy.interpolate`` (0.15-0.2 s).
+    """
+    t, p = np.asarray(knots, dtype=float), int(degree)
+    xs = np.asarray(x, dtype=float)
+    n = len(t) - p - 1
+    ell = np.clip(np.searchsorted(t, xs, side="right") - 1, p, n - 1)
+    h = np.zeros((p + 1, len(xs)))
+    h[0] = 1.0
+    for j in range(1, p + 1):
+        hh = h[:j].copy()
+        h[0] = 0.0
+        for m in range(1, j + 1):
+            xb, xa = t[ell + m], t[ell + m - j]
+            same = xb == xa
+            w = hh[m - 1] / np.where(same, 1.0, xb - xa)
+            h[m - 1] = np.where(same, h[m - 1], h[m - 1] + w * (xb - xs))
+            h[m] = np.where(same, 0.0, w * (xs - xa))
+    out = np.zeros((len(xs), n))
+    rows = np.arange(len(xs))
+    for m in range(p + 1):
+        out[rows, ell - p + m] = h[m]
+    return out
 
 
 def _lstsq(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -267,6 +290,7 @@ def _deviation(model: SurfaceModel, net: CartesianNet, breaks_u: FloatArray,
     return float(np.linalg.norm(diff, axis=2).max())
 
 
+@one_blas_thread  # small least-squares systems: BLAS threads only cost under load
 def cartesian_net(model: SurfaceModel, *, tolerance_mm: float = 0.01) -> CartesianNet:
     """Return the clamped Cartesian B-spline surface (world mm) that represents a model.
 
