@@ -96,9 +96,15 @@ def slice_intersections(volume: Volume, model: SurfaceModel, slices: Sequence[in
     ks = _check_slices(volume, slices)
     vertices, faces = model.mesh(res)
     normal, offsets = _slice_plane(volume)
+    # Each plane is cut against the triangles whose height range along the normal holds
+    # it (with a margin): the same segments, in the same order, as against every triangle.
+    height = (vertices @ normal)[faces]
+    low, high = height.min(axis=1), height.max(axis=1)
+    margin = 1e-9 * (1.0 + float(np.abs(height).max(initial=0.0)))
     out: dict[int, FloatArray] = {}
     for k in ks:
-        seg = mesh_plane_segments(vertices, faces, offsets[k] * normal, normal)
+        near = faces[(low <= offsets[k] + margin) & (high >= offsets[k] - margin)]
+        seg = mesh_plane_segments(vertices, near, offsets[k] * normal, normal)
         idx = volume.world_to_index(seg.reshape(-1, 3)).reshape(-1, 2, 3)
         out[k] = np.asarray(idx[..., [2, 1]])
     return out
@@ -196,36 +202,60 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
     c1, r1 = (int(np.ceil(v + 0.5)) for v in hi)
     vmin, vmax = window(volume.data[ks][:, r0:r1, c0:c1])
 
+    import matplotlib
+    from matplotlib.colors import Normalize
     from matplotlib.lines import Line2D
+    from matplotlib.transforms import Bbox, TransformedBbox
 
     ncol = min(len(ks), 4) if len(ks) <= 12 else int(np.ceil(np.sqrt(len(ks))))
     nrow = -(-len(ks) // ncol)
-    fig = new_figure((2.7 * ncol + 0.4, 2.7 * nrow + 1.2))
+    width, height = 2.7 * ncol + 0.4, 2.7 * nrow + 1.2
+    fig = new_figure((width, height))
+    fig.set_layout_engine("none")
     _, offsets = _slice_plane(volume)
     _, dy, dx = volume.spacing
+    # One axes holding every panel as a tile of one mosaic image (pixel units, row 0 at
+    # the top): the same pictures as one axes per slice, without 40 axes to lay out.
+    w, h = c1 - c0, r1 - r0
+    gap_x, gap_y = max(2, round(0.04 * w)), max(4, round(0.13 * h))
+    pitch_x, pitch_y = w + gap_x, h + gap_y
+    mosaic = np.full((nrow * pitch_y - gap_y + gap_y, ncol * pitch_x - gap_x), np.nan)
+    ax: Axes = fig.add_axes((0.2 / width, 0.45 / height, 1 - 0.4 / width, 1 - 1.1 / height))
     for n, k in enumerate(ks):
-        ax: Axes = fig.add_subplot(nrow, ncol, n + 1)
-        # Only the shown pixels (r0:r1, c0:c1), placed where they sit on the whole slice.
-        ax.imshow(volume.data[k][r0:r1, c0:c1], cmap="gray", vmin=vmin, vmax=vmax,
-                  origin="upper", interpolation="none",
-                  extent=(c0 - 0.5, c1 - 0.5, r1 - 0.5, r0 - 0.5))
+        row, col = divmod(n, ncol)
+        top, left = gap_y + row * pitch_y, col * pitch_x
+        mosaic[top:top + h, left:left + w] = volume.data[k][r0:r1, c0:c1]
+        # slice pixel (c, r) sits at mosaic (c + sx, r + sy)
+        sx, sy = left - c0, top - r0
+        clip = TransformedBbox(Bbox([[left - 0.5, top - 0.5], [left + w - 0.5, top + h - 0.5]]),
+                               ax.transData)
         for m, name in enumerate(models):
-            ax.add_line(Line2D(*_polyline(cuts[name][k]), color=_colour(name, m),
-                               linewidth=1.4, solid_capstyle="butt",
-                               gid=f"overlay-{name}-slice-{k}"))
+            xs, ys = _polyline(cuts[name][k])
+            line = Line2D(xs + sx, ys + sy, color=_colour(name, m), linewidth=1.4,
+                          solid_capstyle="butt", gid=f"overlay-{name}-slice-{k}")
+            ax.add_line(line)
+            line.set_clip_box(clip)
             if name in dots and len(dots[name][k]):
-                ax.plot(*dots[name][k].T, "o", color=_colour(name, m), markersize=2.2,
-                        markeredgecolor="black", markeredgewidth=0.3, linestyle="none",
+                ax.plot(dots[name][k][:, 0] + sx, dots[name][k][:, 1] + sy, "o",
+                        color=_colour(name, m), markersize=2.2, markeredgecolor="black",
+                        markeredgewidth=0.3, linestyle="none", clip_box=clip,
                         gid=f"contour-{name}-slice-{k}")
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(hi[1], lo[1])
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.set_title(f"slice {k} ({offsets[k] - offsets[ks[0]]:+.1f} mm)", fontsize=8)
+        ax.text(left + 0.5 * w - 0.5, top - 0.5 - 0.03 * h,
+                f"slice {k} ({offsets[k] - offsets[ks[0]]:+.1f} mm)", fontsize=8,
+                ha="center", va="bottom")
         if n == 0:
-            x0, y0 = lo[0] + 0.06 * (hi[0] - lo[0]), hi[1] - 0.06 * (hi[1] - lo[1])
+            x0, y0 = left - 0.5 + 0.06 * w, top - 0.5 + 0.94 * h
             ax.plot([x0, x0 + 10.0 / dx], [y0, y0], color="white", linewidth=2.0)
-            ax.text(x0, y0 - 0.03 * (hi[1] - lo[1]), "10 mm", color="white", fontsize=7)
+            ax.text(x0, y0 - 0.03 * h, "10 mm", color="white", fontsize=7)
+    # grey levels mapped here, on the mosaic's own pixels (the gaps transparent): the
+    # colours matplotlib maps after its nearest-neighbour resampling, at less cost
+    grey = matplotlib.colormaps["gray"].with_extremes(bad=(0.0, 0.0, 0.0, 0.0))
+    ax.imshow(grey(Normalize(vmin, vmax)(np.ma.masked_invalid(mosaic)), bytes=True),
+              origin="upper", interpolation="none",
+              extent=(-0.5, mosaic.shape[1] - 0.5, mosaic.shape[0] - 0.5, -0.5))
+    ax.set_xlim(-0.5, mosaic.shape[1] - 0.5)
+    ax.set_ylim(mosaic.shape[0] - 0.5, -0.5)
+    ax.set_axis_off()
     handles = []
     for m, name in enumerate(models):
         handles.append(Line2D([], [], color=_colour(name, m), linewidth=1.6,
@@ -233,9 +263,11 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
         if name in dots:
             handles.append(Line2D([], [], color=_colour(name, m), marker="o", markersize=3,
                                   linestyle="none", label=f"{name} contour points"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
+               bbox_to_anchor=(0.5, 0.05 / height))
     fig.suptitle(f"{title}\n{len(ks)} slices, pixels {dx:.3g} x {dy:.3g} mm, offsets along "
-                 "the slice normal from the first slice shown", fontsize=10)
+                 "the slice normal from the first slice shown", fontsize=10,
+                 y=1 - 0.08 / height, va="top")
     return save_figure(fig, out_stem)
 
 
