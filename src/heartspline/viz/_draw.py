@@ -65,6 +65,17 @@ def new_figure(size: tuple[float, float]) -> Figure:
     return Figure(figsize=size, dpi=DPI, layout="constrained")
 
 
+def _rasterizable(artist: Any) -> bool:
+    """Whether ``artist`` draws through a rasterization-aware ``draw``.
+
+    mplot3d's scatter (``Path3DCollection``) overrides ``draw`` without the decorator
+    but draws through ``Collection.draw``, which has it: a ``draw`` anywhere in the
+    class's MRO counts.
+    """
+    return any(getattr(cls.__dict__.get("draw"), "_supports_rasterization", False)
+               for cls in type(artist).__mro__)
+
+
 def _rasterize_heavy(fig: Figure) -> None:
     """Mark each collection of more than :data:`RASTER_ABOVE` elements to be rasterized.
 
@@ -72,18 +83,21 @@ def _rasterize_heavy(fig: Figure) -> None:
     one image at :data:`DPI` inside its axes (text, axes and the small artists stay
     vectors); the PNG is the same pixels either way.
     """
+    import warnings
+
     from matplotlib.collections import Collection, QuadMesh
 
     for ax in fig.axes:
         for artist in ax.get_children():
-            if not (isinstance(artist, Collection)
-                    and getattr(artist.draw, "_supports_rasterization", False)):
+            if not (isinstance(artist, Collection) and _rasterizable(artist)):
                 continue
             n = (int(np.prod(np.shape(artist.get_coordinates())[:2]))
                  if isinstance(artist, QuadMesh)
                  else max(len(artist.get_paths()), len(np.atleast_2d(artist.get_offsets()))))
             if n > RASTER_ABOVE:
-                artist.set_rasterized(True)
+                with warnings.catch_warnings():  # a 3-D scatter's own draw has no marker
+                    warnings.simplefilter("ignore")
+                    artist.set_rasterized(True)
 
 
 def save_figure(fig: Figure, path: str | Path) -> list[Path]:
