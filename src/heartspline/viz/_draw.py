@@ -33,11 +33,13 @@ __all__ = [
     "check_points",
     "draw_net",
     "equal_3d",
+    "fixed_grid",
     "fmt",
     "intensity_label",
     "new_figure",
     "plane_labels",
     "save_figure",
+    "side_colorbar",
     "slice_extent",
     "subsample",
     "surface_grid",
@@ -63,6 +65,41 @@ def new_figure(size: tuple[float, float]) -> Figure:
     from matplotlib.figure import Figure
 
     return Figure(figsize=size, dpi=DPI, layout="constrained")
+
+
+def fixed_grid(fig: Figure, nrow: int, ncol: int, *, left: float, right: float,
+               bottom: float, top: float, wspace: float, hspace: float) -> Any:
+    """A grid of axes cells with margins and gaps in inches, and no layout engine.
+
+    For figures whose structure is known in advance: the positions that constrained
+    layout would find, without its text-extent passes (a fifth to a half of a small
+    figure's drawing time). ``right`` leaves room for a colour bar (:func:`side_colorbar`).
+
+    Returns
+    -------
+    matplotlib.gridspec.GridSpec
+    """
+    fig.set_layout_engine("none")
+    width, height = fig.get_size_inches()
+    cell_w = (width - left - right - (ncol - 1) * wspace) / ncol
+    cell_h = (height - bottom - top - (nrow - 1) * hspace) / nrow
+    return fig.add_gridspec(nrow, ncol, left=left / width, right=1 - right / width,
+                            bottom=bottom / height, top=1 - top / height,
+                            wspace=wspace / cell_w, hspace=hspace / cell_h)
+
+
+def side_colorbar(fig: Figure, mappable: Any, *, right: float, bottom: float, top: float,
+                  label: str, shrink: float = 0.8, pad: float = 0.25) -> Any:
+    """A vertical colour bar ``pad`` inches right of the grid that ``right`` (inches) ends.
+
+    ``shrink`` of the grid's height, centred on it, 0.15 in wide.
+    """
+    width, height = fig.get_size_inches()
+    span = height - bottom - top
+    cax = fig.add_axes(((width - right + pad) / width,
+                        (bottom + 0.5 * (1 - shrink) * span) / height,
+                        0.15 / width, shrink * span / height))
+    return fig.colorbar(mappable, cax=cax, label=label)
 
 
 def _rasterizable(artist: Any) -> bool:

@@ -25,7 +25,16 @@ from heartspline._typing import FloatArray
 from heartspline.errors import InputError
 from heartspline.geometry.cylindrical import theta_of
 from heartspline.models.base import SurfaceModel
-from heartspline.viz._draw import check_points, equal_3d, fmt, new_figure, save_figure, surface_grid
+from heartspline.viz._draw import (
+    check_points,
+    equal_3d,
+    fixed_grid,
+    fmt,
+    new_figure,
+    save_figure,
+    side_colorbar,
+    surface_grid,
+)
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -80,17 +89,19 @@ def fig_residual_map(model: SurfaceModel, points: ArrayLike, distances_mm: Array
     rms = np.sqrt(rms)
 
     fig = new_figure((13.0, 5.6))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    margins = {"right": 1.3, "bottom": 0.55, "top": 0.65}
+    cells = fixed_grid(fig, 1, 2, left=0.15, wspace=1.2, hspace=0.0, **margins)
+    ax = fig.add_axes(cells[0, 0].get_position(fig).bounds, projection="3d")
     ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2], facecolors=cmap(norm(on_surface)),
                     linewidth=0.0, antialiased=False, shade=False)
     equal_3d(ax, grid.reshape(-1, 3))
     ax.set_title("nearest-point distance on the surface", fontsize=10)
-    ax2: Axes = fig.add_subplot(1, 2, 2)
+    ax2: Axes = fig.add_subplot(cells[0, 1])
     mesh = ax2.pcolormesh(tb, zb, rms.T, cmap=cmap, norm=norm)
     ax2.set_xlabel("theta around the long axis (degrees)")
     ax2.set_ylabel("height on the long axis (mm)")
     ax2.set_title("RMS distance per (theta, height) bin", fontsize=10)
-    fig.colorbar(mesh, ax=[ax, ax2], label="point-to-surface distance (mm)", shrink=0.85)
+    side_colorbar(fig, mesh, label="point-to-surface distance (mm)", shrink=0.85, **margins)
     fig.suptitle(f"Residuals of the {model.kind} model: RMS "
                  f"{float(np.sqrt(np.mean(d**2))):.3g} mm, max {float(d.max()):.3g} mm, "
                  f"{len(p)} points")

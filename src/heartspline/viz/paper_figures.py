@@ -40,10 +40,12 @@ from heartspline.viz._draw import (
     check_points,
     draw_net,
     equal_3d,
+    fixed_grid,
     intensity_label,
     new_figure,
     plane_labels,
     save_figure,
+    side_colorbar,
     slice_extent,
     subsample,
     surface_grid,
@@ -104,6 +106,8 @@ def fig_local_modification(model: SurfaceModel, i: int, j: int, displacement_mm:
     from matplotlib.patches import Rectangle
 
     fig = new_figure((16.0, 5.4))
+    margins = {"right": 1.05, "bottom": 0.55, "top": 0.75}
+    cells = fixed_grid(fig, 1, 3, left=0.2, wspace=0.75, hspace=0.0, **margins)
     net_before = control_net_world(model)
     net_after = control_net_world(moved)
     allpts = np.concatenate([before.reshape(-1, 3), after.reshape(-1, 3),
@@ -116,7 +120,8 @@ def fig_local_modification(model: SurfaceModel, i: int, j: int, displacement_mm:
         np.array([side[0], side[1], 0.0]))[[1, 0]]))))
     for k, (grid, net, name) in enumerate(((before, net_before, "before"),
                                            (after, net_after, "after"))):
-        ax = fig.add_subplot(1, 3, k + 1, projection="3d", computed_zorder=False)
+        ax = fig.add_axes(cells[0, k].get_position(fig).bounds, projection="3d",
+                          computed_zorder=False)
         colours = np.empty((*grid.shape[:2], 4))
         colours[...] = (0.78, 0.78, 0.80, 1.0)
         if k == 1:
@@ -136,7 +141,7 @@ def fig_local_modification(model: SurfaceModel, i: int, j: int, displacement_mm:
                      + (f" moved {displacement_mm:g} mm outward" if k else ""))
         ax.legend(loc="upper left", fontsize=8)
         equal_3d(ax, allpts)
-    ax2: Axes = fig.add_subplot(1, 3, 3)
+    ax2: Axes = fig.add_subplot(cells[0, 2])
     mesh = ax2.pcolormesh(u, v, change.T, cmap=cmap, norm=norm, shading="nearest")
     spans = [(u0, u1)] if u0 <= u1 else [(u0, 1.0), (0.0, u1)]
     for a, b in spans:
@@ -149,7 +154,7 @@ def fig_local_modification(model: SurfaceModel, i: int, j: int, displacement_mm:
     ax2.text(0.02, 0.02, f"max |ΔS| inside: {max_in:.3g} mm\nmax |ΔS| outside: {max_out:.3g} mm",
              transform=ax2.transAxes, fontsize=9, color="white", va="bottom",
              bbox={"facecolor": "black", "alpha": 0.5, "linewidth": 0})
-    fig.colorbar(mesh, ax=ax2, label="|ΔS| (mm)")
+    side_colorbar(fig, mesh, label="|ΔS| (mm)", shrink=1.0, pad=0.2, **margins)
     kind = "Cartesian" if model.kind == "cartesian" else model.kind
     fig.suptitle(f"Fig. 3 — local modification of a {kind} B-spline surface")
     return save_figure(fig, path)
@@ -192,9 +197,11 @@ def fig_roi(volume: Volume, mask: ArrayLike, slices: Sequence[int], path: str | 
     ncol = min(4, len(ks))
     nrow = (len(ks) + ncol - 1) // ncol
     fig = new_figure((3.6 * ncol + 0.8, 3.6 * nrow + 0.6))
+    margins = {"right": 1.3, "bottom": 0.5, "top": 0.75}
+    grid = fixed_grid(fig, nrow, ncol, left=0.6, wspace=0.65, hspace=0.8, **margins)
     vmin, vmax = window(volume.data)
     for n, k in enumerate(ks):
-        ax = fig.add_subplot(nrow, ncol, n + 1)
+        ax = fig.add_subplot(grid[n // ncol, n % ncol])
         ext, xl, yl = slice_extent(volume, k)
         img = ax.imshow(volume.data[k], cmap="gray", vmin=vmin, vmax=vmax, extent=ext,
                         origin="lower", interpolation="none")
@@ -213,7 +220,7 @@ def fig_roi(volume: Volume, mask: ArrayLike, slices: Sequence[int], path: str | 
         ax.set_title(f"slice {k} (z = {z:.1f} mm), {int(m[k].sum())} voxels", fontsize=9)
         ax.set_xlabel(xl)
         ax.set_ylabel(yl)
-    fig.colorbar(img, ax=fig.axes, label=intensity_label(volume), shrink=0.8)
+    side_colorbar(fig, img, label=intensity_label(volume), **margins)
     fig.suptitle("Fig. 4 — ROI window (dashed) and segmented region (red) on the slices")
     return save_figure(fig, path)
 
