@@ -104,7 +104,9 @@ def slice_intersections(volume: Volume, model: SurfaceModel, slices: Sequence[in
     out: dict[int, FloatArray] = {}
     for k in ks:
         near = faces[(low <= offsets[k] + margin) & (high >= offsets[k] - margin)]
-        seg = mesh_plane_segments(vertices, near, offsets[k] * normal, normal)
+        used, local = np.unique(near, return_inverse=True)  # only their vertices
+        seg = mesh_plane_segments(vertices[used], local.reshape(near.shape),
+                                  offsets[k] * normal, normal)
         idx = volume.world_to_index(seg.reshape(-1, 3)).reshape(-1, 2, 3)
         out[k] = np.asarray(idx[..., [2, 1]])
     return out
