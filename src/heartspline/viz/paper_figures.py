@@ -248,10 +248,12 @@ def fig_point_cloud(points: ArrayLike, path: str | Path, max_points: int = MAX_S
         raise InputError(f"max_points must be at least 1; got {max_points}")
     q = p[subsample(len(p), int(max_points))]
     fig = new_figure((7.0, 6.2))
-    ax = fig.add_subplot(1, 1, 1, projection="3d")
+    margins = {"right": 1.4, "bottom": 0.2, "top": 0.45}
+    cells = fixed_grid(fig, 1, 1, left=0.15, wspace=0.0, hspace=0.0, **margins)
+    ax = fig.add_axes(cells[0, 0].get_position(fig).bounds, projection="3d")
     sc = ax.scatter(q[:, 0], q[:, 1], q[:, 2], c=q[:, 2], cmap="plasma", s=3, linewidths=0)
     equal_3d(ax, q)
-    fig.colorbar(sc, ax=ax, label="z (mm)", shrink=0.7)
+    side_colorbar(fig, sc, label="z (mm)", shrink=0.7, pad=0.45, **margins)
     shown = f"{len(q)} of {len(p)}" if len(q) < len(p) else f"{len(p)}"
     fig.suptitle(f"Fig. 5 — discrete cardiac surface ({shown} points)")
     return save_figure(fig, path)
@@ -309,7 +311,9 @@ def fig_slice_fit(volume: Volume, stack: ContourStack, model: SurfaceModel, slic
     rms = float(np.sqrt(np.mean(d**2)))
 
     fig = new_figure((7.4, 6.4))
-    ax: Axes = fig.add_subplot(1, 1, 1)
+    margins = {"right": 1.35, "bottom": 0.55, "top": 0.7}
+    ax: Axes = fig.add_subplot(fixed_grid(fig, 1, 1, left=0.75, wspace=0.0, hspace=0.0,
+                                          **margins)[0, 0])
     finite = img[np.isfinite(img)]
     vmin, vmax = window(finite) if finite.size else (0.0, 1.0)
     im = ax.imshow(img, cmap="gray", vmin=vmin, vmax=vmax, origin="lower",
@@ -325,7 +329,7 @@ def fig_slice_fit(volume: Volume, stack: ContourStack, model: SurfaceModel, slic
     ax.set_xlabel(xl)
     ax.set_ylabel(yl)
     ax.legend(loc="upper right", fontsize=8)
-    fig.colorbar(im, ax=ax, label=intensity_label(volume), shrink=0.8)
+    side_colorbar(fig, im, label=intensity_label(volume), **margins)
     fig.suptitle(f"Figs. 6/7/9 — slice {j} at {h:.1f} mm on the long axis: points and "
                  f"model curve\nRMS point-to-surface distance {rms:.3g} mm", fontsize=11)
     return save_figure(fig, path)
@@ -358,7 +362,9 @@ def fig_surface(model: SurfaceModel, path: str | Path, title: str | None = None,
                      model.kind, f"{model.kind} B-spline surface")
     grid, _, _ = surface_grid(model)
     fig = new_figure((7.0, 6.4))
-    ax = fig.add_subplot(1, 1, 1, projection="3d")
+    cells = fixed_grid(fig, 1, 1, left=0.15, right=0.35, bottom=0.2, top=0.65, wspace=0.0,
+                       hspace=0.0)
+    ax = fig.add_axes(cells[0, 0].get_position(fig).bounds, projection="3d")
     ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2], color="#c8504b", linewidth=0.0,
                     antialiased=False, shade=True)
     pts = grid.reshape(-1, 3)
