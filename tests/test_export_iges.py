@@ -174,3 +174,26 @@ def test_opencascade_reads_the_surface(kind: str, models: dict[str, ModelBase],
     occ = np.array([[p.X(), p.Y(), p.Z()] for p in map(surface.Value, u, v)])
     err = np.linalg.norm(occ - model.evaluate(u, v), axis=1).max()
     assert err < (1e-6 if kind == "cartesian" else TOL)
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3, 5])
+def test_conversion_basis_is_scipys_to_the_last_bit(degree):
+    """The IGES conversion's own Cox-de Boor basis equals BSpline.design_matrix bitwise.
+
+    So the files are the same as when scipy.interpolate was imported to build it.
+    """
+    from heartspline.io import iges
+
+    rng = np.random.default_rng(degree)
+    for trial in range(12):
+        breaks = (np.linspace(0.0, 1.0, int(rng.integers(2, 20))) if trial % 3 == 0 else
+                  np.sort(np.concatenate([[0.0, 1.0], rng.random(int(rng.integers(1, 12)))])))
+        knot_sets = [iges._clamped(breaks, degree)]
+        if len(breaks) - 1 >= degree:
+            knot_sets.append(iges._periodic_knots(breaks, degree))
+        for knots in knot_sets:
+            lo, hi = knots[degree], knots[len(knots) - degree - 1]
+            x = np.concatenate([[lo, hi], lo + (hi - lo) * rng.random(200),
+                                breaks[(breaks >= lo) & (breaks <= hi)]])
+            expected = BSpline.design_matrix(x, knots, degree).toarray()
+            np.testing.assert_array_equal(iges._design(x, knots, degree), expected)

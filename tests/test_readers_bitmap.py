@@ -86,3 +86,19 @@ def test_other_formats_read_by_content(tmp_path, ext):
         vol = read_bitmap(tmp_path, slice_spacing_mm=1.0, pixel_mm=1.0)
     assert vol.shape == (2, 16, 16)
     assert np.max(np.abs(vol.data - 120)) <= 1.0
+
+
+@pytest.mark.parametrize("mode", ["L", "I;16", "RGB", "RGBA", "tiff"])
+def test_pillow_fast_path_reads_what_imageio_reads(tmp_path, mode):
+    """PNG slices decoded by Pillow directly give imageio's arrays (TIFF goes through it)."""
+    from heartspline.imaging.readers import bitmap
+
+    rng = np.random.default_rng(3)
+    shape = {"RGB": (7, 5, 3), "RGBA": (7, 5, 4)}.get(mode, (7, 5))
+    img = rng.integers(0, 60000 if mode == "I;16" else 255, shape).astype(
+        np.uint16 if mode == "I;16" else np.uint8)
+    path = tmp_path / ("s.tif" if mode == "tiff" else "s.png")
+    iio.imwrite(path, img)
+    assert (bitmap._open_png(path) is None) == (mode == "tiff")
+    assert bitmap._header_shape(path) == tuple(int(n) for n in iio.improps(path).shape)
+    np.testing.assert_array_equal(bitmap._decode(path), iio.imread(path))

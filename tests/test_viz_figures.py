@@ -227,3 +227,32 @@ def test_bullseye_places_17_segments_in_the_aha_layout(tmp_path):
     assert "8.0" in text and "n/a" in text and "wall thickness (mm)" in text
     with pytest.raises(InputError, match="17 AHA segments"):
         fig_bullseye(values[:16], tmp_path / "bad")
+
+
+def test_a_heavy_3d_scatter_is_one_image_in_the_svg(tmp_path):
+    """mplot3d's scatter rasterized in the SVG like any collection over RASTER_ABOVE."""
+    rng = np.random.default_rng(4)
+    pts = prolate(rng.uniform(0, 2 * np.pi, 3000), rng.uniform(0, 70, 3000))
+    svg = fig_point_cloud(pts, tmp_path / "cloud")[1].read_text()
+    assert svg.count("<use") < 100 and "<image" in svg
+
+
+def test_png_holds_the_pixels_savefig_draws(tmp_path):
+    """save_figure's one-pass opaque RGB PNG: savefig's RGBA pixels, alpha 255 dropped."""
+    import matplotlib.image as mpimg
+
+    from heartspline.viz._draw import new_figure, save_figure
+
+    def figure():
+        fig = new_figure((4.0, 3.0))
+        ax = fig.add_subplot(1, 1, 1)
+        ax.plot([0, 1, 2], [1, 0, 2], "o-")
+        ax.set_title("three points")
+        fig.colorbar(ax.imshow(np.arange(12.0).reshape(3, 4)), ax=ax)
+        return fig
+
+    png = save_figure(figure(), tmp_path / "ours")[0]
+    figure().savefig(tmp_path / "ref.png", dpi=figure().dpi)
+    ours, ref = mpimg.imread(png), mpimg.imread(tmp_path / "ref.png")
+    assert ours.shape[-1] == 3 and np.all(ref[..., 3] == 1.0)
+    np.testing.assert_array_equal(ours, ref[..., :3])
