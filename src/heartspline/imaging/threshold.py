@@ -59,9 +59,13 @@ def auto_thresholds(volume: Volume, classes: int = 2) -> np.ndarray:
     ndarray, shape (classes - 1,)
         Increasing thresholds in the image's units (HU for CT).
     """
+    return _thresholds(_sample(np.asarray(volume.data)), classes)
+
+
+def _thresholds(s: np.ndarray, classes: int) -> np.ndarray:
+    """:func:`auto_thresholds` of the subsample ``s`` (:func:`_sample`)."""
     from skimage.filters import threshold_multiotsu, threshold_otsu
 
-    s = _sample(np.asarray(volume.data))
     if s.size == 0 or float(s.min()) == float(s.max()):
         raise InputError("the image is constant (or all NaN), so no threshold separates an "
                          "object from its background; check the input or give threshold=")
@@ -98,10 +102,23 @@ def has_middle_class(volume: Volume, peak_ratio: float = 4.0) -> bool:
     bool
     """
     s = _sample(np.asarray(volume.data))
+    return _middle_class(s, _three_classes(s), peak_ratio)
+
+
+def _three_classes(s: np.ndarray) -> np.ndarray | None:
+    """The two multi-Otsu thresholds of the subsample ``s``; None when it has no three."""
     try:
-        t1, t2 = auto_thresholds(volume, 3)
+        return _thresholds(s, 3)
     except InputError:               # two values (or one): no middle class
+        return None
+
+
+def _middle_class(s: np.ndarray, thresholds: np.ndarray | None, peak_ratio: float = 4.0
+                  ) -> bool:
+    """:func:`has_middle_class` of the subsample ``s`` and its three-class thresholds."""
+    if thresholds is None:
         return False
+    t1, t2 = thresholds
     hist, edges = np.histogram(s, bins=256)
     centres = 0.5 * (edges[:-1] + edges[1:])
     mid = (centres > t1) & (centres < t2)
@@ -112,16 +129,19 @@ def has_middle_class(volume: Volume, peak_ratio: float = 4.0) -> bool:
 
 
 def target_threshold(volume: Volume, target: Target) -> float:
-    """Return the automatic threshold of one target (see the module docstring), image units."""
+    """Return the automatic threshold of one target (see the module docstring), image units.
+
+    The subsample and its thresholds are computed once per call.
+    """
+    if target not in TARGETS:
+        raise InputError(f"target must be one of {TARGETS}; got {target!r}")
+    s = _sample(np.asarray(volume.data))
     if target == "outer":
-        if has_middle_class(volume):
-            return float(auto_thresholds(volume, 3)[1])
-        return float(auto_thresholds(volume, 2)[0])
-    if target == "endo":
-        return float(auto_thresholds(volume, 3)[1])
-    if target == "epi":
-        return float(auto_thresholds(volume, 3)[0])
-    raise InputError(f"target must be one of {TARGETS}; got {target!r}")
+        three = _three_classes(s)
+        if three is not None and _middle_class(s, three):
+            return float(three[1])
+        return float(_thresholds(s, 2)[0])
+    return float(_thresholds(s, 3)[1 if target == "endo" else 0])
 
 
 def fill_holes_per_slice(mask: ArrayLike) -> BoolArray:
