@@ -173,8 +173,6 @@ def analyse(data: Any, src: Path, options: FitOptions, progress: Progress,
 
 def write_study(an: Analysis, out: Path, options: FitOptions, progress: Progress) -> None:
     """Every output of one analysed study into ``out``; ``metrics.json`` last."""
-    from heartspline.study.present import write_fit_views
-
     result = an.result
     fitted = {k: m for k, m in result.models.items() if k in result.stacks}
     result.files.update(write_surfaces(fitted, result.metrics["surface"], out,
@@ -186,6 +184,8 @@ def write_study(an: Analysis, out: Path, options: FitOptions, progress: Progress
             result.files["labelmap"] = write_labelmap_like(fitted, an.volume,
                                                            out / "labelmap.nii.gz")
     if options.figures:
+        from heartspline.study.present import write_fit_views
+
         with optional_step("the figures and the report", result.warnings):
             write_fit_views(result, out, options, an.geometry, an.truth, an.volume, progress)
     result.metrics["warnings"] = list(result.warnings)
