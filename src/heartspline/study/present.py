@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from heartspline._threads import blas_threads_limited
 from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
@@ -146,10 +147,14 @@ def _overlay_title(metrics: Mapping[str, Any]) -> str:
 
 
 def _draw_one(drawing: _Drawing) -> tuple[list[Path], list[str]]:
-    """Draw one figure as an optional step; its files and the warning if it failed."""
+    """Draw one figure as an optional step; its files and the warning if it failed.
+
+    In one BLAS thread: the 3-D projections are small ``(4, 4) @ (4, N)`` products, which
+    BLAS threads only slow on a busy machine (the same pixels either way).
+    """
     notes: list[str] = []
     paths: list[Path] = []
-    with optional_step(drawing.what, notes):
+    with optional_step(drawing.what, notes), blas_threads_limited():
         paths = drawing.draw()
     return paths, notes
 
