@@ -74,7 +74,7 @@ class _Drawing:
 
     what: str
     draw: Callable[[], list[Path]]
-    cost: float = 1.0  # relative CPU time, to start the longest drawings first
+    cost: float = 1.0  # CPU time relative to Fig. 9 (measured), longest drawn first
 
 
 def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], name: str,
@@ -86,7 +86,7 @@ def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], n
     nu, nv = model.surface.shape
     out = [_Drawing("figure 3 (local modification)", partial(
         figures.fig_local_modification, model, nu // 2, nv // 2, 8.0,
-        figdir / "fig03_local_modification"), 3.0)]
+        figdir / "fig03_local_modification"), 2.4)]
     if volume is not None and isinstance(stack, ContourStack):
         thr = stack.meta.get("threshold")
         if thr is not None and not volume.labels:
@@ -94,18 +94,18 @@ def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], n
                 mask = np.asarray(volume.data > float(thr))
                 k = np.linspace(0, volume.shape[0] - 1, 6)[1:-1].round().astype(int)
                 return figures.fig_roi(volume, mask, list(k), figdir / "fig04_roi")
-            out.append(_Drawing("figure 4 (ROI)", roi, 2.5))
+            out.append(_Drawing("figure 4 (ROI)", roi, 1.6))
         out.append(_Drawing("figure 9 (slice fit)", partial(
             figures.fig_slice_fit, volume, stack, model, stack.n_slices // 2,
             figdir / "fig09_slice_fit")))
     out.append(_Drawing("figure 5 (point cloud)", partial(
-        figures.fig_point_cloud, sample, figdir / "fig05_point_cloud"), 1.5))
+        figures.fig_point_cloud, sample, figdir / "fig05_point_cloud"), 0.95))
     number = {"cartesian": "fig10", "cylindrical": "fig11"}
     shown = {options.model: model, **{k: models[f"{k}_{name}"] for k in options.compare}}
     for kind, m in shown.items():
         out.append(_Drawing(f"the {kind} surface figure", partial(
             figures.fig_surface, m, figdir / f"{number.get(kind, 'fig')}_{kind}_surface",
-            title=f"{kind} B-spline surface ({name})"), 0.8))
+            title=f"{kind} B-spline surface ({name})"), 0.6))
     return out
 
 
@@ -116,13 +116,13 @@ def _clinical_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any]
 
     model = models[name]
     out = [_Drawing("the residual map", partial(
-        figures.fig_residual_map, model, sample, dist, figdir / "residual_map"), 2.0)]
+        figures.fig_residual_map, model, sample, dist, figdir / "residual_map"), 1.5)]
     fitted = {k: m for k, m in models.items() if k in stacks}
     if volume is not None and any(isinstance(s, ContourStack) for s in stacks.values()):
         out.append(_Drawing("the slice overlays", partial(
             figures.fig_slice_overlays, volume, fitted, figdir / "overlays",
             contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
-            title=_overlay_title(metrics)), 6.0))
+            title=_overlay_title(metrics)), 2.8))
     if "regional" in metrics:
         out.append(_Drawing("the bull's-eye", partial(
             figures.fig_bullseye,
@@ -291,7 +291,7 @@ def write_ef_views(out: Path, metrics: Mapping[str, Any], phases: Mapping[str, A
         drawings.append(_Drawing(f"the {label} overlays", partial(
             figures.fig_slice_overlays, volume, models, figdir / f"overlays_{label.lower()}",
             contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
-            title=f"fitted surfaces at {label}"), 6.0))
+            title=f"fitted surfaces at {label}"), 2.8))
     figs = _draw_all(drawings, warnings)
     headline = {k: v for k, v in metrics.items() if not isinstance(v, dict | list)}
     per: dict[str, Any] = {}
