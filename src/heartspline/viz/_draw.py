@@ -159,7 +159,9 @@ def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "heartspline"}):
         agg = FigureCanvasAgg(fig)
         agg.draw()
-        rgb = Image.fromarray(np.asarray(agg.buffer_rgba())[..., :3])
+        rgba = np.asarray(agg.buffer_rgba())
+        rgb = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0,
+                               1).convert("RGB")  # in C: twice as fast as a strided copy
         atomic_write(png, lambda tmp: rgb.save(tmp, format="png", dpi=(DPI, DPI),
                                                compress_level=PNG_COMPRESSION))
         fig.set_layout_engine("none")
