@@ -29,6 +29,7 @@ __all__ = [
     "PNG_COMPRESSION",
     "RASTER_ABOVE",
     "SURFACE_GRID",
+    "axes_3d",
     "check_3d",
     "check_points",
     "draw_net",
@@ -86,6 +87,11 @@ def fixed_grid(fig: Figure, nrow: int, ncol: int, *, left: float, right: float,
     return fig.add_gridspec(nrow, ncol, left=left / width, right=1 - right / width,
                             bottom=bottom / height, top=1 - top / height,
                             wspace=wspace / cell_w, hspace=hspace / cell_h)
+
+
+def axes_3d(fig: Figure, cell: Any, **kwargs: Any) -> Any:
+    """A 3-D axes (mplot3d) filling one cell of :func:`fixed_grid`; ``kwargs`` to Axes3D."""
+    return fig.add_axes(cell.get_position(fig).bounds, projection="3d", **kwargs)
 
 
 def side_colorbar(fig: Figure, mappable: Any, *, right: float, bottom: float, top: float,

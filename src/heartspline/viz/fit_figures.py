@@ -26,6 +26,7 @@ from heartspline.errors import InputError
 from heartspline.geometry.cylindrical import theta_of
 from heartspline.models.base import SurfaceModel
 from heartspline.viz._draw import (
+    axes_3d,
     check_points,
     equal_3d,
     fixed_grid,
@@ -91,7 +92,7 @@ def fig_residual_map(model: SurfaceModel, points: ArrayLike, distances_mm: Array
     fig = new_figure((13.0, 5.6))
     margins = {"right": 1.3, "bottom": 0.55, "top": 0.65}
     cells = fixed_grid(fig, 1, 2, left=0.15, wspace=1.2, hspace=0.0, **margins)
-    ax = fig.add_axes(cells[0, 0].get_position(fig).bounds, projection="3d")
+    ax = axes_3d(fig, cells[0, 0])
     ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2], facecolors=cmap(norm(on_surface)),
                     linewidth=0.0, antialiased=False, shade=False)
     equal_3d(ax, grid.reshape(-1, 3))

@@ -36,6 +36,7 @@ from heartspline.viz._common import (
 )
 from heartspline.viz._draw import (
     MAX_SCATTER,
+    axes_3d,
     check_3d,
     check_points,
     draw_net,
@@ -120,8 +121,7 @@ def fig_local_modification(model: SurfaceModel, i: int, j: int, displacement_mm:
         np.array([side[0], side[1], 0.0]))[[1, 0]]))))
     for k, (grid, net, name) in enumerate(((before, net_before, "before"),
                                            (after, net_after, "after"))):
-        ax = fig.add_axes(cells[0, k].get_position(fig).bounds, projection="3d",
-                          computed_zorder=False)
+        ax = axes_3d(fig, cells[0, k], computed_zorder=False)
         colours = np.empty((*grid.shape[:2], 4))
         colours[...] = (0.78, 0.78, 0.80, 1.0)
         if k == 1:
@@ -250,7 +250,7 @@ def fig_point_cloud(points: ArrayLike, path: str | Path, max_points: int = MAX_S
     fig = new_figure((7.0, 6.2))
     margins = {"right": 1.4, "bottom": 0.2, "top": 0.45}
     cells = fixed_grid(fig, 1, 1, left=0.15, wspace=0.0, hspace=0.0, **margins)
-    ax = fig.add_axes(cells[0, 0].get_position(fig).bounds, projection="3d")
+    ax = axes_3d(fig, cells[0, 0])
     sc = ax.scatter(q[:, 0], q[:, 1], q[:, 2], c=q[:, 2], cmap="plasma", s=3, linewidths=0)
     equal_3d(ax, q)
     side_colorbar(fig, sc, label="z (mm)", shrink=0.7, pad=0.45, **margins)
@@ -364,7 +364,7 @@ def fig_surface(model: SurfaceModel, path: str | Path, title: str | None = None,
     fig = new_figure((7.0, 6.4))
     cells = fixed_grid(fig, 1, 1, left=0.15, right=0.35, bottom=0.2, top=0.65, wspace=0.0,
                        hspace=0.0)
-    ax = fig.add_axes(cells[0, 0].get_position(fig).bounds, projection="3d")
+    ax = axes_3d(fig, cells[0, 0])
     ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2], color="#c8504b", linewidth=0.0,
                     antialiased=False, shade=True)
     pts = grid.reshape(-1, 3)
