@@ -6,8 +6,7 @@ image slices, bull's-eye, error by height) and writes ``viewer.html`` and
 ``report.html``; :func:`write_ef_views` does the same for an ED/ES pair. Each figure is
 an optional step: one that fails is a warning in the report, never a lost study. The
 figures (and the viewer) are drawn in parallel forked processes, one per idle core,
-longest first, started by :func:`start_fit_views` before the study writes its meshes
-and label map; their files and warnings keep the order of the serial drawing.
+longest first; their files and warnings keep the order of the serial drawing.
 """
 
 from __future__ import annotations
