@@ -45,19 +45,3 @@ def test_a_busy_machine_draws_in_this_process(monkeypatch):
     cores = len(present.os.sched_getaffinity(0))
     assert present._workers(8) == (min(8, cores) if cores >= 2 else 0)
     assert present._workers(1) == 0
-
-
-@pytest.mark.parametrize("parallel", [True, False])
-def test_this_process_writes_meanwhile_and_the_order_holds(tmp_path, monkeypatch, parallel):
-    """Drawings started, another file written here, then collected: serial order kept."""
-    if parallel and "fork" not in multiprocessing.get_all_start_methods():
-        pytest.skip("no fork here: the drawings always run in this process")
-    monkeypatch.setattr(present, "_workers", lambda n: 2 if parallel else 0)
-    started = present._Drawings(_drawings(tmp_path))
-    (tmp_path / "meanwhile.txt").write_text("written while the figures were drawn")
-    warnings = ["from the meshes"]
-    figs = started.finish(warnings)
-    assert figs == [tmp_path / "a.png", tmp_path / "c.png", tmp_path / "c.svg"]
-    assert warnings[0] == "from the meshes" and warnings[1].startswith("figure B failed")
-    started.close()  # idempotent
-    assert present._PENDING == []

@@ -14,7 +14,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from functools import partial
@@ -31,7 +31,7 @@ from heartspline.models import ModelBase
 from heartspline.study.outputs import optional_step
 from heartspline.study.progress import Progress
 
-__all__ = ["report_metrics", "start_fit_views", "write_ef_views", "write_fit_views"]
+__all__ = ["report_metrics", "write_ef_views", "write_fit_views"]
 
 _FIGURE_POINTS = 20_000
 #: Each surface's own numbers shown in a report, in this order.
@@ -183,70 +183,51 @@ def _workers(n: int) -> int:
     return min(n, idle) if idle >= 2 else 0
 
 
-class _Drawings:
-    """Drawings started in parallel forked processes where there are idle cores.
-
-    Constructing it starts the workers (:func:`_workers`), longest drawings first, so
-    that this process can write other files meanwhile; :meth:`finish` collects the files
-    and the warnings in the order of ``drawings`` whatever order the workers finish in.
-    matplotlib is imported before the fork, so the workers share it. Without fork
-    (Windows, macOS' default), with one core or on a busy machine the drawings run in
-    :meth:`finish`, here, one after the other.
-    """
-
-    def __init__(self, drawings: Sequence[_Drawing]) -> None:
-        self.drawings = list(drawings)
-        self._pool: ProcessPoolExecutor | None = None
-        self._futures: dict[int, Future[tuple[list[Path], list[str]]]] = {}
-        workers = _workers(len(self.drawings))
-        if workers:
-            import matplotlib.figure  # noqa: F401  (imported once, shared by the workers)
-            import mpl_toolkits.mplot3d  # noqa: F401
-
-            _PENDING[:] = self.drawings
-            self._pool = ProcessPoolExecutor(workers,
-                                             mp_context=multiprocessing.get_context("fork"))
-            order = sorted(range(len(self.drawings)), key=lambda i: -self.drawings[i].cost)
-            self._futures = {i: self._pool.submit(_draw_pending, i) for i in order}
-
-    def finish(self, warnings: list[str]) -> list[Path]:
-        """Every drawing's files (in order); their warnings are appended to ``warnings``."""
-        results: list[tuple[list[Path], list[str]]] | None = None
-        if self._pool is not None:
-            try:
-                results = [self._futures[i].result() for i in range(len(self.drawings))]
-            except BrokenProcessPool:
-                results = None  # a worker died (out of memory, a signal): draw them here
-            finally:
-                self.close()
-        if results is None:
-            results = [_draw_one(d) for d in self.drawings]
-        figs: list[Path] = []
-        for paths, notes in results:
-            figs += paths
-            warnings += notes
-        return figs
-
-    def close(self) -> None:
-        """Stop the workers (those not started are cancelled); idempotent."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-            _PENDING.clear()
-
-
 def _draw_all(drawings: Sequence[_Drawing], warnings: list[str]) -> list[Path]:
-    """Draw every figure (:class:`_Drawings`) and wait for them."""
-    return _Drawings(drawings).finish(warnings)
+    """Draw every figure, in parallel forked processes where there are idle cores.
 
-
-def start_fit_views(result: Any, out: Path, options: Any, volume: Volume | None,
-                    progress: Progress) -> _Drawings:
-    """Start drawing the figures and the viewer of one fit study (into ``out``).
-
-    In forked workers where cores are idle (:class:`_Drawings`): the caller writes its
-    other files meanwhile, then calls :func:`write_fit_views` with what this returns.
+    The files and the warnings come back in the order of ``drawings`` whatever order the
+    workers finish in; the longest drawings start first. matplotlib is imported before
+    the fork, so the workers share it. Without fork (Windows, macOS' default), with one
+    core or on a busy machine (:func:`_workers`) the drawings run here, one after the
+    other.
     """
+    workers = _workers(len(drawings))
+    results: list[tuple[list[Path], list[str]]] | None = None
+    if workers:
+        import matplotlib.figure  # noqa: F401  (imported once, shared by the workers)
+        import mpl_toolkits.mplot3d  # noqa: F401
+
+        _PENDING[:] = drawings
+        try:
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")
+                                     ) as pool:
+                order = sorted(range(len(drawings)), key=lambda i: -drawings[i].cost)
+                futures = {i: pool.submit(_draw_pending, i) for i in order}
+                results = [futures[i].result() for i in range(len(drawings))]
+        except BrokenProcessPool:
+            results = None  # a worker died (out of memory, a signal): draw them here
+        finally:
+            _PENDING.clear()
+    if results is None:
+        results = [_draw_one(d) for d in drawings]
+    figs: list[Path] = []
+    for paths, notes in results:
+        figs += paths
+        warnings += notes
+    return figs
+
+
+def write_fit_views(result: Any, out: Path, options: Any, geometry: Mapping[str, Any],
+                    truth: Mapping[str, Any] | None, volume: Volume | None,
+                    progress: Progress) -> None:
+    """Figures, ``viewer.html`` and ``report.html`` of one fit study (into ``out``).
+
+    The figures and the viewer are drawn in parallel processes (:func:`_draw_all`).
+    """
+    from heartspline.study.options import options_dict
+    from heartspline.study.truth import truth_by_metric
+    from heartspline.viz.report import write_report
     from heartspline.viz.viewer import write_viewer
 
     progress("drawing figures, the viewer and the report")
@@ -264,24 +245,7 @@ def start_fit_views(result: Any, out: Path, options: Any, volume: Volume | None,
     drawings.append(_Drawing("the 3-D viewer", lambda: [write_viewer(
         out / "viewer.html", shown, points=sample, residuals_mm=dist,
         title="heartspline model")], 0.5))
-    return _Drawings(drawings)
-
-
-def write_fit_views(result: Any, out: Path, options: Any, geometry: Mapping[str, Any],
-                    truth: Mapping[str, Any] | None, volume: Volume | None,
-                    progress: Progress, started: _Drawings | None = None) -> None:
-    """Figures, ``viewer.html`` and ``report.html`` of one fit study (into ``out``).
-
-    ``started``: the drawings :func:`start_fit_views` began (else they are started here);
-    the report, written last, shows ``result``'s metrics and warnings as they are now.
-    """
-    from heartspline.study.options import options_dict
-    from heartspline.study.truth import truth_by_metric
-    from heartspline.viz.report import write_report
-
-    drawings = started if started is not None else start_fit_views(result, out, options,
-                                                                   volume, progress)
-    figs = drawings.finish(result.warnings)
+    figs = _draw_all(drawings, result.warnings)
     viewer = [f for f in figs if f.name == "viewer.html"]
     if viewer:
         result.files["viewer"] = viewer[0]

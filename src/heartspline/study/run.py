@@ -174,29 +174,20 @@ def analyse(data: Any, src: Path, options: FitOptions, progress: Progress,
 def write_study(an: Analysis, out: Path, options: FitOptions, progress: Progress) -> None:
     """Every output of one analysed study into ``out``; ``metrics.json`` last."""
     result = an.result
-    started = None
-    if options.figures:  # drawn in forked workers (where cores are idle) meanwhile
-        from heartspline.study.present import start_fit_views, write_fit_views
+    fitted = {k: m for k, m in result.models.items() if k in result.stacks}
+    result.files.update(write_surfaces(fitted, result.metrics["surface"], out,
+                                       options.mesh_res, result.warnings, result.metrics,
+                                       progress))
+    if an.volume is not None:
+        progress("writing the label map on the input grid")
+        with optional_step("the label map export", result.warnings):
+            result.files["labelmap"] = write_labelmap_like(fitted, an.volume,
+                                                           out / "labelmap.nii.gz")
+    if options.figures:
+        from heartspline.study.present import write_fit_views
 
         with optional_step("the figures and the report", result.warnings):
-            started = start_fit_views(result, out, options, an.volume, progress)
-    try:
-        fitted = {k: m for k, m in result.models.items() if k in result.stacks}
-        result.files.update(write_surfaces(fitted, result.metrics["surface"], out,
-                                           options.mesh_res, result.warnings,
-                                           result.metrics, progress))
-        if an.volume is not None:
-            progress("writing the label map on the input grid")
-            with optional_step("the label map export", result.warnings):
-                result.files["labelmap"] = write_labelmap_like(fitted, an.volume,
-                                                               out / "labelmap.nii.gz")
-        if started is not None:
-            with optional_step("the figures and the report", result.warnings):
-                write_fit_views(result, out, options, an.geometry, an.truth, an.volume,
-                                progress, started)
-    finally:
-        if started is not None:
-            started.close()
+            write_fit_views(result, out, options, an.geometry, an.truth, an.volume, progress)
     result.metrics["warnings"] = list(result.warnings)
     result.files["metrics"] = write_json(out / "metrics.json", result.metrics)
 
