@@ -45,3 +45,51 @@ def test_a_busy_machine_draws_in_this_process(monkeypatch):
     cores = len(present.os.sched_getaffinity(0))
     assert present._workers(8) == (min(8, cores) if cores >= 2 else 0)
     assert present._workers(1) == 0
+
+
+_KILLED_STUDY = """
+import sys, time
+from pathlib import Path
+from heartspline.study import present
+
+present._workers = lambda n: 2
+def report_and_wait():
+    import os
+    Path(sys.argv[1], f"{os.getpid()}.pid").write_text("")
+    time.sleep(60)
+    return []
+present._draw_all([present._Drawing(f"figure {k}", report_and_wait) for k in "AB"], [])
+"""
+
+
+def test_drawing_workers_end_with_a_killed_study(tmp_path):
+    """A killed study's workers do not linger (they would hold its folder's lock)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork here: the drawings always run in this process")
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED_STUDY, str(tmp_path)])
+    deadline = time.monotonic() + 60
+    while len(list(tmp_path.glob("*.pid"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    workers = [int(p.stem) for p in tmp_path.glob("*.pid")]
+    assert len(workers) == 2
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+
+    def alive(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        # a zombie until init reaps it counts as gone
+        stat = Path(f"/proc/{pid}/stat")
+        return not (stat.exists() and stat.read_text().split(") ")[-1].startswith("Z"))
+
+    while any(alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(w) for w in workers)

@@ -11,8 +11,13 @@ longest first; their files and warnings keep the order of the serial drawing.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -167,6 +172,28 @@ def _draw_pending(i: int) -> tuple[list[Path], list[str]]:
     return _draw_one(_PENDING[i])
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: end this worker as soon as the study's process is gone.
+
+    A worker outliving a killed study would wait for work forever and keep the output
+    folder's lock (its ``flock``, inherited at the fork), so that no rerun could write
+    there. On Linux the kernel kills it with its parent (``PR_SET_PDEATHSIG``); everywhere
+    a watcher thread ends it within 0.1 s of its parent's death.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.1)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def _workers(n: int) -> int:
     """Worker processes for ``n`` drawings: one per idle core; 0 (draw here) if fewer than 2.
 
@@ -200,8 +227,9 @@ def _draw_all(drawings: Sequence[_Drawing], warnings: list[str]) -> list[Path]:
 
         _PENDING[:] = drawings
         try:
-            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")
-                                     ) as pool:
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                     initializer=_exit_with_parent,
+                                     initargs=(os.getpid(),)) as pool:
                 order = sorted(range(len(drawings)), key=lambda i: -drawings[i].cost)
                 futures = {i: pool.submit(_draw_pending, i) for i in order}
                 results = [futures[i].result() for i in range(len(drawings))]
