@@ -11,8 +11,13 @@ longest first; their files and warnings keep the order of the serial drawing.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -23,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from heartspline._threads import blas_threads_limited
 from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
@@ -73,7 +79,7 @@ class _Drawing:
 
     what: str
     draw: Callable[[], list[Path]]
-    cost: float = 1.0  # relative CPU time, to start the longest drawings first
+    cost: float = 1.0  # CPU time relative to Fig. 9 (measured), longest drawn first
 
 
 def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], name: str,
@@ -85,7 +91,7 @@ def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], n
     nu, nv = model.surface.shape
     out = [_Drawing("figure 3 (local modification)", partial(
         figures.fig_local_modification, model, nu // 2, nv // 2, 8.0,
-        figdir / "fig03_local_modification"), 3.0)]
+        figdir / "fig03_local_modification"), 2.4)]
     if volume is not None and isinstance(stack, ContourStack):
         thr = stack.meta.get("threshold")
         if thr is not None and not volume.labels:
@@ -93,18 +99,18 @@ def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], n
                 mask = np.asarray(volume.data > float(thr))
                 k = np.linspace(0, volume.shape[0] - 1, 6)[1:-1].round().astype(int)
                 return figures.fig_roi(volume, mask, list(k), figdir / "fig04_roi")
-            out.append(_Drawing("figure 4 (ROI)", roi, 2.5))
+            out.append(_Drawing("figure 4 (ROI)", roi, 1.6))
         out.append(_Drawing("figure 9 (slice fit)", partial(
             figures.fig_slice_fit, volume, stack, model, stack.n_slices // 2,
             figdir / "fig09_slice_fit")))
     out.append(_Drawing("figure 5 (point cloud)", partial(
-        figures.fig_point_cloud, sample, figdir / "fig05_point_cloud"), 1.5))
+        figures.fig_point_cloud, sample, figdir / "fig05_point_cloud"), 0.95))
     number = {"cartesian": "fig10", "cylindrical": "fig11"}
     shown = {options.model: model, **{k: models[f"{k}_{name}"] for k in options.compare}}
     for kind, m in shown.items():
         out.append(_Drawing(f"the {kind} surface figure", partial(
             figures.fig_surface, m, figdir / f"{number.get(kind, 'fig')}_{kind}_surface",
-            title=f"{kind} B-spline surface ({name})"), 0.8))
+            title=f"{kind} B-spline surface ({name})"), 0.6))
     return out
 
 
@@ -115,13 +121,13 @@ def _clinical_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any]
 
     model = models[name]
     out = [_Drawing("the residual map", partial(
-        figures.fig_residual_map, model, sample, dist, figdir / "residual_map"), 2.0)]
+        figures.fig_residual_map, model, sample, dist, figdir / "residual_map"), 1.5)]
     fitted = {k: m for k, m in models.items() if k in stacks}
     if volume is not None and any(isinstance(s, ContourStack) for s in stacks.values()):
         out.append(_Drawing("the slice overlays", partial(
             figures.fig_slice_overlays, volume, fitted, figdir / "overlays",
             contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
-            title=_overlay_title(metrics)), 6.0))
+            title=_overlay_title(metrics)), 2.8))
     if "regional" in metrics:
         out.append(_Drawing("the bull's-eye", partial(
             figures.fig_bullseye,
@@ -146,10 +152,14 @@ def _overlay_title(metrics: Mapping[str, Any]) -> str:
 
 
 def _draw_one(drawing: _Drawing) -> tuple[list[Path], list[str]]:
-    """Draw one figure as an optional step; its files and the warning if it failed."""
+    """Draw one figure as an optional step; its files and the warning if it failed.
+
+    In one BLAS thread: the 3-D projections are small ``(4, 4) @ (4, N)`` products, which
+    BLAS threads only slow on a busy machine (the same pixels either way).
+    """
     notes: list[str] = []
     paths: list[Path] = []
-    with optional_step(drawing.what, notes):
+    with optional_step(drawing.what, notes), blas_threads_limited():
         paths = drawing.draw()
     return paths, notes
 
@@ -160,6 +170,28 @@ _PENDING: list[_Drawing] = []
 
 def _draw_pending(i: int) -> tuple[list[Path], list[str]]:
     return _draw_one(_PENDING[i])
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: end this worker as soon as the study's process is gone.
+
+    A worker outliving a killed study would wait for work forever and keep the output
+    folder's lock (its ``flock``, inherited at the fork), so that no rerun could write
+    there. On Linux the kernel kills it with its parent (``PR_SET_PDEATHSIG``); everywhere
+    a watcher thread ends it within 0.1 s of its parent's death.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.1)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _workers(n: int) -> int:
@@ -195,8 +227,9 @@ def _draw_all(drawings: Sequence[_Drawing], warnings: list[str]) -> list[Path]:
 
         _PENDING[:] = drawings
         try:
-            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")
-                                     ) as pool:
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                     initializer=_exit_with_parent,
+                                     initargs=(os.getpid(),)) as pool:
                 order = sorted(range(len(drawings)), key=lambda i: -drawings[i].cost)
                 futures = {i: pool.submit(_draw_pending, i) for i in order}
                 results = [futures[i].result() for i in range(len(drawings))]
@@ -286,7 +319,7 @@ def write_ef_views(out: Path, metrics: Mapping[str, Any], phases: Mapping[str, A
         drawings.append(_Drawing(f"the {label} overlays", partial(
             figures.fig_slice_overlays, volume, models, figdir / f"overlays_{label.lower()}",
             contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
-            title=f"fitted surfaces at {label}"), 6.0))
+            title=f"fitted surfaces at {label}"), 2.8))
     figs = _draw_all(drawings, warnings)
     headline = {k: v for k, v in metrics.items() if not isinstance(v, dict | list)}
     per: dict[str, Any] = {}

@@ -26,17 +26,21 @@ if TYPE_CHECKING:
 __all__ = [
     "DPI",
     "MAX_SCATTER",
+    "PNG_COMPRESSION",
     "RASTER_ABOVE",
     "SURFACE_GRID",
+    "axes_3d",
     "check_3d",
     "check_points",
     "draw_net",
     "equal_3d",
+    "fixed_grid",
     "fmt",
     "intensity_label",
     "new_figure",
     "plane_labels",
     "save_figure",
+    "side_colorbar",
     "slice_extent",
     "subsample",
     "surface_grid",
@@ -50,6 +54,9 @@ MAX_SCATTER = 20_000
 #: Collections of more elements than this (facets, markers, mesh cells) are drawn as an
 #: image inside the SVG: thousands of vector paths cost seconds to write and to display.
 RASTER_ABOVE = 1000
+#: zlib level of the PNGs: 1 writes them 3-4 times faster than the default 6, 10-15 %
+#: larger.
+PNG_COMPRESSION = 1
 #: u samples (closing the seam) x v samples of a 3-D surface plot.
 SURFACE_GRID = (73, 41)
 
@@ -61,6 +68,57 @@ def new_figure(size: tuple[float, float]) -> Figure:
     return Figure(figsize=size, dpi=DPI, layout="constrained")
 
 
+def fixed_grid(fig: Figure, nrow: int, ncol: int, *, left: float, right: float,
+               bottom: float, top: float, wspace: float, hspace: float) -> Any:
+    """A grid of axes cells with margins and gaps in inches, and no layout engine.
+
+    For figures whose structure is known in advance: the positions that constrained
+    layout would find, without its text-extent passes (a fifth to a half of a small
+    figure's drawing time). ``right`` leaves room for a colour bar (:func:`side_colorbar`).
+
+    Returns
+    -------
+    matplotlib.gridspec.GridSpec
+    """
+    fig.set_layout_engine("none")
+    width, height = fig.get_size_inches()
+    cell_w = (width - left - right - (ncol - 1) * wspace) / ncol
+    cell_h = (height - bottom - top - (nrow - 1) * hspace) / nrow
+    return fig.add_gridspec(nrow, ncol, left=left / width, right=1 - right / width,
+                            bottom=bottom / height, top=1 - top / height,
+                            wspace=wspace / cell_w, hspace=hspace / cell_h)
+
+
+def axes_3d(fig: Figure, cell: Any, **kwargs: Any) -> Any:
+    """A 3-D axes (mplot3d) filling one cell of :func:`fixed_grid`; ``kwargs`` to Axes3D."""
+    return fig.add_axes(cell.get_position(fig).bounds, projection="3d", **kwargs)
+
+
+def side_colorbar(fig: Figure, mappable: Any, *, right: float, bottom: float, top: float,
+                  label: str, shrink: float = 0.8, pad: float = 0.25) -> Any:
+    """A vertical colour bar ``pad`` inches right of the grid that ``right`` (inches) ends.
+
+    ``shrink`` of the grid's height, centred on it, 0.15 in wide.
+    """
+    width, height = fig.get_size_inches()
+    span = height - bottom - top
+    cax = fig.add_axes(((width - right + pad) / width,
+                        (bottom + 0.5 * (1 - shrink) * span) / height,
+                        0.15 / width, shrink * span / height))
+    return fig.colorbar(mappable, cax=cax, label=label)
+
+
+def _rasterizable(artist: Any) -> bool:
+    """Whether ``artist`` draws through a rasterization-aware ``draw``.
+
+    mplot3d's scatter (``Path3DCollection``) overrides ``draw`` without the decorator
+    but draws through ``Collection.draw``, which has it: a ``draw`` anywhere in the
+    class's MRO counts.
+    """
+    return any(getattr(cls.__dict__.get("draw"), "_supports_rasterization", False)
+               for cls in type(artist).__mro__)
+
+
 def _rasterize_heavy(fig: Figure) -> None:
     """Mark each collection of more than :data:`RASTER_ABOVE` elements to be rasterized.
 
@@ -68,27 +126,36 @@ def _rasterize_heavy(fig: Figure) -> None:
     one image at :data:`DPI` inside its axes (text, axes and the small artists stay
     vectors); the PNG is the same pixels either way.
     """
+    import warnings
+
     from matplotlib.collections import Collection, QuadMesh
 
     for ax in fig.axes:
         for artist in ax.get_children():
-            if not (isinstance(artist, Collection)
-                    and getattr(artist.draw, "_supports_rasterization", False)):
+            if not (isinstance(artist, Collection) and _rasterizable(artist)):
                 continue
             n = (int(np.prod(np.shape(artist.get_coordinates())[:2]))
                  if isinstance(artist, QuadMesh)
                  else max(len(artist.get_paths()), len(np.atleast_2d(artist.get_offsets()))))
             if n > RASTER_ABOVE:
-                artist.set_rasterized(True)
+                with warnings.catch_warnings():  # a 3-D scatter's own draw has no marker
+                    warnings.simplefilter("ignore")
+                    artist.set_rasterized(True)
 
 
 def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     """Write ``fig`` as ``<path>.png`` and ``<path>.svg`` atomically; return both paths.
 
-    The layout is computed once (drawing the PNG) and kept for the SVG; collections of
-    more than :data:`RASTER_ABOVE` elements are images inside the SVG.
+    Each format is drawn once, straight through its canvas (``savefig`` draws a figure
+    with a layout engine twice per format): the PNG first, which computes the layout,
+    kept for the SVG. The PNG is opaque RGB at :data:`PNG_COMPRESSION` (the same pixels
+    as ``savefig``'s RGBA at zlib level 6, written in a third of the time); collections
+    of more than :data:`RASTER_ABOVE` elements are images inside the SVG.
     """
     import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.backends.backend_svg import FigureCanvasSVG
+    from PIL import Image
 
     base = Path(path)
     if base.suffix.lower() in (".png", ".svg"):
@@ -96,10 +163,17 @@ def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     png = base.with_name(base.name + ".png")
     svg = base.with_name(base.name + ".svg")
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "heartspline"}):
-        atomic_write(png, lambda tmp: fig.savefig(tmp, format="png", dpi=DPI))
+        agg = FigureCanvasAgg(fig)
+        agg.draw()
+        rgba = np.asarray(agg.buffer_rgba())
+        rgb = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0,
+                               1).convert("RGB")  # in C: twice as fast as a strided copy
+        atomic_write(png, lambda tmp: rgb.save(tmp, format="png", dpi=(DPI, DPI),
+                                               compress_level=PNG_COMPRESSION))
         fig.set_layout_engine("none")
         _rasterize_heavy(fig)
-        atomic_write(svg, lambda tmp: fig.savefig(tmp, format="svg", metadata={"Date": None}))
+        atomic_write(svg, lambda tmp: FigureCanvasSVG(fig).print_svg(
+            tmp, metadata={"Date": None}))
     return [png, svg]
 
 
