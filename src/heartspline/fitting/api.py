@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from heartspline._threads import blas_threads_limited
+from heartspline._typing import FloatArray
 from heartspline.errors import InputError
 from heartspline.fitting.bias import debias_radius
 from heartspline.fitting.paper import fit_paper, interpolate_grid
@@ -12,13 +14,19 @@ from heartspline.fitting.prepare import (
     DEFAULT_SMOOTHING,
     Prepared,
     check_count,
-    check_graph,
+    check_graph_rtz,
+    check_model,
+    check_point_columns,
     fit_prepared,
     knots_for,
+    local_columns,
     prepare,
+    prepare_local,
+    prepare_points,
+    solve_prepared,
 )
 from heartspline.fitting.refine import refine
-from heartspline.geometry.contours import ContourStack
+from heartspline.geometry.contours import SPARSE_SPACING_MM, ContourStack
 from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
 
@@ -84,12 +92,15 @@ def fit_points(points: ArrayLike, model: str = "cylindrical", degree: tuple[int,
         single-valued graph about the axis: a fold, two layers, a torus, bodies beside
         or along the axis.
     """
-    prep = prepare(points, model, frame=frame, closed=closed, z_apex=z_apex, z_base=z_base)
+    check_model(model)
     lam = DEFAULT_SMOOTHING if smoothing is None else float(smoothing)
     ku, kv = knots_for(n_ctrl, degree, closed)
-    check_count(prep, ku, kv, degree, lam)
-    check_graph(prep, np.asarray(points, float))
-    fitted = fit_prepared(prep, ku, kv, degree, lam)
+    with blas_threads_limited():  # (N, 3) @ (3, 3) products and small LAPACK calls
+        prep, rtz = prepare_points(points, model, frame, closed, z_apex, z_base)
+        check_count(prep, ku, kv, degree, lam)
+        check_graph_rtz(prep, rtz)
+        del rtz
+        fitted = solve_prepared(prep, ku, kv, degree, lam)
     if target_rms_mm is not None:
         fitted = refine(prep, np.asarray(points, float), fitted, target_rms_mm,
                         max_ctrl or 4 * n_ctrl[0] * n_ctrl[1], lam)
@@ -133,20 +144,57 @@ def fit(stack: ContourStack, model: str = "cylindrical", degree: tuple[int, int]
         return interpolate_grid(stack.grid, model, degree, frame=stack.frame, closed=closed)
     if method != "lsq":
         raise InputError(f"unknown method {method!r}; expected 'lsq', 'interpolate' or 'paper'")
-    ext = stack.meta.get("extent", {})
-    ends = {"z_apex": ext.get("z_apex_mm"), "z_base": ext.get("z_base_mm")}
-    sparse = stack.sparse_ends() if not ext else None
-    if sparse is not None:
-        ends = {"z_apex": sparse[0], "z_base": sparse[1]}
     if stack.grid is None or target_rms_mm is not None or debias:
+        ext = stack.meta.get("extent", {})
+        ends = {"z_apex": ext.get("z_apex_mm"), "z_base": ext.get("z_base_mm")}
+        sparse = stack.sparse_ends() if not ext else None
+        if sparse is not None:
+            ends = {"z_apex": sparse[0], "z_base": sparse[1]}
         return fit_points(stack.points, model, degree, n_ctrl, closed=closed, frame=stack.frame,
                           smoothing=smoothing, target_rms_mm=target_rms_mm, max_ctrl=max_ctrl,
                           debias=debias, **ends)
-    grid = stack.grid
-    prep = prepare(grid.reshape(-1, 3), model, frame=stack.frame, closed=closed, **ends)
+    return _fit_grid_stack(stack, model, degree, n_ctrl, closed,
+                           DEFAULT_SMOOTHING if smoothing is None else float(smoothing))
+
+
+def _fit_grid_stack(stack: ContourStack, model: str, degree: tuple[int, int],
+                    n_ctrl: tuple[int, int], closed: bool, smoothing: float) -> ModelBase:
+    """Least squares of a gridded stack: one frame change, checks on the grid, separable solve.
+
+    The same fit as :func:`fit_points` of the grid's points in the stack's frame (with
+    the ends of :func:`_stack_ends`), solved separably where the grid allows
+    (:func:`~heartspline.fitting.prepare.fit_prepared` with its ``grid_shape``).
+    """
+    check_model(model)
+    grid = np.asarray(stack.grid, dtype=float)
+    n, m = grid.shape[:2]
     ku, kv = knots_for(n_ctrl, degree, closed)
-    lam = DEFAULT_SMOOTHING if smoothing is None else float(smoothing)
-    check_count(prep, ku, kv, degree, lam)
-    check_graph(prep, grid.reshape(-1, 3))
-    return fit_prepared(prep, ku, kv, degree, lam, grid_shape=grid.shape[:2],
-                        info={"label": stack.label})
+    with blas_threads_limited():  # (N, 3) @ (3, 3) products and small LAPACK calls
+        local = local_columns(stack.frame, check_point_columns(grid.reshape(-1, 3)))
+        prep, rtz = prepare_local(local, model, stack.frame, closed, False,
+                                  **_stack_ends(stack, local[:, 2].reshape(n, m)),
+                                  grid_shape=(n, m))
+        check_count(prep, ku, kv, degree, smoothing)
+        check_graph_rtz(prep, rtz, grid_shape=(n, m))
+        return solve_prepared(prep, ku, kv, degree, smoothing, grid_shape=(n, m),
+                              info={"label": stack.label})
+
+
+def _stack_ends(stack: ContourStack, z: FloatArray) -> dict[str, float | None]:
+    """Apex and base heights of a gridded stack, from its grid's local heights z (n, m).
+
+    ``stack.meta["extent"]`` where recorded, else
+    :meth:`~heartspline.geometry.ContourStack.sparse_ends` computed from z (a grid's
+    slice j is its column j, whose mean height is the slice's) instead of a second
+    frame change of every point.
+    """
+    ext = stack.meta.get("extent", {})
+    if ext:
+        return {"z_apex": ext.get("z_apex_mm"), "z_base": ext.get("z_base_mm")}
+    spacing = stack.meta.get("slice_spacing_mm")
+    heights = np.sort(z.mean(axis=0))
+    if spacing is None and len(heights) >= 2:
+        spacing = float(np.median(np.diff(heights)))
+    if not stack.native_slices or spacing is None or spacing < SPARSE_SPACING_MM:
+        return {"z_apex": None, "z_base": None}
+    return {"z_apex": float(heights[0] - 0.5 * spacing), "z_base": float(heights[-1])}

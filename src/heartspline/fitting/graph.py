@@ -35,6 +35,8 @@ A measured quantity is reported in the error, so a borderline case can be judged
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from heartspline._typing import FloatArray, IntArray
@@ -69,21 +71,58 @@ def _cells(n: int) -> tuple[int, int]:
     return nu, int(np.clip(nu / 1.5, 3, 16))
 
 
+def _layer_gaps(cell: IntArray, rho: FloatArray, size: IntArray, threshold: FloatArray,
+                maybe: np.ndarray, n_points: int) -> tuple[float, float]:
+    """Layered fraction and largest layer gap, sorting only the cells flagged ``maybe``.
+
+    A cell's layer gap (the largest gap between its sorted radii with at least 3 on each
+    side) is at most its radius range, so only cells whose range exceeds the threshold
+    can be layered (``maybe``); ``cell`` and ``rho`` are the points of those cells.
+    """
+    if not maybe.any():
+        return 0.0, 0.0
+    order = np.lexsort((rho, cell))
+    c, r = cell[order], rho[order]
+    kept = np.where(maybe, size, 0)
+    pos = np.arange(len(c)) - (np.cumsum(kept) - kept)[c]
+    gap = np.diff(r)
+    ok = (c[:-1] == c[1:]) & (pos[:-1] >= _SIDE - 1) & (pos[:-1] <= size[c[:-1]] - _SIDE - 1)
+    best = np.zeros(len(size))
+    np.maximum.at(best, c[:-1][ok], gap[ok])
+    layered = best > threshold
+    return float(size[layered].sum() / n_points), float(best[layered].max(initial=0.0))
+
+
 def _layered_fraction(cell: IntArray, rho: FloatArray, n_cells: int, extent: float
                       ) -> tuple[float, float]:
     """Fraction of points in layered cells, and the largest layer gap found (mm)."""
-    order = np.lexsort((rho, cell))
-    c, r = cell[order], rho[order]
-    size = np.bincount(c, minlength=n_cells)
-    start = np.concatenate([[0], np.cumsum(size)[:-1]])
-    pos = np.arange(len(c)) - start[c]
-    mean_r = np.bincount(c, weights=r, minlength=n_cells) / np.maximum(size, 1)
-    gap = np.diff(r)
-    ok = (c[:-1] == c[1:]) & (pos[:-1] >= _SIDE - 1) & (pos[:-1] <= size[c[:-1]] - _SIDE - 1)
-    best = np.zeros(n_cells)
-    np.maximum.at(best, c[:-1][ok], gap[ok])
-    layered = best > np.maximum(2.0 * extent, 0.2 * mean_r)
-    return float(size[layered].sum() / len(c)), float(best[layered].max(initial=0.0))
+    size = np.bincount(cell, minlength=n_cells)
+    mean_r = np.bincount(cell, weights=rho, minlength=n_cells) / np.maximum(size, 1)
+    threshold = np.maximum(2.0 * extent, 0.2 * mean_r)
+    hi = np.full(n_cells, -np.inf)
+    lo = np.full(n_cells, np.inf)
+    np.maximum.at(hi, cell, rho)
+    np.minimum.at(lo, cell, rho)
+    maybe = (size >= 2 * _SIDE) & (hi - lo > threshold)
+    pick = maybe[cell]
+    return _layer_gaps(cell[pick], rho[pick], size, threshold, maybe, len(rho))
+
+
+def _plane_scatter(size: FloatArray, mean_r: FloatArray, g00: FloatArray, g01: FloatArray,
+                   g11: FloatArray, b0: FloatArray, b1: FloatArray, rr: FloatArray
+                   ) -> tuple[float, float]:
+    """Spread fraction and worst spread from per-cell centred sums (see :func:`_spread_fraction`).
+
+    ``g`` are the sums of the centred (u, v) products, ``b`` those of (u, v) times the
+    centred radius, ``rr`` of the squared centred radius.
+    """
+    g00, g11 = g00 + 1e-12, g11 + 1e-12
+    det = g00 * g11 - g01 * g01  # > 0: a Gram matrix plus 1e-12 I
+    fit = (b0 * (g11 * b0 - g01 * b1) + b1 * (g00 * b1 - g01 * b0)) / det  # b^T G^-1 b
+    rel = np.sqrt(np.maximum(rr - fit, 0.0) / np.maximum(size, 1.0)) / np.maximum(mean_r, 1e-12)
+    counted = size >= 2 * _SIDE
+    spread = counted & (rel > SPREAD)
+    return float(size[spread].sum() / size.sum()), float(rel[counted].max(initial=0.0))
 
 
 def _spread_fraction(cell: IntArray, rho: FloatArray, u: FloatArray, v: FloatArray,
@@ -94,32 +133,145 @@ def _spread_fraction(cell: IntArray, rho: FloatArray, u: FloatArray, v: FloatArr
     more than :data:`SPREAD` of their mean radius. One plane per cell, from per-cell
     sums (bincount), so the cost is linear in the number of points.
     """
+    def sums(x: FloatArray) -> FloatArray:
+        return np.bincount(cell, weights=x, minlength=n_cells)
+
     size = np.bincount(cell, minlength=n_cells).astype(float)
     n = np.maximum(size, 1.0)
-    cols = [u - (np.bincount(cell, weights=u, minlength=n_cells) / n)[cell],
-            v - (np.bincount(cell, weights=v, minlength=n_cells) / n)[cell]]
-    mean_r = np.bincount(cell, weights=rho, minlength=n_cells) / n
+    cu = u - (sums(u) / n)[cell]
+    cv = v - (sums(v) / n)[cell]
+    mean_r = sums(rho) / n
     r = rho - mean_r[cell]
-    gram = np.empty((n_cells, 2, 2))
-    rhs = np.empty((n_cells, 2))
-    for i in range(2):
-        rhs[:, i] = np.bincount(cell, weights=cols[i] * r, minlength=n_cells)
-        for j in range(2):
-            gram[:, i, j] = np.bincount(cell, weights=cols[i] * cols[j], minlength=n_cells)
-    gram += 1e-12 * np.eye(2)
-    coef = np.linalg.solve(gram, rhs[..., None])[..., 0]
-    rss = np.bincount(cell, weights=r * r, minlength=n_cells) - np.einsum("ci,ci->c", coef, rhs)
-    rel = np.sqrt(np.maximum(rss, 0.0) / n) / np.maximum(mean_r, 1e-12)
-    spread = (size >= 2 * _SIDE) & (rel > SPREAD)
-    return float(size[spread].sum() / len(rho)), float(rel[size >= 2 * _SIDE].max(initial=0.0))
+    return _plane_scatter(size, mean_r, sums(cu * cu), sums(cu * cv), sums(cv * cv),
+                          sums(cu * r), sums(cv * r), sums(r * r))
+
+
+@dataclass(frozen=True)
+class _GridCells:
+    """Cells of an n x m grid that are blocks of whole rows (angles) x columns (slices).
+
+    Row i has the parameter ``u[i]`` and cell ``iu[i]``, column j ``v[j]`` and ``iv[j]``,
+    both non-decreasing; ``rows`` and ``cols`` start the occupied cells' blocks.
+    """
+
+    u: FloatArray
+    v: FloatArray
+    iu: IntArray
+    iv: IntArray
+    nu: int
+    nv: int
+    rows: IntArray
+    cols: IntArray
+    occ_u: IntArray
+    occ_v: IntArray
+
+    @property
+    def count_u(self) -> IntArray:
+        """Rows in each u cell, shape (nu,)."""
+        return np.bincount(self.iu, minlength=self.nu)
+
+    @property
+    def count_v(self) -> IntArray:
+        """Columns in each v cell, shape (nv,)."""
+        return np.bincount(self.iv, minlength=self.nv)
+
+    def full(self, part: FloatArray, fill: float) -> FloatArray:
+        """An (occupied u, occupied v) array placed in the (nu, nv) cells."""
+        out = np.full((self.nu, self.nv), fill)
+        out[np.ix_(self.occ_u, self.occ_v)] = part
+        return out
+
+    def ids(self, mask: np.ndarray) -> tuple[IntArray, np.ndarray]:
+        """The cell of every grid point (n, m) and which lie in the cells ``mask`` (nu, nv)."""
+        cell = self.iu[:, None] * self.nv + self.iv[None, :]
+        return cell, mask[self.iu][:, self.iv]
+
+
+_GRID_TOL = 1e-12
+
+
+def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int) -> _GridCells | None:
+    """Block cells of (n, m) parameters, or None where the grid is not that regular.
+
+    Regular means: every row's u within :data:`_GRID_TOL` of its first column's and
+    every column's v within it of its first row's; every point in its row's u cell and
+    its column's v cell (the cell index is monotone in the parameter, so a row whose
+    smallest and largest u share a cell has all its points there); the cells
+    non-decreasing down the rows and along the columns.
+    """
+    u_lo, u_hi, v_lo, v_hi = u.min(axis=1), u.max(axis=1), v.min(axis=0), v.max(axis=0)
+    if np.max(u_hi - u_lo) > _GRID_TOL or np.max(v_hi - v_lo) > _GRID_TOL:
+        return None
+    iu = np.minimum((u_lo * nu).astype(np.intp), nu - 1)
+    iv = np.minimum((v_lo * nv).astype(np.intp), nv - 1)
+    if (not np.array_equal(iu, np.minimum((u_hi * nu).astype(np.intp), nu - 1))
+            or not np.array_equal(iv, np.minimum((v_hi * nv).astype(np.intp), nv - 1))
+            or np.any(np.diff(iu) < 0) or np.any(np.diff(iv) < 0)):
+        return None
+    cu, cv = np.bincount(iu, minlength=nu), np.bincount(iv, minlength=nv)
+    occ_u, occ_v = np.flatnonzero(cu), np.flatnonzero(cv)
+    return _GridCells(u[:, 0], v[0], iu, iv, nu, nv, np.cumsum(cu[occ_u]) - cu[occ_u],
+                      np.cumsum(cv[occ_v]) - cv[occ_v], occ_u, occ_v)
+
+
+def _grid_layers_and_spread(g: _GridCells, rho: FloatArray, extent: float
+                            ) -> tuple[tuple[float, float], tuple[float, float]]:
+    r"""Both per-cell measures on block cells; rho is (n, m).
+
+    Within a block u depends on the row only and v on the column only, so the centred
+    sums separate: :math:`\sum (u - \bar u)(r - \bar r) = \sum_i (u_i - \bar u) R_i` with
+    :math:`R_i` the row's sum over the block's columns, likewise in v, and
+    :math:`\sum (u - \bar u)(v - \bar v) = 0`. A block can hold a layer gap only where
+    its radius range exceeds the threshold; no block can when twice the largest
+    deviation of a radius from its block's mean is below the smallest threshold.
+    """
+    cu, cv = g.count_u[g.occ_u], g.count_v[g.occ_v]
+    n_occ = np.outer(cu, cv).astype(float)
+    row_sums = np.add.reduceat(rho, g.cols, axis=1)            # (n, occupied v)
+    mean_r = np.add.reduceat(row_sums, g.rows, axis=0) / n_occ  # (occupied u, occupied v)
+    centred = rho - np.repeat(np.repeat(mean_r, cu, axis=0), cv, axis=1)
+    # layers
+    size = g.full(n_occ, 0.0)
+    threshold = g.full(np.maximum(2.0 * extent, 0.2 * mean_r), np.inf)
+    layers = (0.0, 0.0)
+    if 2.0 * float(np.abs(centred).max(initial=0.0)) > float(threshold.min()):
+        hi = np.maximum.reduceat(np.maximum.reduceat(rho, g.cols, axis=1), g.rows, axis=0)
+        lo = np.minimum.reduceat(np.minimum.reduceat(rho, g.cols, axis=1), g.rows, axis=0)
+        maybe = (size >= 2 * _SIDE) & (g.full(hi - lo, 0.0) > threshold)
+        if maybe.any():
+            cell, pick = g.ids(maybe)
+            layers = _layer_gaps(cell[pick], rho[pick], size.ravel().astype(np.intp),
+                                 threshold.ravel(), maybe.ravel(), rho.size)
+    # spread: the plane fit of every block from separable sums
+    du = g.u - np.repeat(np.add.reduceat(g.u, g.rows) / cu, cu)    # (n,) u minus block mean
+    dv = g.v - np.repeat(np.add.reduceat(g.v, g.cols) / cv, cv)    # (m,)
+    g00 = np.add.reduceat(du * du, g.rows)[:, None] * cv[None, :]
+    g11 = cu[:, None] * np.add.reduceat(dv * dv, g.cols)[None, :]
+    b0 = np.add.reduceat(du[:, None] * row_sums, g.rows, axis=0)
+    b1 = np.add.reduceat(np.add.reduceat(rho * dv, g.cols, axis=1), g.rows, axis=0)
+    rr = np.add.reduceat(np.add.reduceat(centred * centred, g.cols, axis=1), g.rows, axis=0)
+    scatter = _plane_scatter(n_occ.ravel(), mean_r.ravel(), g00.ravel(),
+                             np.zeros(n_occ.size), g11.ravel(), b0.ravel(), b1.ravel(),
+                             rr.ravel())
+    return layers, scatter
+
+
+def _band_order(band: IntArray, x: FloatArray, period: float) -> IntArray:
+    """Indices sorting points by band, then by ``x`` in [0, period): one float sort.
+
+    The key ``band * 2 period + x`` keeps the bands apart exactly; within a band it
+    rounds x to a unit in the last place of the key (at most about 1e-13 relative to
+    ``period`` for 16 bands), so values closer than that may come out swapped.
+    """
+    return np.argsort(band * (2.0 * period) + x)
 
 
 def _open_fraction(band: IntArray, theta: FloatArray, n_bands: int) -> tuple[float, float]:
     """Fraction of points in bands with a large empty angle, and the largest (degrees)."""
-    order = np.lexsort((theta, band))
+    order = _band_order(band, theta, 2 * np.pi)
     b, t = band[order], theta[order]
     size = np.bincount(b, minlength=n_bands)
-    first = np.concatenate([[0], np.cumsum(size)[:-1]])
+    first = np.cumsum(size) - size
     gap = np.diff(t, append=0.0)
     same = np.append(b[:-1] == b[1:], False)
     gap[~same] = 0.0
@@ -137,14 +289,50 @@ def _open_fraction(band: IntArray, theta: FloatArray, n_bands: int) -> tuple[flo
             float(widest[counted].max(initial=0.0)))
 
 
+def _lerp(a: FloatArray, b: FloatArray, t: FloatArray) -> FloatArray:
+    """Numpy's quantile interpolation: ``a + (b - a) t``, or ``b - (b - a)(1 - t)`` for t >= 0.5."""
+    diff = b - a
+    return np.where(t >= 0.5, b - diff * (1 - t), a + diff * t)
+
+
+def _ranks(size: IntArray, q: float) -> tuple[IntArray, IntArray, FloatArray]:
+    """Order statistics below and above quantile q of runs of ``size`` (numpy's linear method)."""
+    virtual = (size - 1) * q
+    below = np.floor(virtual)
+    lo = below.astype(np.intp)
+    return lo, np.minimum(lo + 1, size - 1), virtual - below
+
+
 def _band_radii(band: IntArray, rho: FloatArray, n_bands: int) -> FloatArray:
-    """The 10th percentile of the radius in each band of at least 8 points, apex first."""
-    low = np.full(n_bands, np.nan)
-    for j in range(n_bands):
-        sel = band == j
-        if sel.sum() >= _MIN_BAND:
-            low[j] = np.quantile(rho[sel], 0.1)
-    return np.asarray(low[np.isfinite(low)])
+    """The 10th percentile of the radius in each band of at least 8 points, apex first.
+
+    The numbers of ``numpy.quantile`` band by band, after one sort by band and radius
+    (see :func:`_band_order`).
+    """
+    size = np.bincount(band, minlength=n_bands)
+    x = rho[_band_order(band, rho, float(rho.max(initial=0.0)) + 1.0)]
+    keep = size >= _MIN_BAND
+    first = (np.cumsum(size) - size)[keep]
+    lo, hi, t = _ranks(size[keep], 0.1)
+    return _lerp(x[first + lo], x[first + hi], t)
+
+
+def _grid_band_radii(g: _GridCells, rho: FloatArray) -> FloatArray:
+    """:func:`_band_radii` on block cells: a band is a range of columns of rho (n, m).
+
+    Each band's two order statistics by a ``partition`` of its slices' values, which
+    are contiguous in the transposed grid (no sort).
+    """
+    cols = np.concatenate([[0], np.cumsum(g.count_v)])
+    size = np.diff(cols) * rho.shape[0]
+    keep = size >= _MIN_BAND
+    lo, hi, t = _ranks(size[keep], 0.1)
+    by_slice = np.ascontiguousarray(rho.T)
+    ab = np.empty((2, int(keep.sum())))
+    for k, (a, b, i, j) in enumerate(zip(cols[:-1][keep], cols[1:][keep], lo, hi, strict=True)):
+        part = np.partition(by_slice[a:b].ravel(), (i, j))
+        ab[0, k], ab[1, k] = part[i], part[j]
+    return _lerp(ab[0], ab[1], t)
 
 
 def _neck(low: FloatArray) -> float:
@@ -157,7 +345,8 @@ def _neck(low: FloatArray) -> float:
     return float(ratio.min())
 
 
-def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray) -> dict[str, float]:
+def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: bool = True,
+                   grid_shape: tuple[int, int] | None = None) -> dict[str, float]:
     """The three measures of the module docstring for points in the long-axis frame.
 
     Parameters
@@ -166,32 +355,56 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray) -> dict[str, f
         (r mm, theta rad, z mm) in the long-axis frame.
     u, v : ndarray, shape (N,)
         Their surface parameters, u in [0, 1) around, v in [0, 1] apex -> base.
+    around : bool
+        Also measure the empty angles ("all around"); False leaves those two out.
+    grid_shape : (int, int), optional
+        The points are an n x m grid, angle-major (``N = n m``). Where every angle's u
+        and every slice's v agree to 1e-12 and no cell edge falls between them, the
+        cells are blocks of rows x columns and the sums separate (see
+        :func:`_grid_layers_and_spread`): the measures agree with the per-point ones
+        to rounding (a relative 1e-10 at worst, from the 1e-12 in u and v).
 
     Returns
     -------
     dict
         ``layered_fraction``, ``layer_gap_mm`` (largest gap in a layered cell),
         ``spread_fraction``, ``worst_spread`` (largest relative scatter of a cell),
-        ``open_fraction``, ``widest_gap_deg`` (over bands of at least 8 points),
-        ``neck_ratio`` (1 when there is no interior narrowing).
+        ``open_fraction``, ``widest_gap_deg`` (over bands of at least 8 points; only
+        with ``around``), ``neck_ratio`` (1 when there is no interior narrowing).
     """
     rho, theta, z = rtz[:, 0], rtz[:, 1], rtz[:, 2]
     nu, nv = _cells(len(rho))
-    iu = np.minimum((np.mod(u, 1.0) * nu).astype(np.intp), nu - 1)
-    iv = np.minimum((np.clip(v, 0.0, 1.0) * nv).astype(np.intp), nv - 1)
+    if len(u) and (u.min() < 0.0 or u.max() >= 1.0):
+        u = np.mod(u, 1.0)
+    if len(v) and (v.min() < 0.0 or v.max() > 1.0):
+        v = np.clip(v, 0.0, 1.0)
     extent = (float(np.ptp(z)) + float(rho.mean())) / nv
-    layered, layer_gap = _layered_fraction(iu * nv + iv, rho, nu * nv, extent)
-    spread, worst = _spread_fraction(iu * nv + iv, rho, np.mod(u, 1.0), np.clip(v, 0.0, 1.0),
-                                     nu * nv)
-    open_, widest = _open_fraction(iv, theta, nv)
-    return {"layered_fraction": layered, "layer_gap_mm": layer_gap,
-            "spread_fraction": spread, "worst_spread": worst,
-            "open_fraction": open_, "widest_gap_deg": widest,
-            "neck_ratio": _neck(_band_radii(iv, rho, nv))}
+    grid = None if grid_shape is None else _grid_cells(u.reshape(grid_shape),
+                                                       v.reshape(grid_shape), nu, nv)
+    iv = None
+    if grid is not None:
+        rho_g = np.ascontiguousarray(rho).reshape(grid_shape)
+        (layered, layer_gap), (spread, worst) = _grid_layers_and_spread(grid, rho_g, extent)
+        low = _grid_band_radii(grid, rho_g)
+    else:
+        iu = np.minimum((u * nu).astype(np.intp), nu - 1)
+        iv = np.minimum((v * nv).astype(np.intp), nv - 1)
+        layered, layer_gap = _layered_fraction(iu * nv + iv, rho, nu * nv, extent)
+        spread, worst = _spread_fraction(iu * nv + iv, rho, u, v, nu * nv)
+        low = _band_radii(iv, rho, nv)
+    out = {"layered_fraction": layered, "layer_gap_mm": layer_gap,
+           "spread_fraction": spread, "worst_spread": worst}
+    if around:
+        if iv is None:
+            iv = np.minimum((v * nv).astype(np.intp), nv - 1)
+        out["open_fraction"], out["widest_gap_deg"] = _open_fraction(iv, theta, nv)
+    out["neck_ratio"] = _neck(low)
+    return out
 
 
 def check_single_valued(rtz: FloatArray, u: FloatArray, v: FloatArray, *,
-                        around: bool = True) -> dict[str, float]:
+                        around: bool = True, grid_shape: tuple[int, int] | None = None
+                        ) -> dict[str, float]:
     """Raise :class:`FitError` unless the points are one layer all around the axis.
 
     Parameters
@@ -200,6 +413,8 @@ def check_single_valued(rtz: FloatArray, u: FloatArray, v: FloatArray, *,
         As in :func:`graph_measures`.
     around : bool
         Also require every band to surround the axis (the "all around" criterion).
+    grid_shape : (int, int), optional
+        The points are an angle-major n x m grid (see :func:`graph_measures`).
 
     Returns
     -------
@@ -211,7 +426,7 @@ def check_single_valued(rtz: FloatArray, u: FloatArray, v: FloatArray, *,
     FitError
         A criterion of the module docstring fails; the message gives the measured value.
     """
-    m = graph_measures(rtz, u, v)
+    m = graph_measures(rtz, u, v, around=around, grid_shape=grid_shape)
     hint = ("expected one surface, star-shaped about its long axis (every ray from the "
             "axis meets it once, all the way around); fit each structure separately, "
             "or pass frame= with the structure's own long axis")

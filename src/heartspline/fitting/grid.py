@@ -24,7 +24,7 @@ from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.spline.basis import basis_values, find_spans
 from heartspline.spline.knots import n_basis
 
-__all__ = ["fit_grid", "interpolate_net"]
+__all__ = ["fit_grid", "fit_grid_unlimited", "interpolate_net"]
 
 
 def _dense_basis(x: FloatArray, knots: FloatArray, degree: int, periodic: bool) -> FloatArray:
@@ -183,35 +183,43 @@ def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     :math:`B_u` and :math:`B_1`, per grid, knots and kind of row rules) are cached and a
     fit is a few small matrix products; BLAS runs in one thread.
     """
+    with blas_threads_limited():
+        return fit_grid_unlimited(u, v, values, knots_u, knots_v, degree, periodic_u, pole,
+                                  smoothing)
+
+
+def fit_grid_unlimited(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
+                       knots_v: FloatArray, degree: tuple[int, int], periodic_u: bool,
+                       pole: Sequence[RowRules], smoothing: float = 0.0) -> FloatArray:
+    """:func:`fit_grid` for callers already inside a one-thread block (no limit of its own)."""
     p, q = degree
     u = np.ascontiguousarray(u, dtype=float)
     v = np.ascontiguousarray(v, dtype=float)
     _, mv, d = values.shape
-    with blas_threads_limited():
-        pinv_u = _u_solver(u.tobytes(), np.ascontiguousarray(knots_u, float).tobytes(), p,
-                           periodic_u)
-        nu = pinv_u.shape[0]
-        kv = np.ascontiguousarray(knots_v, float).tobytes()
-        scale = float(np.sqrt(smoothing * mv * nu))
-        nv = n_basis(knots_v, q)
-        out = np.empty((nu, nv, d))
-        rows = []
-        for ch, rules in enumerate(pole):
-            sol = _v_solver(v.tobytes(), kv, q, scale, (_rule_kind(rules[0]),
-                                                        _rule_kind(rules[1])), smoothing == 0)
-            x = values[:, :, ch]
-            y = x @ sol.a.T
-            vals = np.array([float(rules[0 if c == 0 else 1]) for c in sol.fixed])
-            if sol.fixed:
-                y += vals @ sol.h
-                out[:, list(sol.fixed), ch] = vals
-            if sol.shared is not None:
-                assert sol.w is not None and sol.s is not None and sol.g is not None
-                a = float(x.mean(axis=0) @ sol.w + vals @ sol.s)
-                out[:, sol.shared, ch] = a
-                y -= a * sol.g
-            rows.append((ch, sol.free, y))
-        sols = pinv_u @ np.hstack([y for _, _, y in rows])
+    pinv_u = _u_solver(u.tobytes(), np.ascontiguousarray(knots_u, float).tobytes(), p,
+                       periodic_u)
+    nu = pinv_u.shape[0]
+    kv = np.ascontiguousarray(knots_v, float).tobytes()
+    scale = float(np.sqrt(smoothing * mv * nu))
+    nv = n_basis(knots_v, q)
+    out = np.empty((nu, nv, d))
+    rows = []
+    for ch, rules in enumerate(pole):
+        sol = _v_solver(v.tobytes(), kv, q, scale, (_rule_kind(rules[0]),
+                                                    _rule_kind(rules[1])), smoothing == 0)
+        x = values[:, :, ch]
+        y = x @ sol.a.T
+        vals = np.array([float(rules[0 if c == 0 else 1]) for c in sol.fixed])
+        if sol.fixed:
+            y += vals @ sol.h
+            out[:, list(sol.fixed), ch] = vals
+        if sol.shared is not None:
+            assert sol.w is not None and sol.s is not None and sol.g is not None
+            a = float(x.mean(axis=0) @ sol.w + vals @ sol.s)
+            out[:, sol.shared, ch] = a
+            y -= a * sol.g
+        rows.append((ch, sol.free, y))
+    sols = pinv_u @ np.hstack([y for _, _, y in rows])
     start = 0
     for ch, free, y in rows:
         out[:, free, ch] = sols[:, start:start + y.shape[1]]

@@ -118,7 +118,9 @@ class MeridianParametrization:
 
 def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
                              z_apex: float | None = None, pole: bool = True,
-                             z_base: float | None = None) -> MeridianParametrization:
+                             z_base: float | None = None, *,
+                             grid_shape: tuple[int, int] | None = None
+                             ) -> MeridianParametrization:
     """Build the arc-length parametrisation of v from cylindrical local points.
 
     Parameters
@@ -136,6 +138,10 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     z_base : float, optional
         Known height of the base plane (local mm); v = 1 there. Default: the highest
         datum.
+    grid_shape : (int, int), optional
+        The points are an n x m grid, angle-major (``N = n m``): where every slice
+        (column) keeps one height to 1e-6 mm, its slices are found column by column
+        instead of point by point (the same profile).
 
     Returns
     -------
@@ -149,7 +155,7 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     if z_hi - z_lo <= 1e-9 * max(1.0, abs(z_hi)):
         raise InputError("all points lie in one plane perpendicular to the axis (one slice); "
                          "a surface needs points on at least two slices")
-    zc, rc, r2c, top_edge = _profile(z, r, n_bins)
+    zc, rc, r2c, top_edge = _profile(z, r, n_bins, grid_shape)
     ok = np.isfinite(rc)
     zc, rc, r2c = zc[ok], rc[ok], r2c[ok]
     if not pole:
@@ -173,7 +179,7 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     zs, rs = zs[keep], rs[keep]
     seg = np.hypot(np.diff(zs), np.diff(rs))
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    rim = _rim_fit(rtz, zs[0]) if pole and z_base is None else None
+    rim = _rim_fit(rtz, zs[0], grid_shape) if pole and z_base is None else None
     return MeridianParametrization(zs, s / s[-1], pole, z_base is not None, rim)
 
 
@@ -184,7 +190,8 @@ def _fourier(coef: FloatArray, theta: FloatArray) -> FloatArray:
     return np.asarray(coef[0] + np.cos(kt) @ coef[1::2] + np.sin(kt) @ coef[2::2])
 
 
-def _rim_fit(rtz: FloatArray, z_apex: float) -> FloatArray | None:
+def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None = None
+             ) -> FloatArray | None:
     """Fourier coefficients of the rim height from the highest datum of each sector.
 
     The turn is cut into sectors (about 30 points each, 8 to 90 of them); the highest
@@ -194,13 +201,29 @@ def _rim_fit(rtz: FloatArray, z_apex: float) -> FloatArray | None:
     at one height (within 1e-6 of the data's height), or when the fitted rim varies by
     no more than 4 times the median gap between a sector's highest and second-highest
     datum: scatter from sampling a rim of one height, not its shape.
+
+    On an angle-major n x m grid (``grid_shape``) whose every column has one height,
+    the occupied sectors and those of the highest columns follow from a few angles
+    per row (:func:`_flat_grid_rim`), without looking at the points one by one.
     """
     theta, z = rtz[:, 1], rtz[:, 2]
     n_sec = int(np.clip(len(z) // 30, 8, 90))
+    z_top = float(z.max())
+    height = z_top - z_apex
+    # Every sector's highest datum lies at most at z_top; when every occupied sector
+    # holds one within 0.5e-6 x height of it, their spread is below the 1e-6 x height
+    # of a flat rim (the test below), found without ranking any sector.
+    z_high = z_top - 0.5e-6 * height
+    if grid_shape is not None and _flat_grid_rim(theta.reshape(grid_shape),
+                                                 z.reshape(grid_shape), n_sec, z_high):
+        return None
     sec = np.minimum((theta / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
+    high = z > z_high
+    occupied = np.bincount(sec, minlength=n_sec) > 0
+    if np.all(np.bincount(sec[high], minlength=n_sec) >= occupied):
+        return None
     top, second_z, size = _two_highest(sec, z, n_sec)
     zt, tt = z[top], theta[top]
-    height = float(z.max() - z_apex)
     if np.ptp(zt) <= 1e-6 * height:
         return None
     # How far below the rim a sector's highest datum may fall by sampling alone: the
@@ -217,6 +240,26 @@ def _rim_fit(rtz: FloatArray, z_apex: float) -> FloatArray | None:
     if grid.min() <= z_apex:
         return None  # a rim reaching below the pole is no rim: the plane z = z_base
     return coef
+
+
+def _flat_grid_rim(theta: FloatArray, z: FloatArray, n_sec: int, z_high: float) -> bool:
+    """Whether a grid's highest columns hold a datum above ``z_high`` in every occupied sector.
+
+    For an (n, m) grid whose every column has one height. The sector index is monotone
+    in the angle, so the sectors of a row are those from its smallest to its largest
+    angle's: the occupied sectors follow from two angles per row, where no row spans
+    more than two sectors (else False: the caller looks at every point).
+    """
+    high = z[0] > z_high
+    if not high.any() or not np.array_equal(z.max(axis=0), z.min(axis=0)):
+        return False
+    first = np.minimum((theta.min(axis=1) / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
+    last = np.minimum((theta.max(axis=1) / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
+    if np.any(last - first > 1):
+        return False
+    covered = np.zeros(n_sec, dtype=bool)
+    covered[np.minimum((theta[:, high] / TWO_PI * n_sec).astype(np.intp), n_sec - 1)] = True
+    return bool(covered[first].all() and covered[last].all())
 
 
 def _two_highest(sec: IntArray, z: FloatArray, n_sec: int
@@ -243,7 +286,8 @@ def _two_highest(sec: IntArray, z: FloatArray, n_sec: int
     return top[occ], second[occ], size[occ]
 
 
-def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
+def _profile(z: FloatArray, r: FloatArray, n_bins: int | None,
+             grid_shape: tuple[int, int] | None = None
              ) -> tuple[FloatArray, FloatArray, FloatArray, float | None]:
     """Mean height, radius and squared radius per slice or per height bin.
 
@@ -252,12 +296,17 @@ def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
     so noise in the heights moves neither the bins nor the pole with the number of
     points; the upper edge is returned too (None for slices).
     """
+    if n_bins is None and grid_shape is not None:
+        by_column = _grid_profile(z.reshape(grid_shape), r.reshape(grid_shape))
+        if by_column is not None:
+            return by_column
+    zr = np.round(z, 6)
     step = max(1, len(z) // 20_000)
-    levels = np.unique(np.round(z[::step], 6))
+    levels = np.unique(zr[::step])
     sliced = len(levels) <= 256
     if sliced:
-        which = np.clip(np.searchsorted(levels, np.round(z, 6)), 0, len(levels) - 1)
-        sliced = bool(np.all(levels[which] == np.round(z, 6)))
+        which = np.clip(np.searchsorted(levels, zr), 0, len(levels) - 1)
+        sliced = bool(np.all(levels[which] == zr))
     if sliced and n_bins is None:
         nb = len(levels)
     else:
@@ -271,6 +320,31 @@ def _profile(z: FloatArray, r: FloatArray, n_bins: int | None
         rc = np.bincount(which, weights=r, minlength=nb) / count
         r2c = np.bincount(which, weights=r * r, minlength=nb) / count
     return zc, rc, r2c, None if sliced and n_bins is None else float(edges[-1])
+
+
+def _grid_profile(z: FloatArray, r: FloatArray
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, None] | None:
+    """:func:`_profile` of an (n, m) grid whose every column is one slice, else None.
+
+    A column is one slice when all its heights round (to 1e-6 mm) to the same value;
+    the slices are then the distinct rounded heights of the first row, and a slice's
+    sums are its columns' sums (the same additions, in the same order, as the per-point
+    ``bincount`` where no two columns share a height).
+    """
+    zr = np.round(z[0], 6)
+    if len(np.unique(zr)) > 256:
+        return None
+    if not np.array_equal(z.max(axis=0), z.min(axis=0)) and not np.array_equal(
+            np.round(z, 6), np.broadcast_to(zr, z.shape)):  # not one height per column
+        return None
+    levels, which = np.unique(zr, return_inverse=True)
+    count = np.bincount(which, minlength=len(levels)) * z.shape[0]
+    sums = [z.sum(axis=0), r.sum(axis=0), (r * r).sum(axis=0)]
+    if len(levels) < z.shape[1]:  # columns sharing a height
+        sums = [np.bincount(which, weights=s, minlength=len(levels)) for s in sums]
+    else:
+        sums = [s[np.argsort(zr)] for s in sums]
+    return sums[0] / count, sums[1] / count, sums[2] / count, None
 
 
 _EDGE_BINS = 256

@@ -21,18 +21,36 @@ from heartspline.errors import FitError, InputError
 from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
 from heartspline.fitting.graph import check_single_valued
-from heartspline.fitting.grid import fit_grid
+from heartspline.fitting.grid import fit_grid_unlimited
 from heartspline.fitting.lsq import fit_scattered
 from heartspline.fitting.parametrize import MeridianParametrization, meridian_parametrization
-from heartspline.geometry.cylindrical import to_cylindrical
+from heartspline.geometry.cylindrical import theta_of
 from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
 from heartspline.spline.knots import clamped_uniform, n_basis, periodic_uniform
 
-__all__ = ["DEFAULT_SMOOTHING", "GRAPH_SAMPLE", "Prepared", "check_count", "check_graph",
-           "default_frame",
-           "fit_prepared", "knots_for", "prepare"]
+__all__ = [
+    "DEFAULT_SMOOTHING",
+    "GRAPH_SAMPLE",
+    "Prepared",
+    "check_count",
+    "check_graph",
+    "check_graph_rtz",
+    "check_model",
+    "check_point_columns",
+    "check_points",
+    "cylindrical",
+    "default_frame",
+    "fit_prepared",
+    "knots_for",
+    "local_columns",
+    "prepare",
+    "prepare_local",
+    "prepare_points",
+    "solve_prepared",
+]
 
+TWO_PI = 2.0 * np.pi
 GRAPH_SAMPLE = 1 << 16
 """Most points :func:`check_graph` looks at (a seeded random subset of larger sets)."""
 
@@ -61,25 +79,66 @@ class Prepared:
     axis_found: bool = False
 
 
-def _check_points(points: ArrayLike) -> FloatArray:
+def check_points(points: ArrayLike) -> FloatArray:
+    """Points as an (N, 3) float array; refuse NaN, inf and collinear sets."""
+    p = _as_points(points)
+    mean = np.ones(len(p)) @ p / len(p)  # a BLAS product: 8x the speed of p.mean(axis=0)
+    cov = p.T @ p / len(p) - np.outer(mean, mean)  # no (N, 3) centred copy
+    _refuse_degenerate(p.T, mean, cov)
+    return p
+
+
+def check_point_columns(points: ArrayLike) -> FloatArray:
+    """:func:`check_points`, returning the coordinates as rows: x, y, z, shape (3, N).
+
+    A contiguous copy of each coordinate (24 bytes a point): its moments and the frame
+    change (:func:`local_columns`) then run on contiguous rows, a third of the cost of
+    the (N, 3) products. For grids and other moderate sets; the same checks.
+    """
+    q = np.ascontiguousarray(_as_points(points).T)
+    mean = q.sum(axis=1) / q.shape[1]
+    # six dot products of rows (a (3, N) @ (N, 3) product is a slow BLAS shape)
+    second = np.empty((3, 3))
+    for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
+        second[i, j] = second[j, i] = q[i] @ q[j]
+    cov = second / q.shape[1] - np.outer(mean, mean)
+    _refuse_degenerate(q, mean, cov)
+    return q
+
+
+def local_columns(frame: AxisFrame, q: FloatArray) -> FloatArray:
+    """World coordinate rows (3, N) -> local points (N, 3), each column contiguous.
+
+    :meth:`AxisFrame.to_local` of the points (the same products, ``R (p - o)``), laid
+    out Fortran-ordered; ``q`` is overwritten with ``p - o``.
+    """
+    q -= frame.origin[:, None]
+    out = np.empty_like(q)
+    np.matmul(frame.rotation, q, out=out)
+    return out.T
+
+
+def _as_points(points: ArrayLike) -> FloatArray:
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise InputError(f"points must be an (N, 3) array of world mm; got shape {p.shape}")
     if len(p) == 0:
         raise InputError("no points were given; a surface needs data")
-    mean = np.ones(len(p)) @ p / len(p)  # a BLAS product: 8x the speed of p.mean(axis=0)
-    cov = p.T @ p / len(p) - np.outer(mean, mean)  # no (N, 3) centred copy
+    return p
+
+
+def _refuse_degenerate(q: FloatArray, mean: FloatArray, cov: FloatArray) -> None:
+    """Refuse NaN or inf points and collinear sets, from their moments; q is (3, N)."""
     if not np.isfinite(cov).all():  # NaN or inf somewhere (or an overflow)
-        bad = ~np.all(np.isfinite(p), axis=1)
+        bad = ~np.all(np.isfinite(q), axis=0)
         if bad.any():
             raise InputError(f"{int(bad.sum())} points contain NaN or inf (first at index "
                              f"{int(np.flatnonzero(bad)[0])}); remove them first")
-        centred = p - mean
-        cov = centred.T @ centred / len(p)
+        centred = q - mean[:, None]
+        cov = centred @ centred.T / q.shape[1]
     spread = np.sqrt(np.abs(np.linalg.eigvalsh(cov)))[::-1]
     if spread[1] <= 1e-7 * max(spread[0], 1e-300):
         raise InputError("the points are collinear (or all coincide): they span no surface")
-    return p
 
 
 def default_frame(points: FloatArray) -> AxisFrame:
@@ -109,19 +168,71 @@ def prepare(points: ArrayLike, model: str = "cylindrical", *, frame: AxisFrame |
     z_apex, z_base : float, optional
         Known heights of the apex tip and of the base plane in the frame, mm.
     """
+    check_model(model)
+    with blas_threads_limited():  # (N, 3) @ (3, 3) products and small LAPACK calls
+        return prepare_points(points, model, frame, closed, z_apex, z_base)[0]
+
+
+def prepare_points(points: ArrayLike, model: str, frame: AxisFrame | None, closed: bool,
+                   z_apex: float | None, z_base: float | None
+                   ) -> tuple[Prepared, FloatArray]:
+    """:func:`prepare` for callers already inside a one-thread block; also (r, theta, z).
+
+    The second result is the points' local cylindrical coordinates (N, 3), for
+    :func:`check_graph_rtz`.
+    """
+    p = check_points(points)
+    found = frame is None and closed
+    if frame is None:
+        frame = find_axis(p) if closed else default_frame(p)
+    return prepare_local(frame.to_local(p), model, frame, closed, found, z_apex, z_base)
+
+
+def check_model(model: str) -> None:
+    """Refuse an unknown model kind (:data:`MODEL_KINDS`)."""
     if model not in MODEL_KINDS:
         raise InputError(f"unknown model {model!r}; expected one of {MODEL_KINDS}")
-    with blas_threads_limited():  # (N, 3) @ (3, 3) products and small LAPACK calls
-        p = _check_points(points)
-        found = frame is None and closed
-        if frame is None:
-            frame = find_axis(p) if closed else default_frame(p)
-        local = frame.to_local(p)
-        rtz = to_cylindrical(local)
-        param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
-                                         z_base=z_base if closed else None)
-        u, v, values, pole = data_channels(model, local, rtz, param, closed)
-    return Prepared(model, closed, frame, param, u, v, values, pole, len(p), found)
+
+
+def cylindrical(local: FloatArray) -> FloatArray:
+    r"""Local points (N, 3) -> (r, theta, z) (N, 3), column by column in memory.
+
+    The numbers of :func:`heartspline.geometry.cylindrical.to_cylindrical` (theta by
+    eq. 5 in [0, 2 pi), 0 on the axis) with r as :math:`\sqrt{x^2 + y^2}` (within an
+    ulp of ``hypot``, at a tenth of its cost). Each column is contiguous (the array is
+    Fortran-ordered), so per-channel work reads it in place.
+    """
+    x, y = local[:, 0], local[:, 1]
+    out = np.empty((3, len(local)))
+    r, t = out[0], out[1]
+    np.multiply(x, x, out=r)
+    r += y * y
+    np.sqrt(r, out=r)
+    np.arctan2(y, x, out=t)
+    np.add(t, TWO_PI, out=t, where=t < 0.0)  # eq. 5's [0, 2 pi)
+    if len(t) and t.max() >= TWO_PI:  # a tiny negative angle rounded up to a full turn
+        t[t >= TWO_PI] -= TWO_PI
+    if len(r) and r.min() == 0.0:  # on the axis (or x^2 + y^2 underflowed): theta_of's
+        t[:] = theta_of(x, y)
+    out[2] = local[:, 2]
+    return out.T
+
+
+def prepare_local(local: FloatArray, model: str, frame: AxisFrame, closed: bool, found: bool,
+                  z_apex: float | None, z_base: float | None,
+                  grid_shape: tuple[int, int] | None = None) -> tuple[Prepared, FloatArray]:
+    """:func:`prepare` of points already checked and in the frame; also their (r, theta, z).
+
+    For callers that run it inside their own one-thread block (:func:`prepare`, the
+    grid path of :func:`heartspline.fitting.api.fit`). ``grid_shape`` declares an
+    angle-major n x m grid (see
+    :func:`~heartspline.fitting.parametrize.meridian_parametrization`).
+    """
+    rtz = cylindrical(local)
+    param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
+                                     z_base=z_base if closed else None, grid_shape=grid_shape)
+    u, v, values, pole = data_channels(model, local, rtz, param, closed)
+    return Prepared(model, closed, frame, param, u, v, values, pole, len(local), found), rtz
 
 
 def knots_for(n_ctrl: tuple[int, int], degree: tuple[int, int], closed: bool
@@ -172,7 +283,7 @@ def check_graph(prep: Prepared, points: FloatArray) -> dict[str, float]:
     the verdict is reproducible) is checked: the measures are fractions of points in
     cells of a grid that stops growing at about 5000 points, and a subset of 65 536
     still puts about 170 points in every cell, so the verdicts agree while the cost
-    stays bounded (1.9 s for 10^6 points checked whole).
+    stays bounded.
 
     Parameters
     ----------
@@ -185,7 +296,8 @@ def check_graph(prep: Prepared, points: FloatArray) -> dict[str, float]:
     -------
     dict
         The measures of :func:`heartspline.fitting.graph.graph_measures` (empty for an
-        open surface, which is not checked).
+        open surface, which is not checked; without the "all around" ones when the
+        axis was given).
 
     Raises
     ------
@@ -194,12 +306,36 @@ def check_graph(prep: Prepared, points: FloatArray) -> dict[str, float]:
     """
     if not prep.closed:
         return {}
-    if len(points) > GRAPH_SAMPLE:
-        pick = np.random.default_rng(0).integers(0, len(points), GRAPH_SAMPLE)
-        points = points[np.unique(pick)]
     with blas_threads_limited():
-        rtz = to_cylindrical(prep.frame.to_local(points))
-    return check_single_valued(rtz, *prep.param.uv(rtz), around=prep.axis_found)
+        return check_graph_rtz(prep, cylindrical(prep.frame.to_local(_sample(points))))
+
+
+def _sample(a: FloatArray) -> FloatArray:
+    """At most :data:`GRAPH_SAMPLE` rows of ``a``: a seeded random subset of larger sets."""
+    if len(a) <= GRAPH_SAMPLE:
+        return a
+    return a[np.unique(np.random.default_rng(0).integers(0, len(a), GRAPH_SAMPLE))]
+
+
+def check_graph_rtz(prep: Prepared, rtz: FloatArray, grid_shape: tuple[int, int] | None = None
+                    ) -> dict[str, float]:
+    """:func:`check_graph` of the prepared points' own (r, theta, z), shape (N, 3).
+
+    The second result of :func:`prepare_points` or :func:`prepare_local`: no second
+    frame change. Where all of them are checked and the model splines u and v
+    themselves (Cartesian, cylindrical), their parameters are ``prep.u`` and ``prep.v``.
+    ``grid_shape``: an angle-major n x m grid (see
+    :func:`heartspline.fitting.graph.graph_measures`).
+    """
+    if not prep.closed:
+        return {}
+    sub = _sample(rtz)
+    if sub is rtz and prep.kind != "radial":
+        u, v = prep.u, prep.v
+    else:
+        u, v = prep.param.uv(sub)
+        grid_shape = None
+    return check_single_valued(sub, u, v, around=prep.axis_found, grid_shape=grid_shape)
 
 
 def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
@@ -212,36 +348,57 @@ def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
     one u per angle and one v per slice; it is then solved separably
     (:func:`~heartspline.fitting.grid.fit_grid`, smoothing along v only).
     """
+    with blas_threads_limited():
+        return solve_prepared(prep, knots_u, knots_v, degree, smoothing, grid_shape, info)
+
+
+def solve_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
+                   degree: tuple[int, int], smoothing: float,
+                   grid_shape: tuple[int, int] | None = None,
+                   info: dict[str, Any] | None = None) -> ModelBase:
+    """:func:`fit_prepared` for callers already inside a one-thread block."""
     deg = (int(degree[0]), int(degree[1]))
     check_count(prep, knots_u, knots_v, deg, smoothing)
-    with blas_threads_limited():
-        net = _solve(prep, knots_u, knots_v, deg, smoothing, grid_shape)
+    net = _solve(prep, knots_u, knots_v, deg, smoothing, grid_shape)
     meta = {"method": "lsq", "smoothing": smoothing, "n_points": prep.n_points,
             "degree": list(deg), "n_ctrl": list(net.shape[:2]), **(info or {})}
     return assemble_model(prep.kind, net, knots_u, knots_v, deg, prep.closed, prep.frame,
                           prep.param, meta)
 
 
+def _on_grid(prep: Prepared, n: int, m: int) -> bool:
+    """Whether the n x m data have one u per angle (modulo whole turns) and one v per slice.
+
+    The u test: each angle's u spread, modulo whole turns, under a quarter of the angle
+    step; it is the row's plain spread wherever that is already small (no row crosses
+    the seam), without rounding every point.
+    """
+    ug = prep.u.reshape(n, m)
+    vg = prep.v.reshape(n, m)
+    if np.max(vg.max(axis=0) - vg.min(axis=0)) >= 1e-9:
+        return False
+    if np.max(ug.max(axis=1) - ug.min(axis=1)) < 0.25 / n:
+        return True
+    turns = ug - ug[:, :1]  # spread of u along each angle's row, modulo whole turns
+    return bool(np.abs(turns - np.round(turns)).max() < 0.25 / n)
+
+
 def _solve(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray, deg: tuple[int, int],
            smoothing: float, grid_shape: tuple[int, int] | None) -> FloatArray:
     """The control net: separable on a full grid, else by normal equations."""
     net = None
-    if grid_shape is not None:
+    if grid_shape is not None and _on_grid(prep, *grid_shape):
         n, m = grid_shape
-        ug = prep.u.reshape(n, m)
-        vg = prep.v.reshape(n, m)
-        turns = ug - ug[:, :1]  # spread of u along each angle's row, modulo whole turns
-        spread_u = np.abs(turns - np.round(turns)).max()
-        if spread_u < 0.25 / n and np.ptp(vg, axis=0).max() < 1e-9:
-            u_axis = np.mod(ug[:, 0], 1.0) if prep.closed else ug[:, 0]
-            try:
-                net = fit_grid(u_axis, vg[0], prep.values.reshape(n, m, -1), knots_u,
-                               knots_v, deg, prep.closed, prep.pole, smoothing)
-            except FitError:
-                # e.g. fewer slices than control rows, or no data next to the
-                # pole without smoothing: the general solver, penalised in u and v, copes
-                net = None
-                smoothing = smoothing or DEFAULT_SMOOTHING
+        u0 = prep.u[::m]
+        u_axis = np.mod(u0, 1.0) if prep.closed else u0
+        try:
+            net = fit_grid_unlimited(u_axis, prep.v[:m], prep.values.reshape(n, m, -1),
+                                     knots_u, knots_v, deg, prep.closed, prep.pole, smoothing)
+        except FitError:
+            # e.g. fewer slices than control rows, or no data next to the
+            # pole without smoothing: the general solver, penalised in u and v, copes
+            net = None
+            smoothing = smoothing or DEFAULT_SMOOTHING
     if net is None:
         u = np.mod(prep.u, 1.0) if prep.closed else prep.u
         net = fit_scattered(u, prep.v, prep.values, knots_u, knots_v, deg, prep.closed,
