@@ -67,8 +67,8 @@ _MIN_BAND = 8
 
 def _cells(n: int) -> tuple[int, int]:
     """Cells around (u) and along (v) for n points: about 12 points per cell."""
-    nu = int(np.clip(np.sqrt(1.5 * n / _PER_CELL), 4, 24))
-    return nu, int(np.clip(nu / 1.5, 3, 16))
+    nu = int(min(max((1.5 * n / _PER_CELL) ** 0.5, 4), 24))
+    return nu, int(min(max(nu / 1.5, 3), 16))
 
 
 def _layer_gaps(cell: IntArray, rho: FloatArray, size: IntArray, threshold: FloatArray,
@@ -177,8 +177,10 @@ class _GridCells:
 
     def full(self, part: FloatArray, fill: float) -> FloatArray:
         """An (occupied u, occupied v) array placed in the (nu, nv) cells."""
+        if part.shape == (self.nu, self.nv):
+            return part
         out = np.full((self.nu, self.nv), fill)
-        out[np.ix_(self.occ_u, self.occ_v)] = part
+        out[self.occ_u[:, None], self.occ_v] = part
         return out
 
     def ids(self, mask: np.ndarray) -> tuple[IntArray, np.ndarray]:
@@ -193,20 +195,22 @@ _GRID_TOL = 1e-12
 def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int) -> _GridCells | None:
     """Block cells of (n, m) parameters, or None where the grid is not that regular.
 
-    Regular means: every row's u within :data:`_GRID_TOL` of its first column's and
+    Regular means: u in [0, 1) and v in [0, 1]; every row's u within :data:`_GRID_TOL`
+    of its first column's and
     every column's v within it of its first row's; every point in its row's u cell and
     its column's v cell (the cell index is monotone in the parameter, so a row whose
     smallest and largest u share a cell has all its points there); the cells
     non-decreasing down the rows and along the columns.
     """
     u_lo, u_hi, v_lo, v_hi = u.min(axis=1), u.max(axis=1), v.min(axis=0), v.max(axis=0)
-    if np.max(u_hi - u_lo) > _GRID_TOL or np.max(v_hi - v_lo) > _GRID_TOL:
+    if (u_lo.min() < 0.0 or u_hi.max() >= 1.0 or v_lo.min() < 0.0 or v_hi.max() > 1.0
+            or (u_hi - u_lo).max() > _GRID_TOL or (v_hi - v_lo).max() > _GRID_TOL):
         return None
     iu = np.minimum((u_lo * nu).astype(np.intp), nu - 1)
     iv = np.minimum((v_lo * nv).astype(np.intp), nv - 1)
     if (not np.array_equal(iu, np.minimum((u_hi * nu).astype(np.intp), nu - 1))
             or not np.array_equal(iv, np.minimum((v_hi * nv).astype(np.intp), nv - 1))
-            or np.any(np.diff(iu) < 0) or np.any(np.diff(iv) < 0)):
+            or (iu[1:] < iu[:-1]).any() or (iv[1:] < iv[:-1]).any()):
         return None
     cu, cv = np.bincount(iu, minlength=nu), np.bincount(iv, minlength=nv)
     occ_u, occ_v = np.flatnonzero(cu), np.flatnonzero(cv)
@@ -374,13 +378,14 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
     """
     rho, theta, z = rtz[:, 0], rtz[:, 1], rtz[:, 2]
     nu, nv = _cells(len(rho))
-    if len(u) and (u.min() < 0.0 or u.max() >= 1.0):
-        u = np.mod(u, 1.0)
-    if len(v) and (v.min() < 0.0 or v.max() > 1.0):
-        v = np.clip(v, 0.0, 1.0)
-    extent = (float(np.ptp(z)) + float(rho.mean())) / nv
+    extent = (float(z.max() - z.min()) + float(rho.mean())) / nv
     grid = None if grid_shape is None else _grid_cells(u.reshape(grid_shape),
                                                        v.reshape(grid_shape), nu, nv)
+    if grid is None:
+        if len(u) and (u.min() < 0.0 or u.max() >= 1.0):
+            u = np.mod(u, 1.0)
+        if len(v) and (v.min() < 0.0 or v.max() > 1.0):
+            v = np.clip(v, 0.0, 1.0)
     iv = None
     if grid is not None:
         rho_g = np.ascontiguousarray(rho).reshape(grid_shape)

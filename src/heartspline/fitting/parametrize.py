@@ -88,6 +88,12 @@ class MeridianParametrization:
         :math:`\sqrt{z - z_a}`.
         """
         zz = np.asarray(z, float)
+        period = _repeat_period(zz)
+        if period is not None:  # a grid's heights, slice after slice for every angle
+            return np.tile(self._v_of_z(zz[:period]), len(zz) // period)
+        return self._v_of_z(zz)
+
+    def _v_of_z(self, zz: FloatArray) -> FloatArray:
         v = np.interp(zz, self.z_knots, self.v_knots)
         if not self.pole:
             return np.asarray(v)
@@ -114,6 +120,25 @@ class MeridianParametrization:
             top = self.v_of_z(self.z_rim(rtz[:, 1]))
             v = np.clip(v / np.maximum(top, 1e-12), 0.0, 1.0)
         return rtz[:, 1] / TWO_PI, v
+
+
+def _repeat_period(z: FloatArray) -> int | None:
+    """The period m of heights that repeat exactly (``z[k] == z[k mod m]``), or None.
+
+    An angle-major grid's heights run through its m slices once per angle, so each
+    height's parameter is needed once, not n times. One comparison over half the
+    heights finds the candidate (the first recurrence of ``z[0]``); it is then checked
+    over all of them.
+    """
+    if z.ndim != 1 or len(z) < 64:
+        return None
+    hits = np.flatnonzero(z[1:len(z) // 2 + 1] == z[0])
+    if not len(hits):
+        return None
+    m = int(hits[0]) + 1
+    if len(z) % m or not np.array_equal(z.reshape(-1, m), np.broadcast_to(z[:m], (len(z) // m, m))):
+        return None
+    return m
 
 
 def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
@@ -207,7 +232,7 @@ def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None 
     per row (:func:`_flat_grid_rim`), without looking at the points one by one.
     """
     theta, z = rtz[:, 1], rtz[:, 2]
-    n_sec = int(np.clip(len(z) // 30, 8, 90))
+    n_sec = min(max(len(z) // 30, 8), 90)
     z_top = float(z.max())
     height = z_top - z_apex
     # Every sector's highest datum lies at most at z_top; when every occupied sector
@@ -332,12 +357,12 @@ def _grid_profile(z: FloatArray, r: FloatArray
     ``bincount`` where no two columns share a height).
     """
     zr = np.round(z[0], 6)
-    if len(np.unique(zr)) > 256:
+    levels, which = np.unique(zr, return_inverse=True)
+    if len(levels) > 256:
         return None
     if not np.array_equal(z.max(axis=0), z.min(axis=0)) and not np.array_equal(
             np.round(z, 6), np.broadcast_to(zr, z.shape)):  # not one height per column
         return None
-    levels, which = np.unique(zr, return_inverse=True)
     count = np.bincount(which, minlength=len(levels)) * z.shape[0]
     sums = [z.sum(axis=0), r.sum(axis=0), (r * r).sum(axis=0)]
     if len(levels) < z.shape[1]:  # columns sharing a height

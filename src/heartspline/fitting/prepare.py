@@ -10,6 +10,7 @@ import from here; nothing here imports them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -252,11 +253,17 @@ def knots_for(n_ctrl: tuple[int, int], degree: tuple[int, int], closed: bool
     -------
     knots_u, knots_v : ndarray
     """
-    nu, nv = n_ctrl
-    p, q = degree
+    ku, kv = _knots(int(n_ctrl[0]), int(n_ctrl[1]), int(degree[0]), int(degree[1]),
+                    bool(closed))
+    return ku.copy(), kv.copy()
+
+
+@lru_cache(maxsize=64)
+def _knots(nu: int, nv: int, p: int, q: int, closed: bool) -> tuple[FloatArray, FloatArray]:
+    """:func:`knots_for`, once per net, degrees and kind (the caller copies them)."""
     if nv < q + 1 or nu < p + 1:
         raise InputError(f"a degree ({p}, {q}) net needs at least ({p + 1}, {q + 1}) control "
-                         f"points; got n_ctrl={n_ctrl}. Raise n_ctrl or lower the degree.")
+                         f"points; got n_ctrl={(nu, nv)}. Raise n_ctrl or lower the degree.")
     ku = periodic_uniform(nu, p) if closed else clamped_uniform(nu, p)
     return ku, clamped_uniform(nv, q)
 
