@@ -24,7 +24,7 @@ from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.spline.basis import basis_values, find_spans
 from heartspline.spline.knots import n_basis
 
-__all__ = ["fit_grid", "fit_grid_unlimited", "interpolate_net"]
+__all__ = ["DENSE_SITES", "fit_grid", "fit_grid_unlimited", "interpolate_net"]
 
 
 def _dense_basis(x: FloatArray, knots: FloatArray, degree: int, periodic: bool) -> FloatArray:
@@ -227,10 +227,17 @@ def fit_grid_unlimited(u: FloatArray, v: FloatArray, values: FloatArray, knots_u
     return out
 
 
+DENSE_SITES = 400
+"""Largest clamped collocation system solved by its cached inverse (else banded LU)."""
+
+
 @lru_cache(maxsize=32)
-def _periodic_inverse(x: bytes, knots: bytes, degree: int) -> FloatArray:
-    """Inverse of a periodic collocation matrix (cyclic banded), once per sites and knots."""
-    b = _dense_basis(np.frombuffer(x), np.frombuffer(knots), degree, True)
+def _collocation_inverse(x: bytes, knots: bytes, degree: int, periodic: bool) -> FloatArray:
+    """Inverse of a collocation matrix, once per sites and knots (cyclic banded or banded).
+
+    Raises ``numpy.linalg.LinAlgError`` when it is singular (repeated sites).
+    """
+    b = _dense_basis(np.frombuffer(x), np.frombuffer(knots), degree, periodic)
     return _frozen(np.asarray(np.linalg.inv(b), dtype=float))
 
 
@@ -272,9 +279,12 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
 
     Notes
     -----
-    Solved one direction at a time: along v by banded LU (bandwidth at most q each
-    side), then along u by the cached inverse of the small cyclic collocation matrix (or
-    banded LU when clamped). Small dense work only, in one BLAS thread.
+    Solved one direction at a time, along v then along u, each by the cached inverse of
+    its collocation matrix: a matrix product per direction, where banded LU would run
+    one right-hand side (of n d or m d) after another, at a small fraction of the
+    processor's speed (0.7 ms against 0.25 ms for 201 slices by 300 columns). A clamped
+    direction of more than :data:`DENSE_SITES` sites (a cubic cost in the inverse) is
+    solved by banded LU. Small dense work only, in one BLAS thread.
 
     Raises
     ------
@@ -284,16 +294,32 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
     p, q = degree
     n, m, d = values.shape
     with blas_threads_limited():
-        along_v = np.ascontiguousarray(values.transpose(1, 0, 2)).reshape(m, n * d)
-        rows = _banded_solve(v, knots_v, q, along_v).reshape(m, n, d).transpose(1, 0, 2)
-        y = np.ascontiguousarray(rows).reshape(n, m * d)
-        if periodic_u:
-            inv = _periodic_inverse(np.ascontiguousarray(u, float).tobytes(),
-                                    np.ascontiguousarray(knots_u, float).tobytes(), p)
-            net = inv @ y
-        else:
-            net = _banded_solve(u, knots_u, p, y)
-    return np.asarray(net).reshape(n, m, d)
+        planes = np.ascontiguousarray(values.transpose(2, 0, 1))  # (d, n, m), channel first
+        # along v: every data row of every channel at once, X B_v^-T
+        rows = _solve_collocation(v, knots_v, q, False, planes.reshape(d * n, m), right=True)
+        rows = rows.reshape(d, n, m)
+        net = np.empty((n, m, d))
+        for c in range(d):  # along u: B_u^-1 Y, channel by channel
+            net[:, :, c] = _solve_collocation(u, knots_u, p, periodic_u, rows[c])
+    return net
+
+
+def _solve_collocation(x: FloatArray, knots: FloatArray, degree: int, periodic: bool,
+                       rhs: FloatArray, right: bool = False) -> FloatArray:
+    """``B^-1 rhs`` (rhs (len(x), k)), or ``rhs B^-T`` (rhs (k, len(x))) when ``right``.
+
+    B is the collocation matrix of the sites x (cyclic banded when periodic): by its
+    cached inverse up to :data:`DENSE_SITES` sites (and always when periodic), else by
+    banded LU.
+    """
+    if periodic or len(x) <= DENSE_SITES:
+        inv = _collocation_inverse(np.ascontiguousarray(x, float).tobytes(),
+                                   np.ascontiguousarray(knots, float).tobytes(), degree,
+                                   periodic)
+        return np.asarray(rhs @ inv.T if right else inv @ rhs)
+    if right:
+        return np.ascontiguousarray(_banded_solve(x, knots, degree, rhs.T).T)
+    return _banded_solve(x, knots, degree, rhs)
 
 
 _MIN_SUPPORT = 1e-3

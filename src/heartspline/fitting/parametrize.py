@@ -166,7 +166,8 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     grid_shape : (int, int), optional
         The points are an n x m grid, angle-major (``N = n m``): where every slice
         (column) keeps one height to 1e-6 mm, its slices are found column by column
-        instead of point by point (the same profile).
+        instead of point by point (the same profile). Without it, heights that repeat
+        exactly with some period m (a flattened grid's) are taken as such a grid.
 
     Returns
     -------
@@ -180,6 +181,9 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     if z_hi - z_lo <= 1e-9 * max(1.0, abs(z_hi)):
         raise InputError("all points lie in one plane perpendicular to the axis (one slice); "
                          "a surface needs points on at least two slices")
+    if grid_shape is None:  # heights that repeat exactly: a flattened grid's
+        period = _repeat_period(z)
+        grid_shape = None if period is None else (len(z) // period, period)
     zc, rc, r2c, top_edge = _profile(z, r, n_bins, grid_shape)
     ok = np.isfinite(rc)
     zc, rc, r2c = zc[ok], rc[ok], r2c[ok]

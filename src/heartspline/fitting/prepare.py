@@ -52,6 +52,8 @@ __all__ = [
 ]
 
 TWO_PI = 2.0 * np.pi
+COLUMN_POINTS = 1 << 17
+"""Most points :func:`prepare_points` copies into coordinate rows (3 MB of them)."""
 GRAPH_SAMPLE = 1 << 16
 """Most points :func:`check_graph` looks at (a seeded random subset of larger sets)."""
 
@@ -180,13 +182,20 @@ def prepare_points(points: ArrayLike, model: str, frame: AxisFrame | None, close
     """:func:`prepare` for callers already inside a one-thread block; also (r, theta, z).
 
     The second result is the points' local cylindrical coordinates (N, 3), for
-    :func:`check_graph_rtz`.
+    :func:`check_graph_rtz`. Up to :data:`COLUMN_POINTS` points are checked and moved
+    into the frame as coordinate rows (:func:`check_point_columns`,
+    :func:`local_columns`; the local points, a Cartesian model's values, then come
+    Fortran-ordered); more, in place as (N, 3) products (no copy of the coordinates).
     """
-    p = check_points(points)
+    p = _as_points(points)
+    q = check_point_columns(p) if len(p) <= COLUMN_POINTS else None
+    if q is None:
+        check_points(p)
     found = frame is None and closed
     if frame is None:
         frame = find_axis(p) if closed else default_frame(p)
-    return prepare_local(frame.to_local(p), model, frame, closed, found, z_apex, z_base)
+    local = frame.to_local(p) if q is None else local_columns(frame, q)
+    return prepare_local(local, model, frame, closed, found, z_apex, z_base)
 
 
 def check_model(model: str) -> None:
