@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError
 from heartspline.geometry.frames import AxisFrame
+from heartspline.spline.basis import wrap_unit
 from heartspline.spline.surface import BSplineSurface
 
 __all__ = ["SCHEMA_VERSION", "Components", "ModelBase", "SurfaceModel", "grid_mesh"]
@@ -170,7 +171,7 @@ class ModelBase(abc.ABC):
     def _params(self, u: ArrayLike, v: ArrayLike) -> tuple[FloatArray, FloatArray]:
         uu = np.atleast_1d(np.asarray(u, float)).ravel()
         vv = np.atleast_1d(np.asarray(v, float)).ravel()
-        return (np.mod(uu, 1.0) if self.surface.periodic_u else uu), vv
+        return (wrap_unit(uu) if self.surface.periodic_u else uu), vv
 
     def evaluate(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         """World points at scattered parameters.

@@ -44,6 +44,28 @@ def _series(x2: FloatArray, coeffs: list[float]) -> FloatArray | float:
     return acc
 
 
+def _rotate(r: FloatArray, delta: FloatArray, c: FloatArray, s: FloatArray,
+            terms: tuple[int, int]) -> tuple[FloatArray, FloatArray]:
+    r""":math:`r (\cos\theta, \sin\theta)` with :math:`\theta = 2 \pi u + \delta`.
+
+    ``c, s`` the turn's cosine and sine, ``delta`` the small offset, ``terms`` those of
+    :func:`_taylor_terms` for its bound.
+    """
+    if terms == (1, 1):  # |delta| at rounding level: cos = 1 and sin = delta exactly
+        x = np.multiply(s, delta)
+        np.subtract(c, x, out=x)
+        y = np.multiply(c, delta)
+        y += s
+    else:
+        x2 = delta * delta
+        sin_d = delta * _series(x2, [(-1) ** k / factorial(2 * k + 1) for k in range(terms[0])])
+        cos_d = _series(x2, [(-1) ** k / factorial(2 * k) for k in range(terms[1])])
+        x, y = c * cos_d - s * sin_d, s * cos_d + c * sin_d
+    x *= r
+    y *= r
+    return x, y
+
+
 @dataclass(frozen=True)
 class CylindricalModel(ModelBase):
     r"""Eq. 6: :math:`r(u,v)`, :math:`\theta(u,v)`, :math:`z(u,v)` over one basis.
@@ -91,20 +113,7 @@ class CylindricalModel(ModelBase):
         uu, vv = self._params(u, v)
         r, delta, z = np.moveaxis(turn[0].evaluate_grid(uu, vv), -1, 0)
         c, s = np.cos(TWO_PI * uu)[:, None], np.sin(TWO_PI * uu)[:, None]
-        if terms == (1, 1):  # |delta| at rounding level: cos = 1 and sin = delta exactly
-            x = np.multiply(s, delta)
-            np.subtract(c, x, out=x)
-            y = np.multiply(c, delta)
-            y += s
-        else:
-            x2 = delta * delta
-            sin_d = delta * _series(x2, [(-1) ** k / factorial(2 * k + 1)
-                                         for k in range(terms[0])])
-            cos_d = _series(x2, [(-1) ** k / factorial(2 * k) for k in range(terms[1])])
-            x, y = c * cos_d - s * sin_d, s * cos_d + c * sin_d
-        x *= r
-        y *= r
-        return _to_world(self.frame, (x, y, z), True)
+        return _to_world(self.frame, (*_rotate(r, delta, c, s, terms), z), True)
 
     def _to_local(self, values: FloatArray, u: FloatArray, v: FloatArray) -> Components:
         r, t, z = values

@@ -1,14 +1,23 @@
-"""Evaluation kernels of tensor-product splines: scattered points and grids, vectorised.
+r"""Evaluation kernels of tensor-product splines: scattered points and grids, vectorised.
 
 A surface's control net is held *unwrapped* in u (a periodic net gets its first p
 columns appended, plus the lift), so basis function ``first + a`` of the extended knot
 vector always addresses row ``first + a`` and no modulo or lift correction is needed.
 
-Scattered points: every point touches (p + 1)(q + 1) control points with weights
-``N_a(u) N_b(v)``, one sparse row; the product of that CSR matrix with the net (a
-compiled loop, no BLAS) gives every channel at once. Points go in chunks of
-:data:`CHUNK`, the cubic basis on uniform knots (the default periodic u) in closed form. Grids: the
-two dense 1-D bases, ``B_u P B_v^T`` per channel, as two small matrix products.
+Scattered points: on each knot-span patch the surface is a polynomial in the local
+coordinates :math:`(\tau_u, \tau_v) \in [0, 1]^2`, and its power-form coefficients
+(:func:`patch_table`: the span polynomials of the bases,
+:func:`~heartspline.spline.basis.span_polynomials`, applied to the patch's
+(p + 1)(q + 1) control points) are
+computed once per surface and derivative. A point then costs its two spans, its two
+local coordinates, one gather of its patch's (p + 1)(q + 1) coefficients per channel and
+a sum of products with the monomials :math:`\tau_u^a \tau_v^b`
+(:func:`patch_points`): no basis recursion and no sparse matrix per call. Points go in
+chunks of :data:`CHUNK`. Above degree :data:`MAX_PATCH_DEGREE` (where the power form
+loses digits) every point touches (p + 1)(q + 1) control points with weights
+``N_a(u) N_b(v)``, one sparse row, and the product of that CSR matrix with the net
+gives every channel at once (:func:`tensor_points`). Grids: the two dense 1-D bases,
+``B_u P B_v^T`` per channel, as two small matrix products.
 """
 
 from __future__ import annotations
@@ -17,15 +26,128 @@ import numpy as np
 from scipy import sparse
 
 from heartspline._typing import FloatArray, IntArray
-from heartspline.spline.basis import find_spans, local_basis
+from heartspline.spline.basis import find_spans, local_basis, span_polynomials
 
-__all__ = ["CHUNK", "point_basis", "tensor_grid", "tensor_points", "uniform_cubic"]
+__all__ = ["CHUNK", "MAX_PATCH_DEGREE", "patch_points", "patch_table", "point_basis",
+           "tensor_grid", "tensor_points", "uniform_cubic"]
 
 
 CHUNK = 4096
-"""Points per pass of :func:`tensor_points`' callers: the temporaries (16 weights and
-indices per point) stay in cache and are reused by the allocator; 40 000 points at once
-cost some 3 000 fresh pages (page faults) per call and about twice the time."""
+"""Points per pass of :func:`patch_points` and of :func:`tensor_points`' callers: the
+temporaries (16 weights and 48 coefficients per point) stay in cache and are reused by
+the allocator; 40 000 points at once cost some 3 000 fresh pages (page faults) per call
+and about twice the time."""
+
+MAX_PATCH_DEGREE = 5
+"""Highest degree evaluated in power form (the span polynomials are exact to about 1e-15
+up to it)."""
+
+
+def _derivative(coef: FloatArray, inv_width: FloatArray, k: int) -> FloatArray:
+    """The k-th derivative, in x, of power-form span coefficients ``coef[s, a, r]``."""
+    if k == 0:
+        return coef
+    deg = coef.shape[1] - 1
+    out = np.zeros_like(coef)
+    for a in range(deg + 1 - k):
+        falling = float(np.prod(np.arange(a + 1, a + k + 1)))  # (a + k)! / a!
+        out[:, a] = coef[:, a + k] * (falling * inv_width[:, None] ** k)
+    return out
+
+
+def patch_table(net: FloatArray, knots_u: FloatArray, knots_v: FloatArray, p: int, q: int,
+                du: int = 0, dv: int = 0) -> tuple[FloatArray, FloatArray, FloatArray]:
+    r"""Power-form coefficients of the (du, dv) derivative on every knot-span patch.
+
+    Parameters
+    ----------
+    net : ndarray, shape (n_u, n_v, d)
+        Control values, u unwrapped (see the module notes).
+    knots_u, knots_v : ndarray
+        Knot vectors (the extended one when periodic in u).
+    p, q : int
+        Degrees.
+    du, dv : int
+        Orders of the partial derivatives.
+
+    Returns
+    -------
+    inv_u : ndarray, shape (S_u,)
+        ``1 / (t[s+1] - t[s])`` of the u spans ``s = p ..`` (0 on an empty span).
+    inv_v : ndarray, shape (S_v,)
+    table : ndarray, shape (d, (p + 1)(q + 1), S_u S_v)
+        ``table[c, a (q + 1) + b, i S_v + j]`` multiplies :math:`\tau_u^a \tau_v^b` on
+        patch (i, j) (u span p + i, v span q + j).
+    """
+    inv_u, cu = span_polynomials(knots_u, p)   # cu[i, a, r]
+    inv_v, cv = span_polynomials(knots_v, q)
+    cu, cv = _derivative(cu, inv_u, du), _derivative(cv, inv_v, dv)
+    su, sv = len(inv_u), len(inv_v)
+    blocks = np.lib.stride_tricks.sliding_window_view(net, (p + 1, q + 1), axis=(0, 1))
+    t = np.einsum("iar,jbs,ijcrs->cabij", cu, cv, blocks[:su, :sv])
+    return inv_u, inv_v, np.ascontiguousarray(t.reshape(net.shape[2], -1, su * sv))
+
+
+def _span_locator(knots: FloatArray, degree: int) -> tuple[float, float] | None:
+    """(domain start, spans per unit) where the domain's knots are uniform, else None.
+
+    The test of :func:`~heartspline.spline.basis.find_spans`, made once per call: on
+    uniform spans a parameter's span and local coordinate are the integer and the
+    fractional part of its scaled offset.
+    """
+    n = len(knots) - degree - 1
+    lo, hi = float(knots[degree]), float(knots[n])
+    steps = np.diff(knots[degree:n + 1])
+    if len(steps) and steps.min() > 0 and steps.max() - steps.min() <= 1e-12 * (hi - lo):
+        return lo, len(steps) / (hi - lo)
+    return None
+
+
+def patch_points(patches: tuple[FloatArray, FloatArray, FloatArray], knots_u: FloatArray,
+                 knots_v: FloatArray, p: int, q: int, u: FloatArray, v: FloatArray
+                 ) -> FloatArray:
+    """Values at scattered parameters (inside the domain) from :func:`patch_table`.
+
+    Returns
+    -------
+    ndarray, shape (d, N)
+        Channel first.
+    """
+    inv_u, inv_v, table = patches
+    d, n = table.shape[0], len(u)
+    kk = table.shape[1]
+    rows = np.ascontiguousarray(table.transpose(2, 0, 1)).reshape(-1, d * kk)  # per patch
+    sv_count = len(inv_v)
+    loc_u, loc_v = _span_locator(knots_u, p), _span_locator(knots_v, q)
+    out = np.empty((d, n))
+    chunk = min(n, CHUNK)
+    pu, pv = np.empty((chunk, p + 1)), np.empty((chunk, q + 1))
+    pu[:, 0], pv[:, 0] = 1.0, 1.0
+    for start in range(0, n, chunk):
+        sl = slice(start, start + chunk)
+        uu, vv = u[sl], v[sl]
+        m = len(uu)
+        first = []
+        for x, k, knots, inv, loc, pw in ((uu, p, knots_u, inv_u, loc_u, pu),
+                                          (vv, q, knots_v, inv_v, loc_v, pv)):
+            if loc is None:
+                s = find_spans(x, knots, k) - k
+                np.multiply(x - knots[s + k], inv[s], out=pw[:m, 1])
+            else:  # uniform spans: the local coordinate is the scaled parameter's fraction
+                y = (x - loc[0]) * loc[1]
+                s = y.astype(np.intp)
+                np.clip(s, 0, len(inv) - 1, out=s)
+                np.subtract(y, s, out=pw[:m, 1])
+            for a in range(2, k + 1):
+                np.multiply(pw[:m, a - 1], pw[:m, 1], out=pw[:m, a])
+            first.append(s)
+        su, sv = first
+        weights = np.empty((m, p + 1, q + 1))
+        for a in range(p + 1):
+            np.multiply(pu[:m, a:a + 1], pv[:m], out=weights[:, a])
+        coef = np.take(rows, su * sv_count + sv, axis=0).reshape(m, d, kk)
+        out[:, sl] = np.einsum("nk,nck->nc", weights.reshape(m, kk), coef).T
+    return out
 
 
 def uniform_cubic(x: FloatArray, knots: FloatArray) -> tuple[IntArray, FloatArray] | None:

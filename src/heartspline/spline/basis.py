@@ -23,7 +23,8 @@ from scipy import sparse
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError
 
-__all__ = ["basis_values", "design_matrix", "find_spans", "local_basis", "span_polynomials"]
+__all__ = ["basis_values", "design_matrix", "find_spans", "in_domain", "local_basis",
+           "span_polynomials", "wrap_unit"]
 
 
 def find_spans(x: FloatArray, knots: FloatArray, degree: int) -> IntArray:
@@ -134,6 +135,33 @@ def _lift(cols: list[FloatArray], knots: FloatArray, j: int, span: IntArray) -> 
     return out
 
 
+def wrap_unit(x: FloatArray) -> FloatArray:
+    """``numpy.mod(x, 1.0)``: periodic parameters into [0, 1), x itself where already there.
+
+    ``x - floor(x)`` is the same single rounding of the same number as numpy's remainder,
+    at a fraction of its cost; parameters already in [0, 1) (the usual case) are passed
+    through without one.
+    """
+    if x.size and not (x.min() >= 0.0 and x.max() < 1.0):  # also NaN: left to the checks
+        return np.asarray(x - np.floor(x))
+    return x
+
+
+def in_domain(x: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
+    """Parameters clipped to the base domain ``[t[k], t[-k-1]]``; refuse others.
+
+    Values within 1e-12 (relative to the domain's length) outside it are rounding and
+    are clipped; anything further out, NaN or inf raises :class:`InputError`.
+    """
+    k = int(degree)
+    lo, hi = knots[k], knots[len(knots) - k - 1]
+    tol = 1e-12 * max(1.0, hi - lo)
+    if x.size and (x.min() < lo - tol or x.max() > hi + tol or not np.all(np.isfinite(x))):
+        raise InputError(f"parameters must lie in the spline's domain [{lo:g}, {hi:g}]; got "
+                         f"values in [{np.nanmin(x):g}, {np.nanmax(x):g}]")
+    return np.asarray(np.clip(x, lo, hi))
+
+
 def local_basis(x: ArrayLike, knots: ArrayLike, degree: int,
                 deriv: int = 0) -> tuple[IntArray, FloatArray]:
     """Indices and values of the non-zero basis functions (or their derivatives).
@@ -164,12 +192,7 @@ def local_basis(x: ArrayLike, knots: ArrayLike, degree: int,
     if len(t) < 2 * k + 2:
         raise InputError(f"a degree-{k} knot vector needs at least {2 * k + 2} knots; got "
                          f"{len(t)}")
-    lo, hi = t[k], t[len(t) - k - 1]
-    tol = 1e-12 * max(1.0, hi - lo)
-    if xx.size and (xx.min() < lo - tol or xx.max() > hi + tol or not np.all(np.isfinite(xx))):
-        raise InputError(f"parameters must lie in the spline's domain [{lo:g}, {hi:g}]; got "
-                         f"values in [{np.nanmin(xx):g}, {np.nanmax(xx):g}]")
-    xx = np.clip(xx, lo, hi)
+    xx = in_domain(xx, t, k)
     span = find_spans(xx, t, k)
     if deriv > k:
         return span - k, np.zeros((len(xx), k + 1))

@@ -10,13 +10,21 @@ from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray
 from heartspline.errors import InputError
-from heartspline.spline._eval import CHUNK, point_basis, tensor_grid, tensor_points
+from heartspline.spline._eval import (
+    CHUNK,
+    MAX_PATCH_DEGREE,
+    patch_points,
+    patch_table,
+    point_basis,
+    tensor_grid,
+    tensor_points,
+)
 from heartspline.spline._refine import (
     greville,
     insert_knot_clamped,
     insert_knot_periodic,
 )
-from heartspline.spline.basis import local_basis
+from heartspline.spline.basis import in_domain, local_basis, wrap_unit
 from heartspline.spline.curve import _check_net
 
 __all__ = ["BSplineSurface"]
@@ -97,7 +105,7 @@ class BSplineSurface:
 
     def _u(self, u: ArrayLike) -> FloatArray:
         uu = np.atleast_1d(np.asarray(u, dtype=float)).ravel()
-        return np.mod(uu, 1.0) if self.periodic_u else uu
+        return wrap_unit(uu) if self.periodic_u else uu
 
     @cached_property
     def _unwrapped(self) -> FloatArray:
@@ -135,6 +143,8 @@ class BSplineSurface:
         vv = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
         if uu.shape != vv.shape:
             raise InputError(f"u and v must have the same length; got {uu.shape} and {vv.shape}")
+        if max(self.degree_u, self.degree_v) <= MAX_PATCH_DEGREE:
+            return self._evaluate_channels(uu, vv, du, dv).T
         out = np.empty((len(uu), self.dim))
         for start in range(0, len(uu), CHUNK):
             sl = slice(start, start + CHUNK)
@@ -142,6 +152,25 @@ class BSplineSurface:
             fv, bv = point_basis(vv[sl], self.knots_v, self.degree_v, dv)
             out[sl] = tensor_points(self._unwrapped, fu, bu, fv, bv)
         return out
+
+    @cached_property
+    def _patches(self) -> dict[tuple[int, int], tuple[FloatArray, FloatArray, FloatArray]]:
+        """Power-form patch tables (:func:`~heartspline.spline._eval.patch_table`) by (du, dv)."""
+        return {}
+
+    def _evaluate_channels(self, u: FloatArray, v: FloatArray, du: int = 0, dv: int = 0
+                           ) -> FloatArray:
+        """:meth:`evaluate` channel first, shape (d, N), by the power-form patches.
+
+        ``u`` already modulo 1 when periodic; both are checked against the domain.
+        """
+        p, q = self.degree_u, self.degree_v
+        u, v = in_domain(u, self.knots_u, p), in_domain(v, self.knots_v, q)
+        key = (int(du), int(dv))
+        if key not in self._patches:
+            self._patches[key] = patch_table(self._unwrapped, self.knots_u, self.knots_v, p, q,
+                                             *key)
+        return patch_points(self._patches[key], self.knots_u, self.knots_v, p, q, u, v)
 
     def evaluate_grid(self, u: ArrayLike, v: ArrayLike, du: int = 0, dv: int = 0) -> FloatArray:
         """Points or partial derivatives on the grid ``u x v``, separably.
