@@ -58,8 +58,8 @@ def _ring_quadrature(model: ModelBase, n_gauss: int) -> tuple[FloatArray, FloatA
                                                                 FloatArray]:
     bu, _ = model.surface.breakpoints
     xu, wu = gauss_nodes(bu, n_gauss)
-    s, su, _ = model.derivatives(xu, np.ones_like(xu))
-    return s, su, wu
+    s, su, _ = model.derivatives_grid(xu, np.ones(1))  # the ring as a grid of one row
+    return s[:, 0], su[:, 0], wu
 
 
 def _ring(model: ModelBase, n_gauss: int) -> tuple[FloatArray, float]:
@@ -74,13 +74,16 @@ def _flux_and_area(model: ModelBase, n_gauss: int | None, centre: FloatArray
                    ) -> tuple[float, float]:
     r"""Integrals of :math:`(S - c) \cdot (S_u \times S_v)`, mm^3, and of its normal's length, mm^2.
 
-    On the tensor grid of Gauss nodes, separably (:meth:`ModelBase.derivatives_grid`).
+    On the tensor grid of Gauss nodes, separably, in the long-axis frame
+    (:meth:`ModelBase.local_derivatives_grid`; a rotation changes neither integral).
     """
     u, v, w = _nodes(model, n_gauss)
-    s, su, sv = model.derivatives_grid(u, v)
-    n = np.cross(su, sv)
-    flux = np.einsum("ijk,ijk->ij", s - centre, n)
-    return float(np.sum(w * flux)), float(np.sum(w * np.sqrt(np.einsum("ijk,ijk->ij", n, n))))
+    (x, y, z), (xu, yu, zu), (xv, yv, zv) = model.local_derivatives_grid(u, v)
+    c = model.frame.to_local(centre)
+    nx, ny, nz = yu * zv - zu * yv, zu * xv - xu * zv, xu * yv - yu * xv
+    flux = (x - c[0]) * nx + (y - c[1]) * ny + (z - c[2]) * nz
+    length = np.sqrt(nx * nx + ny * ny + nz * nz)
+    return float(np.sum(w * flux)), float(np.sum(w * length))
 
 
 def model_volume_ml(model: ModelBase, n_gauss: int | None = None) -> float:

@@ -221,6 +221,21 @@ class ModelBase(abc.ABC):
         S, S_u, S_v : ndarray, shape (Mu, Mv, 3)
             World mm (the derivatives mm per unit parameter).
         """
+        ls, lu, lv = self.local_derivatives_grid(u, v)
+        return (_to_world(self.frame, ls, True), _to_world(self.frame, lu, False),
+                _to_world(self.frame, lv, False))
+
+    def local_derivatives_grid(self, u: ArrayLike, v: ArrayLike
+                               ) -> tuple[Components, Components, Components]:
+        """:meth:`derivatives_grid` in the long-axis frame, component by component.
+
+        Returns
+        -------
+        S, S_u, S_v : tuple of three ndarray, each (Mu, Mv)
+            Local x, y, z of the points and of both partial derivatives, mm (per unit
+            parameter): for quantities that a rotation leaves alone (lengths, areas,
+            fluxes), no change of frame.
+        """
         uu, vv = self._params(u, v)
         s = self.surface
         ug, vg = uu[:, None], vv[None, :]
@@ -230,8 +245,7 @@ class ModelBase(abc.ABC):
 
         vals = channels(0, 0)
         lu, lv = self._local_derivatives(vals, channels(1, 0), channels(0, 1), ug, vg)
-        return (_to_world(self.frame, self._to_local(vals, ug, vg), True),
-                _to_world(self.frame, lu, False), _to_world(self.frame, lv, False))
+        return self._to_local(vals, ug, vg), lu, lv
 
     def normals(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         """Unit outward normals, shape (N, 3); at the apex pole the limit from inside."""

@@ -44,9 +44,9 @@ def _series(x2: FloatArray, coeffs: list[float]) -> FloatArray | float:
     return acc
 
 
-def _rotate(r: FloatArray, delta: FloatArray, c: FloatArray, s: FloatArray,
-            terms: tuple[int, int]) -> tuple[FloatArray, FloatArray]:
-    r""":math:`r (\cos\theta, \sin\theta)` with :math:`\theta = 2 \pi u + \delta`.
+def _cos_sin(delta: FloatArray, c: FloatArray, s: FloatArray, terms: tuple[int, int]
+             ) -> tuple[FloatArray, FloatArray]:
+    r""":math:`(\cos\theta, \sin\theta)` for :math:`\theta = 2 \pi u + \delta`.
 
     ``c, s`` the turn's cosine and sine, ``delta`` the small offset, ``terms`` those of
     :func:`_taylor_terms` for its bound.
@@ -56,14 +56,11 @@ def _rotate(r: FloatArray, delta: FloatArray, c: FloatArray, s: FloatArray,
         np.subtract(c, x, out=x)
         y = np.multiply(c, delta)
         y += s
-    else:
-        x2 = delta * delta
-        sin_d = delta * _series(x2, [(-1) ** k / factorial(2 * k + 1) for k in range(terms[0])])
-        cos_d = _series(x2, [(-1) ** k / factorial(2 * k) for k in range(terms[1])])
-        x, y = c * cos_d - s * sin_d, s * cos_d + c * sin_d
-    x *= r
-    y *= r
-    return x, y
+        return x, y
+    x2 = delta * delta
+    sin_d = delta * _series(x2, [(-1) ** k / factorial(2 * k + 1) for k in range(terms[0])])
+    cos_d = _series(x2, [(-1) ** k / factorial(2 * k) for k in range(terms[1])])
+    return c * cos_d - s * sin_d, s * cos_d + c * sin_d
 
 
 @dataclass(frozen=True)
@@ -113,7 +110,37 @@ class CylindricalModel(ModelBase):
         uu, vv = self._params(u, v)
         r, delta, z = np.moveaxis(turn[0].evaluate_grid(uu, vv), -1, 0)
         c, s = np.cos(TWO_PI * uu)[:, None], np.sin(TWO_PI * uu)[:, None]
-        return _to_world(self.frame, (*_rotate(r, delta, c, s, terms), z), True)
+        x, y = _cos_sin(delta, c, s, terms)
+        x *= r
+        y *= r
+        return _to_world(self.frame, (x, y, z), True)
+
+    def local_derivatives_grid(self, u: ArrayLike, v: ArrayLike
+                               ) -> tuple[Components, Components, Components]:
+        r"""Local points and partial derivatives on the grid ``u x v`` (see the base class).
+
+        As :meth:`evaluate_grid`: the angle's cosine and sine from the turn's, taken once
+        per u sample, and the small offset's series (:math:`\theta_u = 2 \pi +
+        \delta_u`, :math:`\theta_v = \delta_v`), no cosine or sine per grid point.
+        """
+        turn = self._turn_offset
+        terms = None if turn is None else _taylor_terms(turn[1])
+        if turn is None or terms is None:
+            return super().local_derivatives_grid(u, v)
+        uu, vv = self._params(u, v)
+        off = turn[0]
+        r, delta, z = np.moveaxis(off.evaluate_grid(uu, vv), -1, 0)
+        ru, du_, zu = np.moveaxis(off.evaluate_grid(uu, vv, 1, 0), -1, 0)
+        rv, dv_, zv = np.moveaxis(off.evaluate_grid(uu, vv, 0, 1), -1, 0)
+        cos_t, sin_t = _cos_sin(delta, np.cos(TWO_PI * uu)[:, None],
+                                np.sin(TWO_PI * uu)[:, None], terms)
+        tu = du_ + TWO_PI
+
+        def chain(dr: FloatArray, dt: FloatArray, dz: FloatArray) -> Components:
+            rdt = r * dt
+            return dr * cos_t - rdt * sin_t, dr * sin_t + rdt * cos_t, dz
+
+        return (r * cos_t, r * sin_t, z), chain(ru, tu, zu), chain(rv, dv_, zv)
 
     def _to_local(self, values: FloatArray, u: FloatArray, v: FloatArray) -> Components:
         r, t, z = values

@@ -3,6 +3,7 @@ r"""B-spline curves, open (clamped) or closed (periodic): the paper's eq. 1."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -35,13 +36,21 @@ def _check_net(knots: FloatArray, degree: int, n_ctrl: int, periodic: bool, what
                          f"got {n_ctrl}. Lower the degree or add control points.")
 
 
+@lru_cache(maxsize=16)
+def _legendre(n: int) -> tuple[FloatArray, FloatArray]:
+    """Gauss-Legendre nodes and weights on [-1, 1], once per order (read-only)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    x.flags.writeable = w.flags.writeable = False
+    return x, w
+
+
 def gauss_nodes(breaks: FloatArray, n_gauss: int) -> tuple[FloatArray, FloatArray]:
     """Gauss-Legendre nodes and weights on every non-empty interval of ``breaks``.
 
     Exact for polynomials of degree ``2 n_gauss - 1`` on each interval.
     """
     b = np.unique(np.asarray(breaks, dtype=float))
-    xg, wg = np.polynomial.legendre.leggauss(n_gauss)
+    xg, wg = _legendre(int(n_gauss))
     a, c = b[:-1, None], b[1:, None]
     nodes = 0.5 * (c - a) * xg + 0.5 * (a + c)
     weights = 0.5 * (c - a) * wg
