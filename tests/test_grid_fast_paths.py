@@ -181,7 +181,7 @@ def test_repeating_heights_are_found_and_give_the_same_parameters() -> None:
 
 def test_coordinate_rows_give_the_checks_and_the_frame_change_of_the_n3_path() -> None:
     rng = np.random.default_rng(SEED)
-    p = rng.normal(0, 30, (2000, 3)) + [120.0, -40.0, 300.0]
+    p = rng.normal(0, 30, (2000, 3)) + np.array([120.0, -40.0, 300.0])
     frame = AxisFrame(origin=[118.0, -41.0, 290.0], axis=[0.3, -0.2, 1.0])
     q = check_point_columns(p)
     np.testing.assert_array_equal(q, p.T)
@@ -194,7 +194,7 @@ def test_coordinate_rows_give_the_checks_and_the_frame_change_of_the_n3_path() -
     for check in (check_points, check_point_columns):
         bad = p.copy()
         bad[[5, 9]] = np.inf
-        with pytest.raises(InputError, match="2 points contain NaN or inf .first at index 5"):
+        with pytest.raises(InputError, match=r"2 points contain NaN or inf \(first at index 5"):
             check(bad)
         with pytest.raises(InputError, match="collinear"):
             check(np.outer(np.arange(50.0), [1.0, 2.0, 3.0]))
