@@ -134,7 +134,7 @@ def _spread_fraction(cell: IntArray, rho: FloatArray, u: FloatArray, v: FloatArr
     sums (bincount), so the cost is linear in the number of points.
     """
     def sums(x: FloatArray) -> FloatArray:
-        return np.bincount(cell, weights=x, minlength=n_cells)
+        return np.asarray(np.bincount(cell, weights=x, minlength=n_cells), dtype=float)
 
     size = np.bincount(cell, minlength=n_cells).astype(float)
     n = np.maximum(size, 1.0)
@@ -249,8 +249,8 @@ def _grid_layers_and_spread(g: _GridCells, rho: FloatArray, extent: float
     # spread: the plane fit of every block from separable sums
     du = g.u - np.repeat(np.add.reduceat(g.u, g.rows) / cu, cu)    # (n,) u minus block mean
     dv = g.v - np.repeat(np.add.reduceat(g.v, g.cols) / cv, cv)    # (m,)
-    g00 = np.add.reduceat(du * du, g.rows)[:, None] * cv[None, :]
-    g11 = cu[:, None] * np.add.reduceat(dv * dv, g.cols)[None, :]
+    g00 = np.add.reduceat(du * du, g.rows)[:, None] * cv[None, :].astype(float)
+    g11 = cu[:, None].astype(float) * np.add.reduceat(dv * dv, g.cols)[None, :]
     b0 = np.add.reduceat(du[:, None] * row_sums, g.rows, axis=0)
     b1 = np.add.reduceat(np.add.reduceat(rho * dv, g.cols, axis=1), g.rows, axis=0)
     rr = np.add.reduceat(np.add.reduceat(centred * centred, g.cols, axis=1), g.rows, axis=0)
