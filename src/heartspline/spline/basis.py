@@ -156,10 +156,13 @@ def in_domain(x: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
     k = int(degree)
     lo, hi = knots[k], knots[len(knots) - k - 1]
     tol = 1e-12 * max(1.0, hi - lo)
-    if x.size and (x.min() < lo - tol or x.max() > hi + tol or not np.all(np.isfinite(x))):
+    if not x.size:
+        return x
+    x_lo, x_hi = x.min(), x.max()  # NaN anywhere makes both NaN, and fails the test
+    if not (x_lo >= lo - tol and x_hi <= hi + tol):
         raise InputError(f"parameters must lie in the spline's domain [{lo:g}, {hi:g}]; got "
                          f"values in [{np.nanmin(x):g}, {np.nanmax(x):g}]")
-    return np.asarray(np.clip(x, lo, hi))
+    return np.asarray(np.clip(x, lo, hi)) if x_lo < lo or x_hi > hi else x
 
 
 def local_basis(x: ArrayLike, knots: ArrayLike, degree: int,
