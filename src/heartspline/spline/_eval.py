@@ -32,11 +32,11 @@ __all__ = ["CHUNK", "MAX_PATCH_DEGREE", "patch_points", "patch_table", "point_ba
            "tensor_grid", "tensor_points", "uniform_cubic"]
 
 
-CHUNK = 4096
+CHUNK = 2048
 """Points per pass of :func:`patch_points` and of :func:`tensor_points`' callers: the
-temporaries (16 weights and 48 coefficients per point) stay in cache and are reused by
-the allocator; 40 000 points at once cost some 3 000 fresh pages (page faults) per call
-and about twice the time."""
+temporaries (for a cubic, 16 weights and 48 coefficients per point: 1 MB) stay in cache
+and are reused by the allocator; 40 000 points at once cost some 3 000 fresh pages (page
+faults) per call and about twice the time."""
 
 MAX_PATCH_DEGREE = 5
 """Highest degree evaluated in power form (the span polynomials are exact to about 1e-15
