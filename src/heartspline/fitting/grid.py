@@ -5,7 +5,9 @@ the whole net: the design matrix is the Kronecker product of two small 1-D bases
 tensor problem separates into a fit along v of every data row and one along u of every
 result (:func:`fit_grid`). Pole rules as in :mod:`heartspline.fitting.lsq`. Global
 interpolation of a grid separates the same way into two square collocation systems
-(:func:`interpolate_net`): banded in a clamped direction, cyclic in a periodic one.
+(:func:`interpolate_net`), banded in a clamped direction and cyclic in a periodic one,
+each solved by its inverse, cached per sites and knots (banded LU beyond
+:data:`DENSE_SITES` sites).
 """
 
 from __future__ import annotations
