@@ -5,7 +5,9 @@ the whole net: the design matrix is the Kronecker product of two small 1-D bases
 tensor problem separates into a fit along v of every data row and one along u of every
 result (:func:`fit_grid`). Pole rules as in :mod:`heartspline.fitting.lsq`. Global
 interpolation of a grid separates the same way into two square collocation systems
-(:func:`interpolate_net`): banded in a clamped direction, cyclic in a periodic one.
+(:func:`interpolate_net`), banded in a clamped direction and cyclic in a periodic one,
+each solved by its inverse, cached per sites and knots (banded LU beyond
+:data:`DENSE_SITES` sites).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.spline.basis import basis_values, find_spans
 from heartspline.spline.knots import n_basis
 
-__all__ = ["fit_grid", "interpolate_net"]
+__all__ = ["DENSE_SITES", "fit_grid", "fit_grid_unlimited", "interpolate_net"]
 
 
 def _dense_basis(x: FloatArray, knots: FloatArray, degree: int, periodic: bool) -> FloatArray:
@@ -183,35 +185,43 @@ def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     :math:`B_u` and :math:`B_1`, per grid, knots and kind of row rules) are cached and a
     fit is a few small matrix products; BLAS runs in one thread.
     """
+    with blas_threads_limited():
+        return fit_grid_unlimited(u, v, values, knots_u, knots_v, degree, periodic_u, pole,
+                                  smoothing)
+
+
+def fit_grid_unlimited(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
+                       knots_v: FloatArray, degree: tuple[int, int], periodic_u: bool,
+                       pole: Sequence[RowRules], smoothing: float = 0.0) -> FloatArray:
+    """:func:`fit_grid` for callers already inside a one-thread block (no limit of its own)."""
     p, q = degree
     u = np.ascontiguousarray(u, dtype=float)
     v = np.ascontiguousarray(v, dtype=float)
     _, mv, d = values.shape
-    with blas_threads_limited():
-        pinv_u = _u_solver(u.tobytes(), np.ascontiguousarray(knots_u, float).tobytes(), p,
-                           periodic_u)
-        nu = pinv_u.shape[0]
-        kv = np.ascontiguousarray(knots_v, float).tobytes()
-        scale = float(np.sqrt(smoothing * mv * nu))
-        nv = n_basis(knots_v, q)
-        out = np.empty((nu, nv, d))
-        rows = []
-        for ch, rules in enumerate(pole):
-            sol = _v_solver(v.tobytes(), kv, q, scale, (_rule_kind(rules[0]),
-                                                        _rule_kind(rules[1])), smoothing == 0)
-            x = values[:, :, ch]
-            y = x @ sol.a.T
-            vals = np.array([float(rules[0 if c == 0 else 1]) for c in sol.fixed])
-            if sol.fixed:
-                y += vals @ sol.h
-                out[:, list(sol.fixed), ch] = vals
-            if sol.shared is not None:
-                assert sol.w is not None and sol.s is not None and sol.g is not None
-                a = float(x.mean(axis=0) @ sol.w + vals @ sol.s)
-                out[:, sol.shared, ch] = a
-                y -= a * sol.g
-            rows.append((ch, sol.free, y))
-        sols = pinv_u @ np.hstack([y for _, _, y in rows])
+    pinv_u = _u_solver(u.tobytes(), np.ascontiguousarray(knots_u, float).tobytes(), p,
+                       periodic_u)
+    nu = pinv_u.shape[0]
+    kv = np.ascontiguousarray(knots_v, float).tobytes()
+    scale = float(np.sqrt(smoothing * mv * nu))
+    nv = n_basis(knots_v, q)
+    out = np.empty((nu, nv, d))
+    rows = []
+    for ch, rules in enumerate(pole):
+        sol = _v_solver(v.tobytes(), kv, q, scale, (_rule_kind(rules[0]),
+                                                    _rule_kind(rules[1])), smoothing == 0)
+        x = values[:, :, ch]
+        y = x @ sol.a.T
+        vals = np.array([float(rules[0 if c == 0 else 1]) for c in sol.fixed])
+        if sol.fixed:
+            y += vals @ sol.h
+            out[:, list(sol.fixed), ch] = vals
+        if sol.shared is not None:
+            assert sol.w is not None and sol.s is not None and sol.g is not None
+            a = float(x.mean(axis=0) @ sol.w + vals @ sol.s)
+            out[:, sol.shared, ch] = a
+            y -= a * sol.g
+        rows.append((ch, sol.free, y))
+    sols = pinv_u @ np.hstack([y for _, _, y in rows])
     start = 0
     for ch, free, y in rows:
         out[:, free, ch] = sols[:, start:start + y.shape[1]]
@@ -219,10 +229,17 @@ def fit_grid(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     return out
 
 
+DENSE_SITES = 400
+"""Largest clamped collocation system solved by its cached inverse (else banded LU)."""
+
+
 @lru_cache(maxsize=32)
-def _periodic_inverse(x: bytes, knots: bytes, degree: int) -> FloatArray:
-    """Inverse of a periodic collocation matrix (cyclic banded), once per sites and knots."""
-    b = _dense_basis(np.frombuffer(x), np.frombuffer(knots), degree, True)
+def _collocation_inverse(x: bytes, knots: bytes, degree: int, periodic: bool) -> FloatArray:
+    """Inverse of a collocation matrix, once per sites and knots (cyclic banded or banded).
+
+    Raises ``numpy.linalg.LinAlgError`` when it is singular (repeated sites).
+    """
+    b = _dense_basis(np.frombuffer(x), np.frombuffer(knots), degree, periodic)
     return _frozen(np.asarray(np.linalg.inv(b), dtype=float))
 
 
@@ -264,9 +281,12 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
 
     Notes
     -----
-    Solved one direction at a time: along v by banded LU (bandwidth at most q each
-    side), then along u by the cached inverse of the small cyclic collocation matrix (or
-    banded LU when clamped). Small dense work only, in one BLAS thread.
+    Solved one direction at a time, along v then along u, each by the cached inverse of
+    its collocation matrix: a matrix product per direction, where banded LU would run
+    one right-hand side (of n d or m d) after another, at a small fraction of the
+    processor's speed (0.7 ms against 0.25 ms for 201 slices by 300 columns). A clamped
+    direction of more than :data:`DENSE_SITES` sites (a cubic cost in the inverse) is
+    solved by banded LU. Small dense work only, in one BLAS thread.
 
     Raises
     ------
@@ -276,16 +296,32 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
     p, q = degree
     n, m, d = values.shape
     with blas_threads_limited():
-        along_v = np.ascontiguousarray(values.transpose(1, 0, 2)).reshape(m, n * d)
-        rows = _banded_solve(v, knots_v, q, along_v).reshape(m, n, d).transpose(1, 0, 2)
-        y = np.ascontiguousarray(rows).reshape(n, m * d)
-        if periodic_u:
-            inv = _periodic_inverse(np.ascontiguousarray(u, float).tobytes(),
-                                    np.ascontiguousarray(knots_u, float).tobytes(), p)
-            net = inv @ y
-        else:
-            net = _banded_solve(u, knots_u, p, y)
-    return np.asarray(net).reshape(n, m, d)
+        planes = np.ascontiguousarray(values.transpose(2, 0, 1))  # (d, n, m), channel first
+        # along v: every data row of every channel at once, X B_v^-T
+        rows = _solve_collocation(v, knots_v, q, False, planes.reshape(d * n, m), right=True)
+        rows = rows.reshape(d, n, m)
+        net = np.empty((n, m, d))
+        for c in range(d):  # along u: B_u^-1 Y, channel by channel
+            net[:, :, c] = _solve_collocation(u, knots_u, p, periodic_u, rows[c])
+    return net
+
+
+def _solve_collocation(x: FloatArray, knots: FloatArray, degree: int, periodic: bool,
+                       rhs: FloatArray, right: bool = False) -> FloatArray:
+    """``B^-1 rhs`` (rhs (len(x), k)), or ``rhs B^-T`` (rhs (k, len(x))) when ``right``.
+
+    B is the collocation matrix of the sites x (cyclic banded when periodic): by its
+    cached inverse up to :data:`DENSE_SITES` sites (and always when periodic), else by
+    banded LU.
+    """
+    if periodic or len(x) <= DENSE_SITES:
+        inv = _collocation_inverse(np.ascontiguousarray(x, float).tobytes(),
+                                   np.ascontiguousarray(knots, float).tobytes(), degree,
+                                   periodic)
+        return np.asarray(rhs @ inv.T if right else inv @ rhs)
+    if right:
+        return np.ascontiguousarray(_banded_solve(x, knots, degree, rhs.T).T)
+    return _banded_solve(x, knots, degree, rhs)
 
 
 _MIN_SUPPORT = 1e-3
