@@ -86,7 +86,8 @@ def check_points(points: ArrayLike) -> FloatArray:
     """Points as an (N, 3) float array; refuse NaN, inf and collinear sets."""
     p = _as_points(points)
     mean = np.ones(len(p)) @ p / len(p)  # a BLAS product: 8x the speed of p.mean(axis=0)
-    cov = p.T @ p / len(p) - np.outer(mean, mean)  # no (N, 3) centred copy
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN, inf: refused just below
+        cov = p.T @ p / len(p) - np.outer(mean, mean)  # no (N, 3) centred copy
     _refuse_degenerate(p.T, mean, cov)
     return p
 
@@ -104,7 +105,8 @@ def check_point_columns(points: ArrayLike) -> FloatArray:
     second = np.empty((3, 3))
     for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
         second[i, j] = second[j, i] = q[i] @ q[j]
-    cov = second / q.shape[1] - np.outer(mean, mean)
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN, inf: refused just below
+        cov = second / q.shape[1] - np.outer(mean, mean)
     _refuse_degenerate(q, mean, cov)
     return q
 

@@ -160,8 +160,11 @@ def in_domain(x: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
         return x
     x_lo, x_hi = x.min(), x.max()  # NaN anywhere makes both NaN, and fails the test
     if not (x_lo >= lo - tol and x_hi <= hi + tol):
+        finite = x[np.isfinite(x)]
+        found = (f"values in [{finite.min():g}, {finite.max():g}]" if finite.size
+                 else "no finite value")
         raise InputError(f"parameters must lie in the spline's domain [{lo:g}, {hi:g}]; got "
-                         f"values in [{np.nanmin(x):g}, {np.nanmax(x):g}]")
+                         f"{found}" + (" and NaN or inf" if finite.size < x.size else ""))
     return np.asarray(np.clip(x, lo, hi)) if x_lo < lo or x_hi > hi else x
 
 
