@@ -34,7 +34,7 @@ from heartspline.fitting import prepare as prep_mod
 from heartspline.fitting.prepare import check_graph, fit_prepared, knots_for, prepare
 from heartspline.geometry.frames import AxisFrame
 
-STAGES = ("to_local", "to_cylindrical", "meridian_parametrization", "data_channels",
+STAGES = ("to_local", "cylindrical", "meridian_parametrization", "data_channels",
           "_moments", "_normal_equations", "_band_order", "_reduced_solve")
 _SPENT: dict[str, float] = {}
 
@@ -82,7 +82,7 @@ def main() -> None:
     d = scattered_data(n)
     knots = knots_for(net, (3, 3), True)
     _timed(AxisFrame, "to_local")
-    for name in ("to_cylindrical", "meridian_parametrization", "data_channels"):
+    for name in ("cylindrical", "meridian_parametrization", "data_channels"):
         _timed(prep_mod, name)
     for name in ("_moments", "_normal_equations", "_band_order", "_reduced_solve"):
         _timed(lsq, name)

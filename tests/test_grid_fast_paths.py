@@ -280,3 +280,23 @@ def test_grid_fit_is_the_fit_of_its_prepared_points() -> None:
                                    rtol=0, atol=1e-12 * np.abs(ref.surface.control_points).max())
         u = clamped_uniform(4, 1)  # the lattice is unaffected: a handful of points agree
         assert np.allclose(fast.evaluate(u, u), ref.evaluate(u, u), atol=1e-10)
+
+
+def test_check_graph_of_a_set_larger_than_its_sample(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A subset is checked with its own parameters (the sampled points are not the
+    prepared ones); the same verdict as the whole set, which is one layer."""
+    from heartspline.fitting import prepare as P
+
+    rng = np.random.default_rng(4)
+    theta = rng.uniform(0, 2 * np.pi, 6000)
+    z = rng.uniform(0.0, 60.0, 6000)
+    r = 20.0 + 2.0 * np.cos(2 * theta)
+    pts = np.column_stack([r * np.cos(theta), r * np.sin(theta), z])
+    frame = AxisFrame(origin=np.zeros(3), axis=np.array([0.0, 0.0, 1.0]),
+                      reference=np.array([1.0, 0.0, 0.0]))
+    prep = P.prepare(pts, "cylindrical", frame=frame)
+    whole = P.check_graph(prep, pts)
+    monkeypatch.setattr(P, "GRAPH_SAMPLE", 1000)
+    part = P.check_graph(prep, pts)
+    assert part.keys() == whole.keys()
+    assert part["layered_fraction"] == pytest.approx(whole["layered_fraction"], abs=0.05)

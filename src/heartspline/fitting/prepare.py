@@ -325,7 +325,12 @@ def check_graph(prep: Prepared, points: FloatArray) -> dict[str, float]:
     if not prep.closed:
         return {}
     with blas_threads_limited():
-        return check_graph_rtz(prep, cylindrical(prep.frame.to_local(_sample(points))))
+        sub = _sample(points)
+        rtz = cylindrical(prep.frame.to_local(sub))
+        if sub is points:                  # the prepared points themselves
+            return check_graph_rtz(prep, rtz)
+        u, v = prep.param.uv(rtz)
+        return check_single_valued(rtz, u, v, around=prep.axis_found)
 
 
 def _sample(a: FloatArray) -> FloatArray:
