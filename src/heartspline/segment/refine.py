@@ -180,8 +180,10 @@ def refine_stack(volume: Volume, stack: ContourStack, options: ActiveOptions = C
     Returns
     -------
     ContourStack
-        The converged surface, one contour of ``n_angles`` points per plane, on the same
-        frame; ``meta["active"]`` holds the iterations and convergence.
+        The converged surface, one contour of ``n_angles`` points per plane (the
+        extraction's planes and those added in its end margins), on the same frame;
+        ``meta["active"]`` holds the iterations and convergence, ``meta["extent"]`` the
+        ends found by :func:`refine_ends` (the extraction's under ``"extraction"``).
 
     Raises
     ------
