@@ -59,6 +59,51 @@ def test_nifti_4d_round_trip_keeps_phase_order_and_times(tmp_path):
     np.testing.assert_allclose(back.trigger_times_ms, [0.0, 40.0, 80.0])
 
 
+def _sheared_lps_affine() -> np.ndarray:
+    aff = np.eye(4)
+    shear = np.array([[1.0, 0.05, 0.0], [0.0, 1.0, 0.0], [0.02, 0.0, 1.0]])
+    aff[:3, :3] = shear @ _rotation(-0.2, 0.4, 1.3) @ np.diag([0.6, 0.9, -1.7])
+    aff[:3, 3] = [1.0, 2.0, 3.0]
+    return aff
+
+
+_AFFINES = {"axis": AXIS, "flipped": np.diag([-0.7, -0.8, 2.5, 1.0]),
+            "negative z": np.diag([0.7, 0.8, -2.5, 1.0]), "oblique": _oblique_affine(),
+            "sheared, det < 0": _sheared_lps_affine()}
+
+
+@pytest.mark.parametrize("name", ["v.nii", "v.nii.gz"])
+@pytest.mark.parametrize("affine", list(_AFFINES.values()), ids=list(_AFFINES))
+@pytest.mark.parametrize("dtype", ["u1", "i1", "i2", "u2", "i4", "u4", "f4", "f8", "bool"])
+@pytest.mark.parametrize("four_d", [False, True], ids=["3d", "4d"])
+@pytest.mark.parametrize("frame", [None, "LPS"])
+def test_nifti_writer_gives_nibabels_bytes(tmp_path, name, affine, dtype, four_d, frame):
+    """The nibabel-free writer: the very bytes nibabel writes, gzip included, and read back
+    by nibabel field for field (header, qform / sform and their codes, data)."""
+    nib = pytest.importorskip("nibabel")
+    from heartspline.imaging.writers import _world_affine, _write_nifti_nibabel
+
+    rng = np.random.default_rng(3)
+    data = (rng.random((3, 4, 5, 6) if four_d else (4, 5, 6)) * 100).astype(dtype)
+    times = [0.0, 40.0, 85.0] if four_d else None
+    vol = Volume(data, affine, trigger_times_ms=times,
+                 meta={} if frame is None else {"world_frame": frame})
+    ours = write_nifti(vol, tmp_path / name)
+    stored = data.astype(np.uint8) if dtype == "bool" else (
+        data.astype(np.float32) if dtype == "f8" else data)
+    ref = tmp_path / f"ref_{name}"
+    _write_nifti_nibabel(stored, _world_affine(vol, "RAS"), 42.5 if four_d else 0.0, ref)
+    assert ours.read_bytes() == ref.read_bytes()
+    a, b = nib.load(str(ours)), nib.load(str(ref))
+    for key in a.header:
+        np.testing.assert_array_equal(a.header[key], b.header[key], err_msg=key)
+    assert a.header.get_qform(coded=True)[1] == a.header.get_sform(coded=True)[1] == 1
+    np.testing.assert_array_equal(a.affine, b.affine)
+    np.testing.assert_array_equal(np.asanyarray(a.dataobj), np.asanyarray(b.dataobj))
+    np.testing.assert_array_equal(np.asanyarray(a.dataobj), stored.transpose(
+        tuple(range(stored.ndim))[::-1]))
+
+
 def test_nifti_index_order_matches_nibabel_xyz(tmp_path, hu):
     import nibabel as nib
 

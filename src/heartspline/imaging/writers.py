@@ -8,13 +8,14 @@ renamed as a whole, so a reader never sees half an output.
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from heartspline._atomic import atomic_folder, atomic_path
+from heartspline._atomic import atomic_folder, atomic_open, atomic_path
 from heartspline._typing import FloatArray
 from heartspline.errors import InputError, OutputError
 from heartspline.imaging.volume import Volume
@@ -50,9 +51,15 @@ def write_nifti(volume: Volume, path: str | Path) -> Path:
     Path
         The file written. Integer data keeps its dtype; other data is written float32.
         For 4-D volumes ``pixdim[4]`` is the mean phase step of ``trigger_times_ms`` (ms).
-    """
-    import nibabel as nib
 
+    Notes
+    -----
+    The dtypes of :data:`_NIFTI_CODES` are written by :func:`_nifti1_bytes` without
+    importing nibabel (0.1 s, and pydicom with it): the same bytes as nibabel's
+    ``Nifti1Image`` with qform and sform code 1 and mm / ms units, gzip'd as nibabel
+    does (level 1, no name, mtime 0); ``tests/test_writers_roundtrip.py`` holds the two
+    to byte equality. Other dtypes go through nibabel.
+    """
     path = Path(path)
     if not path.name.lower().endswith((".nii", ".nii.gz")):
         raise InputError(f"{path}: a NIfTI file name must end in .nii or .nii.gz")
@@ -61,19 +68,115 @@ def write_nifti(volume: Volume, path: str | Path) -> Path:
         data = data.astype(np.float32)
     elif data.dtype == np.bool_:
         data = data.astype(np.uint8)
-    arr = data.transpose(tuple(range(data.ndim))[::-1])
     affine = _world_affine(volume, "RAS")
+    dt = 0.0
+    if data.ndim == 4:
+        times = volume.trigger_times_ms
+        dt = float(np.mean(np.diff(times))) if times is not None and len(times) > 1 else 1.0
+    if data.dtype.newbyteorder("<") in _NIFTI_CODES and data.ndim in (3, 4):
+        with atomic_open(path, "wb") as fh:
+            if path.name.lower().endswith(".gz"):
+                with gzip.GzipFile(filename="", mode="wb", fileobj=fh, compresslevel=1,
+                                   mtime=0) as gz:
+                    _write_nifti1(gz, data, affine, dt)
+            else:
+                _write_nifti1(fh, data, affine, dt)
+        return path
+    _write_nifti_nibabel(data, affine, dt, path)
+    return path
+
+
+#: NumPy dtype -> (NIfTI-1 datatype code, bits per voxel) written without nibabel.
+_NIFTI_CODES = {np.dtype("<u1"): (2, 8), np.dtype("<i2"): (4, 16), np.dtype("<i4"): (8, 32),
+                np.dtype("<f4"): (16, 32), np.dtype("<i1"): (256, 8),
+                np.dtype("<u2"): (512, 16), np.dtype("<u4"): (768, 32)}
+
+#: The NIfTI-1 header (348 bytes, little endian), field by field as the standard lists it.
+_NIFTI1_HEADER = np.dtype([
+    ("sizeof_hdr", "<i4"), ("data_type", "S10"), ("db_name", "S18"), ("extents", "<i4"),
+    ("session_error", "<i2"), ("regular", "S1"), ("dim_info", "u1"), ("dim", "<i2", (8,)),
+    ("intent_p", "<f4", (3,)), ("intent_code", "<i2"), ("datatype", "<i2"),
+    ("bitpix", "<i2"), ("slice_start", "<i2"), ("pixdim", "<f4", (8,)),
+    ("vox_offset", "<f4"), ("scl_slope", "<f4"), ("scl_inter", "<f4"),
+    ("slice_end", "<i2"), ("slice_code", "u1"), ("xyzt_units", "u1"), ("cal_max", "<f4"),
+    ("cal_min", "<f4"), ("slice_duration", "<f4"), ("toffset", "<f4"), ("glmax", "<i4"),
+    ("glmin", "<i4"), ("descrip", "S80"), ("aux_file", "S24"), ("qform_code", "<i2"),
+    ("sform_code", "<i2"), ("quatern", "<f4", (3,)), ("qoffset", "<f4", (3,)),
+    ("srow", "<f4", (3, 4)), ("intent_name", "S16"), ("magic", "S4"),
+])
+_NIFTI_MM_MS = 2 | 16  # xyzt_units: NIFTI_UNITS_MM | NIFTI_UNITS_MSEC
+
+
+def _quaternion(rotation: FloatArray) -> FloatArray:
+    """Unit quaternion (w, x, y, z), w >= 0, of a 3 x 3 rotation (nibabel's mat2quat).
+
+    Bar-Itzhack's method: the eigenvector of the largest eigenvalue of a symmetric 4 x 4
+    matrix, computed with the same operations as nibabel so the header bits agree.
+    """
+    qxx, qyx, qzx, qxy, qyy, qzy, qxz, qyz, qzz = rotation.flat
+    k = np.array([[qxx - qyy - qzz, 0, 0, 0],
+                  [qyx + qxy, qyy - qxx - qzz, 0, 0],
+                  [qzx + qxz, qzy + qyz, qzz - qxx - qyy, 0],
+                  [qyz - qzy, qzx - qxz, qxy - qyx, qxx + qyy + qzz]]) / 3.0
+    vals, vecs = np.linalg.eigh(k)
+    q = vecs[[3, 0, 1, 2], np.argmax(vals)]
+    return -q if q[0] < 0 else q
+
+
+def _nifti1_header(shape: tuple[int, ...], dtype: np.dtype, affine: FloatArray,
+                   dt_ms: float) -> bytes:
+    """The 348-byte header and the empty extension flag of a single-file NIfTI-1.
+
+    ``shape`` is nibabel's (x, y, z[, t]); the qform is the affine's rotation (the
+    closest orthogonal one, by polar decomposition), zooms and offset, with
+    ``pixdim[0]`` the sign of its determinant, as nibabel's ``set_qform`` writes it.
+    """
+    hdr = np.zeros((), dtype=_NIFTI1_HEADER)
+    code, bitpix = _NIFTI_CODES[dtype.newbyteorder("<")]
+    hdr["sizeof_hdr"], hdr["datatype"], hdr["bitpix"] = 348, code, bitpix
+    hdr["dim"] = [len(shape), *shape, *([1] * (7 - len(shape)))]
+    rzs = affine[:3, :3]
+    zooms = np.sqrt(np.sum(rzs * rzs, axis=0))
+    rot = rzs / zooms
+    qfac = 1 if np.linalg.det(rot) > 0 else -1
+    if qfac < 0:
+        rot[:, -1] *= -1
+    p, _, qs = np.linalg.svd(rot)
+    pixdim = np.ones(8)
+    pixdim[0], pixdim[1:4] = qfac, zooms
+    if len(shape) == 4:
+        pixdim[4] = dt_ms
+    hdr["pixdim"] = pixdim
+    hdr["vox_offset"], hdr["scl_slope"], hdr["scl_inter"] = 352, 1.0, 0.0
+    hdr["xyzt_units"], hdr["qform_code"], hdr["sform_code"] = _NIFTI_MM_MS, 1, 1
+    hdr["quatern"] = _quaternion(np.dot(p, qs))[1:]
+    hdr["qoffset"] = affine[:3, 3]
+    hdr["srow"] = affine[:3]
+    hdr["magic"] = b"n+1"
+    return hdr.tobytes() + bytes(4)
+
+
+def _write_nifti1(fh: Any, data: np.ndarray, affine: FloatArray, dt_ms: float) -> None:
+    """Write header and voxels; ``data`` is (z, y, x[, t]) so its C order is NIfTI's."""
+    shape = data.shape[::-1]
+    fh.write(_nifti1_header(shape, data.dtype, affine, dt_ms))
+    fh.write(np.ascontiguousarray(data, dtype=data.dtype.newbyteorder("<")).tobytes())
+
+
+def _write_nifti_nibabel(data: np.ndarray, affine: FloatArray, dt_ms: float,
+                         path: Path) -> None:
+    """Write with nibabel: the dtypes :func:`_write_nifti1` does not cover."""
+    import nibabel as nib
+
+    arr = data.transpose(tuple(range(data.ndim))[::-1])
     img = nib.Nifti1Image(arr, affine)
     img.set_qform(affine, code=1)
     img.set_sform(affine, code=1)
     img.header.set_xyzt_units("mm", "msec")
     if data.ndim == 4:
-        times = volume.trigger_times_ms
-        dt = float(np.mean(np.diff(times))) if times is not None and len(times) > 1 else 1.0
-        img.header["pixdim"][4] = dt
+        img.header["pixdim"][4] = dt_ms
     with atomic_path(path) as tmp:
         nib.save(img, str(tmp))
-    return path
 
 
 def _int16_scaling(data: np.ndarray, rescale: bool) -> tuple[float, float]:
