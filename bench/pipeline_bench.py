@@ -6,7 +6,10 @@ with the default BLAS threads and with ``OPENBLAS_NUM_THREADS=1`` (issue 9 item 
 fast with the default threads on a busy machine as with one); with ``--compare SRC`` the
 same commands also run on another source tree (e.g. a ``git archive`` of main) in the
 same rounds, so that the two are measured under the same load. Min and median per row;
-the load average before and after each table and the thread settings are printed.
+the load average before and after each table and the thread settings are printed. Python
+runs with its bytecode caches, as an installed package has them: ``PYTHONDONTWRITEBYTECODE``
+is removed from the commands' environment and an untimed ``fit`` per tree writes the
+caches first (without them every command compiles heartspline's modules again, 0.1 s).
 
 Rows:
 
@@ -71,7 +74,8 @@ print(json.dumps(run(sys.argv[1], False)))
 
 def _env(src: Path, one_thread: bool) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items()
-           if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+           if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
+                        "PYTHONDONTWRITEBYTECODE")}
     env["PYTHONPATH"] = str(src)
     if one_thread:
         env["OPENBLAS_NUM_THREADS"] = "1"
@@ -114,6 +118,9 @@ def measure(trees: dict[str, Path], rounds: int, work: Path) -> dict[str, dict[s
     from extract_bench import make_ct
 
     make_ct(ct, "int16")
+    for i, src in enumerate(trees.values()):  # untimed: writes each tree's bytecode caches
+        _run(["-c", _CLI, "fit", str(phantom / "bitmaps"), "--out", str(work / f"warm_{i}"),
+              "-q"], _env(src, False))
     cases: dict[str, Callable[[dict[str, str], Path], float | list]] = {
         "fit": lambda env, out: _run(["-c", _CLI, "fit", str(phantom / "bitmaps"), "--out",
                                       str(out), "-q"], env)[0],
@@ -149,7 +156,8 @@ def render(res: dict[str, dict[str, list]], settings: dict[str, str], loads: lis
         f"Command: `.venv/bin/python bench/pipeline_bench.py --rounds {rounds}{also}` on "
         f"{platform.node() or 'this'} machine ({os.cpu_count()} CPUs, Python "
         f"{platform.python_version()}). Each number is the wall clock of a fresh process "
-        "seen from outside (interpreter start included), min and median over "
+        "seen from outside (interpreter start included, bytecode caches written by an untimed "
+        "first run, as an installed package has them), min and median over "
         f"{rounds} alternating rounds; load average (1 min) {loads[0]:.2f} before and "
         f"{loads[1]:.2f} after. Targets (issue 9 item 6): fit <= 2.5 s, --no-figures "
         "<= 1 s, API path <= 0.4 s, import <= 0.3 s, extraction <= 0.6 s.", "",
