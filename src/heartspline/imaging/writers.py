@@ -157,7 +157,7 @@ def _nifti1_header(shape: tuple[int, ...], dtype: np.dtype, affine: FloatArray,
 
 
 def _write_nifti1(fh: Any, data: np.ndarray, affine: FloatArray, dt_ms: float) -> None:
-    """Write header and voxels; ``data`` is (z, y, x[, t]) so its C order is NIfTI's."""
+    """Write header and voxels; ``data`` is ([t,] z, y, x), so its C order is NIfTI's."""
     shape = data.shape[::-1]
     fh.write(_nifti1_header(shape, data.dtype, affine, dt_ms))
     fh.write(np.ascontiguousarray(data, dtype=data.dtype.newbyteorder("<")).tobytes())
