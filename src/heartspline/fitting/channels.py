@@ -57,8 +57,17 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
         return u, v, local, rules if closed else free
     if kind == "cylindrical":
         # Closed: spline the offset of theta from the linear turn 2 pi u; it is periodic.
-        theta = rtz[:, 1] - TWO_PI * u if closed else rtz[:, 1]
-        vals = np.column_stack([rtz[:, 0], theta, rtz[:, 2]])
+        # One (3, N) buffer, filled row by row (no temporaries, no column_stack), handed
+        # back as (N, 3) columns, Fortran-ordered like the Cartesian model's local points.
+        buf = np.empty((3, len(u)))
+        buf[0] = rtz[:, 0]
+        if closed:
+            np.multiply(u, TWO_PI, out=buf[1])
+            np.subtract(rtz[:, 1], buf[1], out=buf[1])
+        else:
+            buf[1] = rtz[:, 1]
+        buf[2] = rtz[:, 2]
+        vals = buf.T
         rules = ((0.0, "free"), ("free", "free"), (param.z_apex, top_z))
         return u, v, vals, rules if closed else free
     if kind == "radial":
