@@ -22,6 +22,23 @@ __all__ = ["BSplineCurve"]
 
 
 def _check_net(knots: FloatArray, degree: int, n_ctrl: int, periodic: bool, what: str) -> None:
+    """Refuse knots that are not finite and non-decreasing or do not carry ``n_ctrl`` points.
+
+    Knot vectors that passed are remembered (by their bytes, with the degree, count
+    and kind): every fit builds its surface from the same few vectors, and the checks
+    cost more than the rest of the construction. A failing vector raises every time.
+    """
+    knots = np.ascontiguousarray(knots, dtype=float)
+    if knots.ndim != 1:
+        raise InputError(f"{what}: knots must be a 1-D array; got shape {knots.shape}")
+    _check_net_once(knots.tobytes(), int(degree), int(n_ctrl), bool(periodic), what)
+
+
+@lru_cache(maxsize=64)
+def _check_net_once(knot_bytes: bytes, degree: int, n_ctrl: int, periodic: bool,
+                    what: str) -> None:
+    """:func:`_check_net` of the knots whose float64 bytes are ``knot_bytes``."""
+    knots = np.frombuffer(knot_bytes)
     if degree < 0:
         raise InputError(f"{what}: degree must be >= 0; got {degree}")
     if np.any(np.diff(knots) < 0) or not np.all(np.isfinite(knots)):
