@@ -331,10 +331,11 @@ def _grid_band_radii(g: _GridCells, rho: FloatArray) -> FloatArray:
     size = np.diff(cols) * rho.shape[0]
     keep = size >= _MIN_BAND
     lo, hi, t = _ranks(size[keep], 0.1)
-    by_slice = np.ascontiguousarray(rho.T)
+    by_slice = rho.T.copy()  # a scratch copy: each band is partitioned in place
     ab = np.empty((2, int(keep.sum())))
     for k, (a, b, i, j) in enumerate(zip(cols[:-1][keep], cols[1:][keep], lo, hi, strict=True)):
-        part = np.partition(by_slice[a:b].ravel(), (i, j))
+        part = by_slice[a:b].reshape(-1)
+        part.partition((i, j))
         ab[0, k], ab[1, k] = part[i], part[j]
     return _lerp(ab[0], ab[1], t)
 
