@@ -300,3 +300,20 @@ def test_check_graph_of_a_set_larger_than_its_sample(monkeypatch: pytest.MonkeyP
     part = P.check_graph(prep, pts)
     assert part.keys() == whole.keys()
     assert part["layered_fraction"] == pytest.approx(whole["layered_fraction"], abs=0.05)
+
+
+def test_cylindrical_channels_equal_the_stacked_columns() -> None:
+    """The values filled row by row are those of column_stack, bit for bit, either kind."""
+    from heartspline.fitting.channels import data_channels
+    from heartspline.fitting.parametrize import meridian_parametrization
+
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(0.0, 2 * np.pi, 500)
+    z = rng.uniform(1.0, 60.0, 500)
+    rtz = np.column_stack([20.0 + rng.uniform(0, 5, 500), theta, z])
+    local = np.column_stack([rtz[:, 0] * np.cos(theta), rtz[:, 0] * np.sin(theta), z])
+    param = meridian_parametrization(rtz)
+    for closed in (True, False):
+        u, _v, vals, _ = data_channels("cylindrical", local, rtz, param, closed)
+        offset = rtz[:, 1] - 2 * np.pi * u if closed else rtz[:, 1]
+        np.testing.assert_array_equal(vals, np.column_stack([rtz[:, 0], offset, rtz[:, 2]]))

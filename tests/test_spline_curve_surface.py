@@ -151,3 +151,21 @@ def test_bad_nets_are_rejected_with_reasons() -> None:
                        True)
     with pytest.raises(InputError, match="NaN or inf"):
         BSplineCurve(clamped_uniform(4, 3), np.full((4, 2), np.nan), 3)
+
+
+def test_knot_checks_refuse_every_time_and_remember_only_what_passed() -> None:
+    good = clamped_uniform(5, 3)
+    bad = good.copy()
+    bad[4], bad[5] = bad[5], bad[4]  # decreasing
+    nan = good.copy()
+    nan[5] = np.nan
+    for _ in range(2):  # a refusal is never remembered as a pass
+        with pytest.raises(InputError, match="finite and non-decreasing"):
+            BSplineCurve(bad, np.zeros((5, 2)), 3)
+        with pytest.raises(InputError, match="finite and non-decreasing"):
+            BSplineSurface(periodic_uniform(9, 3), nan, np.zeros((9, 5, 3)), 3, 3, True)
+        BSplineCurve(good, np.zeros((5, 2)), 3)  # passes, then from the cache
+        with pytest.raises(InputError, match="carry 5 control points; got 6"):
+            BSplineCurve(good, np.zeros((6, 2)), 3)  # the same knots, another count
+    with pytest.raises(InputError, match="1-D"):
+        BSplineCurve(np.stack([good, good]), np.zeros((5, 2)), 3)
