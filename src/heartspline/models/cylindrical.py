@@ -44,17 +44,19 @@ def _series(x2: FloatArray, coeffs: list[float]) -> FloatArray | float:
     return acc
 
 
-def _cos_sin(delta: FloatArray, c: FloatArray, s: FloatArray, terms: tuple[int, int]
-             ) -> tuple[FloatArray, FloatArray]:
+def _cos_sin(delta: FloatArray, c: FloatArray, s: FloatArray, terms: tuple[int, int],
+             overwrite: bool = False) -> tuple[FloatArray, FloatArray]:
     r""":math:`(\cos\theta, \sin\theta)` for :math:`\theta = 2 \pi u + \delta`.
 
     ``c, s`` the turn's cosine and sine, ``delta`` the small offset, ``terms`` those of
-    :func:`_taylor_terms` for its bound.
+    :func:`_taylor_terms` for its bound. ``overwrite``: ``delta`` is scratch, and the
+    sine may be computed in its place (one fresh array fewer).
     """
     if terms == (1, 1):  # |delta| at rounding level: cos = 1 and sin = delta exactly
         x = np.multiply(s, delta)
         np.subtract(c, x, out=x)
-        y = np.multiply(c, delta)
+        y = delta if overwrite else np.empty(np.broadcast_shapes(c.shape, delta.shape))
+        np.multiply(c, delta, out=y)
         y += s
         return x, y
     x2 = delta * delta
@@ -108,9 +110,9 @@ class CylindricalModel(ModelBase):
         if turn is None or terms is None:
             return super().evaluate_grid(u, v)
         uu, vv = self._params(u, v)
-        r, delta, z = np.moveaxis(turn[0].evaluate_grid(uu, vv), -1, 0)
+        r, delta, z = np.moveaxis(turn[0].evaluate_grid(uu, vv), -1, 0)  # fresh planes
         c, s = np.cos(TWO_PI * uu)[:, None], np.sin(TWO_PI * uu)[:, None]
-        x, y = _cos_sin(delta, c, s, terms)
+        x, y = _cos_sin(delta, c, s, terms, overwrite=True)
         x *= r
         y *= r
         return _to_world(self.frame, (x, y, z), True)
