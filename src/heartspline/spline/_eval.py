@@ -121,8 +121,10 @@ def patch_points(patches: tuple[FloatArray, FloatArray, FloatArray], knots_u: Fl
     loc_u, loc_v = _span_locator(knots_u, p), _span_locator(knots_v, q)
     out = np.empty((d, n))
     chunk = min(n, CHUNK)
-    pu, pv = np.empty((chunk, p + 1)), np.empty((chunk, q + 1))
-    pu[:, 0], pv[:, 0] = 1.0, 1.0
+    # monomials and weights parameter-last: every product below runs over a whole chunk
+    pu, pv = np.empty((p + 1, chunk)), np.empty((q + 1, chunk))
+    pu[0], pv[0] = 1.0, 1.0
+    weights = np.empty((p + 1, q + 1, chunk))
     for start in range(0, n, chunk):
         sl = slice(start, start + chunk)
         uu, vv = u[sl], v[sl]
@@ -132,21 +134,23 @@ def patch_points(patches: tuple[FloatArray, FloatArray, FloatArray], knots_u: Fl
                                           (vv, q, knots_v, inv_v, loc_v, pv)):
             if loc is None:
                 s = find_spans(x, knots, k) - k
-                np.multiply(x - knots[s + k], inv[s], out=pw[:m, 1])
+                np.multiply(x - knots[s + k], inv[s], out=pw[1, :m])
             else:  # uniform spans: the local coordinate is the scaled parameter's fraction
-                y = (x - loc[0]) * loc[1]
+                y = np.subtract(x, loc[0])
+                y *= loc[1]
                 s = y.astype(np.intp)
-                np.clip(s, 0, len(inv) - 1, out=s)
-                np.subtract(y, s, out=pw[:m, 1])
+                np.maximum(s, 0, out=s)  # np.clip costs several times two ufuncs here
+                np.minimum(s, len(inv) - 1, out=s)
+                np.subtract(y, s, out=pw[1, :m])
             for a in range(2, k + 1):
-                np.multiply(pw[:m, a - 1], pw[:m, 1], out=pw[:m, a])
+                np.multiply(pw[a - 1, :m], pw[1, :m], out=pw[a, :m])
             first.append(s)
         su, sv = first
-        weights = np.empty((m, p + 1, q + 1))
+        w = weights[:, :, :m]
         for a in range(p + 1):
-            np.multiply(pu[:m, a:a + 1], pv[:m], out=weights[:, a])
+            np.multiply(pu[a, :m], pv[:, :m], out=w[a])
         coef = np.take(rows, su * sv_count + sv, axis=0).reshape(m, d, kk)
-        out[:, sl] = np.einsum("nk,nck->nc", weights.reshape(m, kk), coef).T
+        np.einsum("kn,nck->cn", w.reshape(kk, m), coef, out=out[:, sl])
     return out
 
 
