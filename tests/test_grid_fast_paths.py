@@ -317,3 +317,21 @@ def test_cylindrical_channels_equal_the_stacked_columns() -> None:
         u, _v, vals, _ = data_channels("cylindrical", local, rtz, param, closed)
         offset = rtz[:, 1] - 2 * np.pi * u if closed else rtz[:, 1]
         np.testing.assert_array_equal(vals, np.column_stack([rtz[:, 0], offset, rtz[:, 2]]))
+
+
+@pytest.mark.parametrize("order", ["reversed", "shuffled", "shared heights"])
+def test_column_profile_of_slices_out_of_order(order: str) -> None:
+    """Columns not in apex -> base order, or sharing a height, give the point-wise profile."""
+    g = _grid(30, 24)
+    cols = {"reversed": np.arange(24)[::-1],
+            "shuffled": np.random.default_rng(SEED).permutation(24),
+            "shared heights": np.repeat(np.arange(12), 2)}[order]
+    g = g[:, cols]
+    n, m = g.shape[:2]
+    rtz = to_cylindrical(g.reshape(-1, 3))
+    by_column = _profile(rtz[:, 2], rtz[:, 0], None, (n, m))
+    by_point = _profile(rtz[:, 2], rtz[:, 0], None)
+    # shared heights: column sums then added per slice, not point by point (rounding)
+    tol = 1e-14 if order == "shared heights" else 1e-15
+    for a, b in zip(by_column[:3], by_point[:3], strict=True):
+        np.testing.assert_allclose(a, b, rtol=tol, atol=0)

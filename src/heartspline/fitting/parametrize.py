@@ -361,18 +361,22 @@ def _grid_profile(z: FloatArray, r: FloatArray
     ``bincount`` where no two columns share a height).
     """
     zr = np.round(z[0], 6)
-    levels, which = np.unique(zr, return_inverse=True)
+    ordered = bool(np.all(zr[1:] > zr[:-1]))  # slices apex -> base: their own levels
+    levels, which = (zr, None) if ordered else np.unique(zr, return_inverse=True)
     if len(levels) > 256:
         return None
     if not np.array_equal(z.max(axis=0), z.min(axis=0)) and not np.array_equal(
             np.round(z, 6), np.broadcast_to(zr, z.shape)):  # not one height per column
         return None
-    count = np.bincount(which, minlength=len(levels)) * z.shape[0]
     sums = [z.sum(axis=0), r.sum(axis=0), (r * r).sum(axis=0)]
-    if len(levels) < z.shape[1]:  # columns sharing a height
-        sums = [np.bincount(which, weights=s, minlength=len(levels)) for s in sums]
+    if which is None:  # distinct and in order: one column per slice
+        count = np.full(len(levels), z.shape[0])
     else:
-        sums = [s[np.argsort(zr)] for s in sums]
+        count = np.bincount(which, minlength=len(levels)) * z.shape[0]
+        if len(levels) < z.shape[1]:  # columns sharing a height
+            sums = [np.bincount(which, weights=s, minlength=len(levels)) for s in sums]
+        else:
+            sums = [s[np.argsort(zr)] for s in sums]
     return sums[0] / count, sums[1] / count, sums[2] / count, None
 
 
