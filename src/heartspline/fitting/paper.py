@@ -102,14 +102,17 @@ def interpolate_grid(grid: ArrayLike, model: str = "cylindrical",
             raise InputError("a radial model ties u to the angle, so it interpolates a "
                              "periodic grid with an odd degree only; use degree 3")
         u = np.mod(u, 1.0) + shift
-        if prep.kind == "cylindrical":
-            x = x.copy()
-            x[:, :, 1] -= 2.0 * np.pi * shift  # theta offset from the shifted turn 2 pi u
         # The pole row: fixed values where the rules give them, the axis point (x = y = 0)
-        # for shared Cartesian coordinates, no theta offset.
+        # for shared Cartesian coordinates, no theta offset. Built channel first, the
+        # layout interpolate_net solves in (one copy of the values, not three).
         pole = np.array([float(rules[0]) if not isinstance(rules[0], str) else 0.0
                          for rules in prep.pole])
-        x = np.concatenate([np.broadcast_to(pole, (n, 1, len(pole))), x], axis=1)
+        planes = np.empty((len(pole), n, m + 1))
+        planes[:, :, 0] = pole[:, None]
+        planes[:, :, 1:] = np.moveaxis(x, -1, 0)
+        if prep.kind == "cylindrical" and shift:
+            planes[1, :, 1:] -= 2.0 * np.pi * shift  # theta offset from the shifted turn
+        x = planes.transpose(1, 2, 0)
         v = np.concatenate([[0.0], v])
         ku = periodic_uniform(n, p)
     else:
