@@ -264,10 +264,10 @@ def main() -> None:
              "The evaluations allocate arrays of 0.3-1 MB; glibc hands those out as fresh "
              "pages (mmap) until the process has freed a larger block, and each fresh page "
              "faults on first touch, which is dear on this VM. In a short benchmark process "
-             "that costs the 200 x 200 grid about half its time (measured 19:15 UTC, load "
-             "0.5: 1.13 ms as run here, 0.60 ms with "
+             "that costs the 200 x 200 grid about half its time (measured 19:31 UTC, load "
+             "1.5-2.2, mins in one BLAS thread: 1.04 ms as run here, 0.56 ms with "
              "`MALLOC_MMAP_THRESHOLD_=16777216 MALLOC_TRIM_THRESHOLD_=67108864`; scattered "
-             "evaluate 5.65 -> 5.51 ms, `measure` 3.24 -> 2.49 ms). The library leaves the "
+             "evaluate 4.78 -> 4.46 ms, `measure` 2.97 -> 2.37 ms). The library leaves the "
              "process's allocator alone; the variables are printed above.", ""]
     results = {}
     tables = []
