@@ -51,7 +51,6 @@ __all__ = [
     "solve_prepared",
 ]
 
-TWO_PI = 2.0 * np.pi
 COLUMN_POINTS = 1 << 17
 """Most points :func:`prepare_points` copies into coordinate rows (3 MB of them)."""
 GRAPH_SAMPLE = 1 << 16
@@ -220,12 +219,7 @@ def cylindrical(local: FloatArray) -> FloatArray:
     np.multiply(x, x, out=r)
     r += y * y
     np.sqrt(r, out=r)
-    np.arctan2(y, x, out=t)
-    np.add(t, TWO_PI, out=t, where=t < 0.0)  # eq. 5's [0, 2 pi)
-    if len(t) and t.max() >= TWO_PI:  # a tiny negative angle rounded up to a full turn
-        t[t >= TWO_PI] -= TWO_PI
-    if len(r) and r.min() == 0.0:  # on the axis (or x^2 + y^2 underflowed): theta_of's
-        t[:] = theta_of(x, y)
+    theta_of(x, y, out=t)  # eq. 5's [0, 2 pi), into the buffer
     out[2] = local[:, 2]
     return out.T
 

@@ -16,13 +16,15 @@ __all__ = ["from_cylindrical", "theta_of", "to_cylindrical", "unwrap_closed"]
 TWO_PI = 2.0 * np.pi
 
 
-def theta_of(x: ArrayLike, y: ArrayLike) -> FloatArray:
+def theta_of(x: ArrayLike, y: ArrayLike, out: FloatArray | None = None) -> FloatArray:
     """Angle of eq. 5 in [0, 2 pi), with theta = 0 where x = y = 0.
 
     Parameters
     ----------
     x, y : array_like
         Coordinates relative to the axis, mm; broadcast together.
+    out : ndarray, optional
+        A float64 array of the broadcast shape to write the angles into (1-D or more).
 
     Returns
     -------
@@ -44,7 +46,7 @@ def theta_of(x: ArrayLike, y: ArrayLike) -> FloatArray:
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
-    theta = np.atleast_1d(np.arctan2(y, x))
+    theta = np.atleast_1d(np.arctan2(y, x) if out is None else np.arctan2(y, x, out=out))
     # arctan2(-0.0, x<0) gives -pi where eq. 5 gives pi; fold negatives up by one turn
     # (a product, not a masked assignment: a quarter of the time on 10^6 points) and any
     # rounding to 2 pi back to 0.
