@@ -21,6 +21,7 @@ from heartspline.fitting.prepare import (
     check_point_columns,
     check_points,
     cylindrical,
+    data_knots,
     fit_prepared,
     knots_for,
     local_columns,
@@ -275,7 +276,8 @@ def test_grid_fit_is_the_fit_of_its_prepared_points() -> None:
         fast = fit(ContourStack.from_grid(g, frame), model)
         prep = prepare(g.reshape(-1, 3), model, frame=frame)
         ku, kv = knots_for((16, 12), (3, 3), True)
-        ref = fit_prepared(prep, ku, kv, (3, 3), 1e-6, grid_shape=(50, 60))
+        ref = fit_prepared(prep, ku, data_knots(prep.v, kv, 3), (3, 3), 1e-6,
+                           grid_shape=(50, 60))
         np.testing.assert_allclose(fast.surface.control_points, ref.surface.control_points,
                                    rtol=0, atol=1e-12 * np.abs(ref.surface.control_points).max())
         u = clamped_uniform(4, 1)  # the lattice is unaffected: a handful of points agree

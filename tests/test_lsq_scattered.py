@@ -129,13 +129,18 @@ def test_empty_cells_are_refused_without_smoothing() -> None:
     assert np.isfinite(net).all()
 
 
-def test_compiled_moments_equal_the_numpy_ones(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("uniform", [True, False])
+def test_compiled_moments_equal_the_numpy_ones(uniform: bool,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
     from heartspline.fitting import _kernels, lsq
 
     if _kernels.compiled_moments() is None:
         pytest.skip("numba is not installed (pip install heartspline[fast]); numpy path only")
     u, v, x = _data(30_000, seed=4)
     ku, kv = knots_for((16, 12), (3, 3), True)
+    if not uniform:  # uneven v knots (data_knots), searched in the kernel
+        kv = np.r_[[0.0] * 4, 0.05, 0.1, 0.2, 0.35, 0.5, 0.62, 0.8, 0.9, [1.0] * 4]
+        v[:10] = kv[3:-3]  # parameters on the knots and at both ends
     monkeypatch.setattr(lsq, "_COMPILED_MIN", 1)
     monkeypatch.setattr(lsq, "_COMPILED_MIN_CELLS", 1)
     fast = fit_scattered(u, v, x, ku, kv, (3, 3), True, CLOSED, 1e-6)

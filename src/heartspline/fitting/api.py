@@ -17,6 +17,7 @@ from heartspline.fitting.prepare import (
     check_graph_rtz,
     check_model,
     check_point_columns,
+    data_knots,
     fit_prepared,
     knots_for,
     local_columns,
@@ -97,6 +98,7 @@ def fit_points(points: ArrayLike, model: str = "cylindrical", degree: tuple[int,
     ku, kv = knots_for(n_ctrl, degree, closed)
     with blas_threads_limited():  # (N, 3) @ (3, 3) products and small LAPACK calls
         prep, rtz = prepare_points(points, model, frame, closed, z_apex, z_base)
+        kv = data_knots(prep.v, kv, degree[1])
         check_count(prep, ku, kv, degree, lam)
         check_graph_rtz(prep, rtz)
         del rtz
@@ -174,6 +176,7 @@ def _fit_grid_stack(stack: ContourStack, model: str, degree: tuple[int, int],
         prep, rtz = prepare_local(local, model, stack.frame, closed, False,
                                   **_stack_ends(stack, local[:, 2].reshape(n, m)),
                                   grid_shape=(n, m))
+        kv = data_knots(prep.v, kv, degree[1])
         check_count(prep, ku, kv, degree, smoothing)
         check_graph_rtz(prep, rtz, grid_shape=(n, m))
         return solve_prepared(prep, ku, kv, degree, smoothing, grid_shape=(n, m),

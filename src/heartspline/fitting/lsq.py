@@ -108,7 +108,7 @@ def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     :math:`M_c[\alpha, \beta] = \sum_{p \in c} \tau_u^\alpha \tau_v^\beta` for
     :math:`\alpha \le 2p, \beta \le 2q`, shape (C, 2p+1, 2q+1), and
     :math:`X_c[a, b, :] = \sum_{p \in c} \tau_u^a \tau_v^b x_p` for a <= p, b <= q,
-    shape (C, p+1, q+1, d). With numba installed, uniform knots and at least
+    shape (C, p+1, q+1, d). With numba installed and at least
     :data:`_COMPILED_MIN` points in at least :data:`_COMPILED_MIN_CELLS` cells, one
     compiled pass adds them up (:mod:`._kernels`); otherwise numpy does
     (:func:`_moments_numpy`), each cell of a chunk one small product
@@ -123,15 +123,34 @@ def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     ends_u, ends_v = _uniform_domain(knots_u, p), _uniform_domain(knots_v, q)
     pays = len(u) >= _COMPILED_MIN and n_cells >= _COMPILED_MIN_CELLS
     kernel = compiled_moments() if pays else None
-    if kernel is not None and ends_u is not None and ends_v is not None:
+    if kernel is not None:
+        lo_u, sc_u, br_u, iw_u = _kernel_axis(knots_u, p, inv_u, ends_u)
+        lo_v, sc_v, br_v, iw_v = _kernel_axis(knots_v, q, inv_v, ends_v)
         kernel(np.ascontiguousarray(u, float), np.ascontiguousarray(v, float),
-               np.ascontiguousarray(values, float), ends_u[0], len(inv_u) / ends_u[1],
-               len(inv_u), ends_v[0], len(inv_v) / ends_v[1], nsv, p, q, mom)
+               np.ascontiguousarray(values, float), lo_u, sc_u, len(inv_u), lo_v, sc_v,
+               nsv, p, q, mom, br_u, iw_u, br_v, iw_v)
     else:
         _moments_numpy(u, v, values, knots_u, knots_v, p, q, inv_u, inv_v, mom)
     used = np.flatnonzero(mom[:, 0, 0])  # the cell's point count
     xm = mom[used, nu_pow:, :q + 1].reshape(len(used), d, p + 1, q + 1).transpose(0, 2, 3, 1)
     return np.column_stack(np.divmod(used, nsv)), mom[used, :nu_pow], xm
+
+
+_NO_BREAKS = np.zeros(0)
+
+
+def _kernel_axis(knots: FloatArray, degree: int, inv_width: FloatArray,
+                 uniform: tuple[float, float] | None
+                 ) -> tuple[float, float, FloatArray, FloatArray]:
+    """One axis' span arguments of the compiled kernel.
+
+    The domain start and spans per unit (uniform knots: spans by division) or the domain
+    knots and the spans' inverse widths (a search).
+    """
+    if uniform is not None:
+        return uniform[0], len(inv_width) / uniform[1], _NO_BREAKS, _NO_BREAKS
+    breaks = np.ascontiguousarray(knots[degree:degree + len(inv_width) + 1], dtype=float)
+    return 0.0, 0.0, breaks, np.ascontiguousarray(inv_width, dtype=float)
 
 
 def _uniform_domain(knots: FloatArray, degree: int) -> tuple[float, float] | None:

@@ -41,6 +41,7 @@ __all__ = [
     "check_point_columns",
     "check_points",
     "cylindrical",
+    "data_knots",
     "default_frame",
     "fit_prepared",
     "knots_for",
@@ -261,6 +262,92 @@ def knots_for(n_ctrl: tuple[int, int], degree: tuple[int, int], closed: bool
     ku, kv = _knots(int(n_ctrl[0]), int(n_ctrl[1]), int(degree[0]), int(degree[1]),
                     bool(closed))
     return ku.copy(), kv.copy()
+
+
+#: :func:`data_knots` counts the parameters in this many equal bins of [0, 1].
+KNOT_BINS = 4096
+#: No span of :func:`data_knots` is shorter than this share of the uniform span.
+MIN_SPAN_SHARE = 0.5
+#: :func:`data_knots` follows data that leave none of this many equal bins per span
+#: empty between the first datum and the last; others (slices, guide points) keep
+#: uniform knots.
+DENSE_BINS_PER_SPAN = 16
+
+
+def data_knots(v: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
+    """Clamped knots whose interior ones divide the data's parameters into equal shares.
+
+    The parameter stays meridian arc length (which resolves the closed apex); the knots
+    are placed so that every span holds about as many data as the others, as in
+    least-squares approximation (Piegl & Tiller, *The NURBS Book*, eq. 9.68-9.69).
+    Uniform knots in arc length spend a span on the apex cap, where data taken at equal
+    heights are sparse, and are longer than the data's own spacing along the rest of the
+    band (a 16 x 12 fit of 10^5 points of the benchmark shape: RMS 0.077 mm against 0.085,
+    and less dependent on where a feature falls between knots; ``bench/fit_bench.py
+    --phases``). Where there are no data, below the first datum (an extrapolated apex)
+    or above the last, the knots keep the spacing of the data's mean density, as
+    uniform knots would. No span is shorter than :data:`MIN_SPAN_SHARE` of the uniform
+    one.
+
+    The rule is for data that sample the axis densely (point clouds, meshes: data in
+    every one of :data:`DENSE_BINS_PER_SPAN` bins per span). Data on slices (contour stacks,
+    label maps, a ray grid) or a few hundred guide points come in lumps along v: the
+    quantiles would fall on the lumps, and on real short-axis stacks they moved the
+    volumes by up to 10 % (Sunnybrook's image pipeline at ED, biv-me's guide points with
+    their valve points); those keep uniform knots.
+
+    The shares are counted in :data:`KNOT_BINS` bins (every datum, one pass) and
+    interpolated within a bin.
+
+    Parameters
+    ----------
+    v : ndarray, shape (N,)
+        Data parameters in [0, 1] (values outside are clipped).
+    knots : ndarray
+        Clamped knot vector on [0, 1] whose interior count is kept.
+    degree : int
+
+    Returns
+    -------
+    ndarray
+        A new knot vector of the same length.
+    """
+    n_inner = len(knots) - 2 * (degree + 1)
+    if n_inner <= 0 or len(v) == 0:
+        return np.array(knots, dtype=float)
+    cells = np.multiply(v, KNOT_BINS)
+    np.clip(cells, 0, KNOT_BINS - 1, out=cells)
+    counts = np.bincount(cells.astype(np.intp), minlength=KNOT_BINS).astype(float)
+    held = np.flatnonzero(counts)
+    first, last = int(held[0]), int(held[-1])
+    n_coarse = DENSE_BINS_PER_SPAN * (n_inner + 1)
+    coarse = np.bincount(np.arange(KNOT_BINS) * n_coarse // KNOT_BINS, weights=counts)
+    if not np.all(coarse[first * n_coarse // KNOT_BINS:last * n_coarse // KNOT_BINS + 1]):
+        return np.array(knots, dtype=float)
+    mean = counts[first:last + 1].sum() / (last - first + 1)
+    counts[:first] = mean
+    counts[last + 1:] = mean
+    cdf = np.concatenate([[0.0], np.cumsum(counts)])
+    inner = np.interp(np.arange(1, n_inner + 1) / (n_inner + 1) * cdf[-1], cdf,
+                      np.linspace(0.0, 1.0, KNOT_BINS + 1))
+    inner = np.cumsum(_floored(np.diff(inner, prepend=0.0, append=1.0),
+                               MIN_SPAN_SHARE / (n_inner + 1)))[:-1]
+    return np.concatenate([np.zeros(degree + 1), inner, np.ones(degree + 1)])
+
+
+def _floored(spans: FloatArray, floor: float) -> FloatArray:
+    """Spans summing to 1 with none below ``floor``.
+
+    The short ones are raised to it and the others shrunk in one proportion (at most one
+    pass per span).
+    """
+    low = np.zeros(len(spans), dtype=bool)
+    while True:
+        scale = (1.0 - floor * low.sum()) / spans[~low].sum()
+        more = low | (spans * scale < floor)
+        if more.sum() == low.sum():
+            return np.where(low, floor, spans * scale)
+        low = more
 
 
 @lru_cache(maxsize=64)
