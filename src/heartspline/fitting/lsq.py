@@ -41,6 +41,7 @@ factorisation.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -188,8 +189,9 @@ def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: Fl
     tau = np.empty((2, chunk))
     span = np.empty((2, chunk), dtype=np.intp)
     xs = np.empty((2, d, chunk))  # the chunk's data values, in order and by cell
-    axes = ((u, knots_u, p, inv_u, _uniform_domain(knots_u, p)),
-            (v, knots_v, q, inv_v, _uniform_domain(knots_v, q)))
+    axes = [(x, knots, deg, inv, _uniform_domain(knots, deg)
+             or _SpanTable.of(knots, deg, len(inv)))
+            for x, knots, deg, inv in ((u, knots_u, p, inv_u), (v, knots_v, q, inv_v))]
     for start in range(0, len(u), chunk):
         n = min(chunk, len(u) - start)
         for k, (x, knots, deg, inv, uniform) in enumerate(axes):
@@ -225,16 +227,66 @@ def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: Fl
         mom[cells] += part
 
 
+@dataclass(frozen=True)
+class _SpanTable:
+    """Spans of uneven knots looked up on a uniform grid of cells over the domain.
+
+    Every cell is at most half the shortest span wide, so that a parameter lies in the
+    span at its cell's start or in the next one (or, by rounding at a cell's edge, the
+    one before): two comparisons with the span's knots settle it, with no search.
+    """
+
+    breaks: FloatArray      # the domain knots, (n + 1,)
+    start: float
+    cells_per_unit: float
+    first_span: IntArray    # the span at each cell's start, (cells,)
+
+    @classmethod
+    def of(cls, knots: FloatArray, degree: int, n_spans: int) -> _SpanTable | None:
+        """The table of a knot vector, or None where a span is too short for one."""
+        breaks = np.asarray(knots[degree:degree + n_spans + 1], dtype=float)
+        lo, length = float(breaks[0]), float(breaks[-1] - breaks[0])
+        shortest = float(np.diff(breaks).min()) if n_spans else 0.0
+        if shortest <= 0.0 or length / shortest > _MAX_TABLE / 2:
+            return None
+        cells = int(np.ceil(2.0 * length / shortest))
+        starts = lo + length * np.arange(cells) / cells
+        first = np.searchsorted(breaks, starts, side="right") - 1
+        return cls(breaks, lo, cells / length, np.clip(first, 0, n_spans - 1))
+
+    def locate(self, x: FloatArray, inv_width: FloatArray, span: IntArray, tau: FloatArray
+               ) -> None:
+        """Spans (from 0) and local coordinates of ``x``, as ``find_spans`` and ``_local``."""
+        np.subtract(x, self.start, out=tau)
+        tau *= self.cells_per_unit
+        np.floor(tau, out=span, casting="unsafe")
+        np.clip(span, 0, len(self.first_span) - 1, out=span)
+        np.take(self.first_span, span, out=span, mode="clip")
+        span += x >= np.take(self.breaks, span + 1, mode="clip")
+        span -= x < np.take(self.breaks, span, mode="clip")
+        np.clip(span, 0, len(inv_width) - 1, out=span)
+        np.subtract(x, np.take(self.breaks, span, mode="clip"), out=tau)
+        tau *= np.take(inv_width, span, mode="clip")
+
+
+#: Most cells of a :class:`_SpanTable` (uneven knots with a shorter span are searched).
+_MAX_TABLE = 1 << 16
+
+
 def _span_and_local(x: FloatArray, knots: FloatArray, degree: int, inv_width: FloatArray,
-                    uniform: tuple[float, float] | None, span: IntArray, tau: FloatArray
-                    ) -> None:
+                    uniform: tuple[float, float] | _SpanTable | None, span: IntArray,
+                    tau: FloatArray) -> None:
     """Span numbers counted from 0 and local coordinates of ``x`` into ``span``, ``tau``.
 
     On uniform knots (``uniform`` = (start, length) of the domain) by division in
     place, as :func:`~heartspline.spline.basis.find_spans` finds them (a parameter
     within rounding of a knot may land in the span on its left, where every basis
-    function has the same value); otherwise by that search and :func:`_local`.
+    function has the same value); on uneven ones by a :class:`_SpanTable`, or where
+    there is none by that search and :func:`_local`.
     """
+    if isinstance(uniform, _SpanTable):
+        uniform.locate(x, inv_width, span, tau)
+        return
     if uniform is None:
         s = find_spans(x, knots, degree)
         tau[:] = _local(x, s, knots, degree, inv_width)
