@@ -311,7 +311,14 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
           "is a rule for unseen studies, so none is taken. The wall volume rising towards "
           "ES says the same from inside the product: at ES the endocardium stops at the "
           "compacted trabeculae (biv-me's ES guide points lie 4-6 mm outside the automatic "
-          "contour on its two mid slices). Valve planes from long-axis views, or a learned "
+          "contour on its two mid slices). Using that as a prior, the endocardium of every "
+          "later phase moved out (all rays alike, within the epicardium less 2 mm and the "
+          "ED bound) until its wall is at most 0-10 % above ED's, made both cases worse: "
+          "Sunnybrook ES APD 2.46 -> 2.68-2.88 mm and EF 28.9 -> 22.7-23.2 % (experts "
+          "26.2), biv-me EF 61.5 -> 28.7-50.9 % (mesh 59.8); the slices are fixed while the "
+          "base descends in systole, so the wall inside the stack is not conserved, and the "
+          "displacement lands on the basal sections. Valve planes from long-axis views, or a "
+          "learned "
           "appearance of the trabecular band, are what the remaining error needs.", ""]
     return L
 
