@@ -191,3 +191,16 @@ def test_bivme_guide_points_join_the_septum_and_say_the_base_is_missing(tmp_path
     assert m["esv_ml"] == pytest.approx(m["esv_discs_ml"], rel=0.03)          # measured +1.2 %
     notes = " ".join(m["warnings"])
     assert "ED: the endo short-axis contours end 18 mm below the mitral valve" in notes
+
+
+def test_slices_coarser_than_a_standard_cine_are_warned_with_the_ends_uncertainty():
+    """18 mm apart: half a spacing of the two end sections, against the sum written out."""
+    heights = np.arange(5) * 18.0
+    st = _rings(20.0, heights)
+    notes = [n for n in plausibility({}, {}, {"endo": st}) if "mm apart" in n]
+    assert len(notes) == 1 and "18.0 mm apart" in notes[0]
+    area = np.pi * 20.0 ** 2                       # the rings' sections, mm^2 (polygons: less)
+    ends = 0.5 * 18.0 * 2 * area / 1e3             # 11.3 ml
+    assert f"+-{ends:.0f} ml" in notes[0] and "(20 %" in notes[0]
+    assert not any("mm apart" in n for n in plausibility({}, {}, {"endo": _rings(
+        20.0, np.arange(8) * 10.0)}))               # a standard 10 mm stack: no warning

@@ -28,8 +28,9 @@ from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
-__all__ = ["MASS_AGREEMENT", "PLAUSIBLE", "body_indices", "mass_consistency", "plausibility",
-           "slice_layout", "summary", "surface_metrics", "voxel_volumes_ml"]
+__all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "PLAUSIBLE", "body_indices",
+           "mass_consistency", "plausibility", "slice_layout", "summary", "surface_metrics",
+           "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
 PLAUSIBLE = {"lv_mass_g": (30.0, 400.0), "edv_ml": (20.0, 600.0), "ef_percent": (5.0, 90.0)}
@@ -44,6 +45,9 @@ DISC_AGREEMENT = 0.05
 #: is off (measured on the automatic segmentations: +21 % and +35 % where the ES
 #: endocardium lies inside the trabeculae, docs/accuracy_segmentation.md).
 MASS_AGREEMENT = 0.20
+#: Short-axis slices further apart than this (mm) leave the base and the apex poorly
+#: placed: the standard cine protocol (SCMR 2020: 6-8 mm slices with 2-4 mm gaps) is 10 mm.
+COARSE_SPACING_MM = 12.0
 
 
 # -- one surface -------------------------------------------------------------------------
@@ -274,8 +278,10 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
     Checks the LV mass (30-400 g), EDV (20-600 ml), EF (5-90 %), the wall (the
     epicardium inside the endocardium, or thinner than 2 mm over more than 10 % of it),
     endo and epi contours that are identical, slices left out of a stack, a slab volume
-    more than 5 % from the disc figure of the same contours, and short-axis contours
-    that end more than a slice spacing below the mitral valve (guide points).
+    more than 5 % from the disc figure of the same contours, short-axis contours
+    that end more than a slice spacing below the mitral valve (guide points), and
+    cavity slices more than :data:`COARSE_SPACING_MM` apart (with the volume's
+    uncertainty from its two ends).
     """
     out: list[str] = []
     for key, (lo, hi) in PLAUSIBLE.items():
@@ -299,7 +305,34 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
                                 if isinstance(d, Mapping) else str(d) for d in dropped)
             out.append(f"{len(dropped)} slice(s) of the {name} surface were left out: {listing}")
         out += _coverage_warnings(name, st, metrics.get("surfaces", {}).get(name, {}))
+    cavity = stacks.get("endo")
+    if cavity is not None:
+        out += _spacing_warnings("endo", cavity)
     return out
+
+
+def _spacing_warnings(name: str, stack: Any) -> list[str]:
+    """Slices more than :data:`COARSE_SPACING_MM` apart: how uncertain the volume's ends are.
+
+    By slabs (and by discs) the volume ends half a spacing beyond the end slices; the
+    true apex and base can lie anywhere within that half spacing, so the volume is
+    uncertain by half a spacing times the two end sections' areas.
+    """
+    layout = slice_layout(stack)
+    if layout is None or layout["spacing_mm"] is None:
+        return []
+    step = float(layout["spacing_mm"])
+    if step <= COARSE_SPACING_MM:
+        return []
+    heights, areas = layout["heights_mm"], layout["areas_mm2"]
+    ends_ml = 0.5 * step * float(areas[np.argmin(heights)] + areas[np.argmax(heights)]) / 1e3
+    total_ml = float(areas.sum()) * step / 1e3
+    return [f"the {name} slices are {step:.1f} mm apart, coarser than the 10 mm of a "
+            "standard short-axis cine (SCMR: 6-8 mm slices with 2-4 mm gaps): the base and "
+            "the apex can lie anywhere within half a spacing beyond the end slices, so the "
+            f"volume is uncertain by about +-{ends_ml:.0f} ml ({100 * ends_ml / total_ml:.0f} % "
+            "of it, half a spacing of each end section); acquire the stack at 10 mm or "
+            "finer for volumes to the usual accuracy"]
 
 
 def mass_consistency(ed_g: float | None, es_g: float | None) -> list[str]:
