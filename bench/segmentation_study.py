@@ -424,9 +424,17 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
               "maximum slope puts the apex 0.16-0.39 mm out on the LV phantoms) and adds ray "
               "planes in the end margins, so the fit closes the surface over about a "
               "millimetre; on the axis-aligned LV at ED its base plane is found 0.1 mm high "
-              "(the oblique one within 0.01 mm, measured with `segment.refine.refine_ends`), "
-              "where the "
-              "paper's inward edge bias happens to offset the extraction's own.", ""]
+              "(the oblique one within 0.01 mm, measured with `segment.refine.refine_ends`). "
+              "That is the half-level rule's own error on a partial-volume step sampled "
+              "linearly, up to a twelfth of a voxel by where the plane falls in its voxel "
+              "(not the phantom's supersampling: 0.095 mm with 3 and with 9 samples per "
+              "axis). Placing the base by the area of the normalised profiles instead, exact "
+              "for a plane, put it within 0.03 mm on all eight LV cases (ED and ES, straight "
+              "and oblique, noise 0 and 30 HU) but moved the LV ED cavity to -0.11...-0.13 % "
+              "and the level-1 and level-3 hearts at 30 HU below the paper's, 13 of 18 cases "
+              "at or below the paper's error instead of 16 (measured 2026-12-16): the base "
+              "error was offsetting a deficit of the active surface elsewhere, still to be "
+              "found, so the half-level rule stays.", ""]
     return "\n".join(L)
 
 
