@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from heartspline._threads import blas_threads_limited
-from heartspline._typing import FloatArray
+from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError, InputError
 from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
@@ -317,13 +317,14 @@ def data_knots(v: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
         return np.array(knots, dtype=float)
     cells = np.multiply(v, KNOT_BINS)
     np.clip(cells, 0, KNOT_BINS - 1, out=cells)
-    counts = np.bincount(cells.astype(np.intp), minlength=KNOT_BINS).astype(float)
-    held = np.flatnonzero(counts)
-    first, last = int(held[0]), int(held[-1])
+    counts = np.bincount(cells.astype(np.intp), minlength=KNOT_BINS)
+    held = counts > 0
+    first, last = int(np.argmax(held)), KNOT_BINS - 1 - int(np.argmax(held[::-1]))
     n_coarse = DENSE_BINS_PER_SPAN * (n_inner + 1)
-    coarse = np.bincount(np.arange(KNOT_BINS) * n_coarse // KNOT_BINS, weights=counts)
-    if not np.all(coarse[first * n_coarse // KNOT_BINS:last * n_coarse // KNOT_BINS + 1]):
-        return np.array(knots, dtype=float)
+    coarse = np.add.reduceat(counts, _coarse_starts(n_coarse))
+    if not coarse[first * n_coarse // KNOT_BINS:last * n_coarse // KNOT_BINS + 1].all():
+        return np.array(knots, dtype=float)       # lumps along v: uniform knots
+    counts = counts.astype(float)
     mean = counts[first:last + 1].sum() / (last - first + 1)
     counts[:first] = mean
     counts[last + 1:] = mean
@@ -333,6 +334,12 @@ def data_knots(v: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
     inner = np.cumsum(_floored(np.diff(inner, prepend=0.0, append=1.0),
                                MIN_SPAN_SHARE / (n_inner + 1)))[:-1]
     return np.concatenate([np.zeros(degree + 1), inner, np.ones(degree + 1)])
+
+
+@lru_cache(maxsize=16)
+def _coarse_starts(n_coarse: int) -> IntArray:
+    """First of the :data:`KNOT_BINS` bins in each of ``n_coarse`` equal coarse bins."""
+    return -(-np.arange(n_coarse) * KNOT_BINS // n_coarse)
 
 
 def _floored(spans: FloatArray, floor: float) -> FloatArray:
