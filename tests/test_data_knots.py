@@ -73,3 +73,12 @@ def test_a_fit_places_its_v_knots_at_the_data() -> None:
     assert np.all(np.diff(kv) > 0)
     # the lower half of the parameter range holds more than half of the interior knots
     assert np.sum(kv < 0.5) >= 5
+
+
+def test_the_model_says_which_knots_it_has() -> None:
+    rng = np.random.default_rng(5)
+    t, z = rng.uniform(0, 2 * np.pi, 20_000), rng.uniform(0, 60, 20_000)
+    cloud = np.column_stack([20 * np.cos(t), 20 * np.sin(t), z])
+    assert fit_points(cloud, frame=AxisFrame(), z_apex=-5.0).info["knots_v"] == "data shares"
+    rings = np.column_stack([20 * np.cos(t), 20 * np.sin(t), np.round(z / 10) * 10])
+    assert fit_points(rings, frame=AxisFrame(), z_apex=-5.0).info["knots_v"] == "uniform"

@@ -52,6 +52,10 @@ def fit_points(points: ArrayLike, model: str = "cylindrical", degree: tuple[int,
         Degrees (p around, q along); 3 = cubic.
     n_ctrl : (int, int)
         Control net size (around, along), the along count including the apex row.
+        Knots are uniform around; along, a dense point set (a cloud, a mesh) has its
+        interior knots at equal shares of its data, while data on slices keep uniform
+        knots (:func:`~heartspline.fitting.prepare.data_knots`; ``model.info["knots_v"]``
+        says which).
     closed : bool
         Periodic in u with an apex pole (default), or the paper's open surface.
     frame : AxisFrame, optional
@@ -98,11 +102,12 @@ def fit_points(points: ArrayLike, model: str = "cylindrical", degree: tuple[int,
     ku, kv = knots_for(n_ctrl, degree, closed)
     with blas_threads_limited():  # (N, 3) @ (3, 3) products and small LAPACK calls
         prep, rtz = prepare_points(points, model, frame, closed, z_apex, z_base)
-        kv = data_knots(prep.v, kv, degree[1])
-        check_count(prep, ku, kv, degree, lam)
+        placed = data_knots(prep.v, kv, degree[1])
+        check_count(prep, ku, placed, degree, lam)
         check_graph_rtz(prep, rtz)
         del rtz
-        fitted = solve_prepared(prep, ku, kv, degree, lam)
+        fitted = solve_prepared(prep, ku, placed, degree, lam,
+                                info={"knots_v": _knots_kind(placed, kv)})
     if target_rms_mm is not None:
         fitted = refine(prep, np.asarray(points, float), fitted, target_rms_mm,
                         max_ctrl or 4 * n_ctrl[0] * n_ctrl[1], lam)
@@ -176,11 +181,16 @@ def _fit_grid_stack(stack: ContourStack, model: str, degree: tuple[int, int],
         prep, rtz = prepare_local(local, model, stack.frame, closed, False,
                                   **_stack_ends(stack, local[:, 2].reshape(n, m)),
                                   grid_shape=(n, m))
-        kv = data_knots(prep.v, kv, degree[1])
-        check_count(prep, ku, kv, degree, smoothing)
+        placed = data_knots(prep.v, kv, degree[1])
+        check_count(prep, ku, placed, degree, smoothing)
         check_graph_rtz(prep, rtz, grid_shape=(n, m))
-        return solve_prepared(prep, ku, kv, degree, smoothing, grid_shape=(n, m),
-                              info={"label": stack.label})
+        return solve_prepared(prep, ku, placed, degree, smoothing, grid_shape=(n, m),
+                              info={"label": stack.label, "knots_v": _knots_kind(placed, kv)})
+
+
+def _knots_kind(placed: FloatArray, uniform: FloatArray) -> str:
+    """``"data shares"`` where :func:`data_knots` moved the v knots, else ``"uniform"``."""
+    return "uniform" if np.array_equal(placed, uniform) else "data shares"
 
 
 def _stack_ends(stack: ContourStack, z: FloatArray) -> dict[str, float | None]:
