@@ -320,7 +320,7 @@ def data_knots(v: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
     counts = np.bincount(cells.astype(np.intp), minlength=KNOT_BINS)
     held = counts > 0
     first, last = int(np.argmax(held)), KNOT_BINS - 1 - int(np.argmax(held[::-1]))
-    n_coarse = DENSE_BINS_PER_SPAN * (n_inner + 1)
+    n_coarse = min(DENSE_BINS_PER_SPAN * (n_inner + 1), KNOT_BINS)
     coarse = np.add.reduceat(counts, _coarse_starts(n_coarse))
     if not coarse[first * n_coarse // KNOT_BINS:last * n_coarse // KNOT_BINS + 1].all():
         return np.array(knots, dtype=float)       # lumps along v: uniform knots
