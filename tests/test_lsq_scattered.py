@@ -190,27 +190,24 @@ def test_moments_match_a_point_by_point_sum(uniform, monkeypatch: pytest.MonkeyP
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_span_table_finds_the_spans_find_spans_finds(seed: int) -> None:
     """Uneven knots: the table lookup equals the search, on and next to every knot too."""
-    from heartspline.fitting.lsq import _local, _SpanTable
+    from heartspline.fitting.lsq import _local
 
     rng = np.random.default_rng(seed)
     inner = np.sort(rng.uniform(0.02, 0.98, 7))
     kv = np.r_[[0.0] * 4, inner, [1.0] * 4]
     inv = span_polynomials(kv, 3)[0]
-    table = _SpanTable.of(kv, 3, len(inv))
-    assert table is not None
     on = kv[3:-3]
     x = np.concatenate([rng.random(50_000), on, np.nextafter(on, -1.0), np.nextafter(on, 2.0),
                         [-1e-9, 0.0, 1.0, 1.0 + 1e-9]])
-    span, tau = np.empty(len(x), dtype=np.intp), np.empty(len(x))
-    table.locate(x, inv, span, tau)
-    want = find_spans(x, kv, 3)
-    np.testing.assert_array_equal(span, want - 3)
-    np.testing.assert_array_equal(tau, _local(x, want, kv, 3, inv))
+    want = np.clip(np.searchsorted(kv, x, side="right") - 1, 3, len(kv) - 5)  # the search
+    span = find_spans(x, kv, 3)
+    np.testing.assert_array_equal(span, want)
+    np.testing.assert_array_equal(_local(x, span, kv, 3, inv), _local(x, want, kv, 3, inv))
 
 
 def test_span_table_refuses_a_span_too_short_for_it() -> None:
-    from heartspline.fitting.lsq import _SpanTable
+    from heartspline.spline.basis import _span_table
 
     kv = np.r_[[0.0] * 4, 0.5, 0.5 + 1e-9, [1.0] * 4]
-    assert _SpanTable.of(kv, 3, 3) is None
-    assert _SpanTable.of(np.r_[[0.0] * 4, 0.5, 0.5, [1.0] * 4], 3, 3) is None
+    assert _span_table(kv, 3) is None
+    assert _span_table(np.r_[[0.0] * 4, 0.5, 0.5, [1.0] * 4], 3) is None

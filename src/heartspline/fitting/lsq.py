@@ -41,7 +41,6 @@ factorisation.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -50,7 +49,7 @@ from scipy import sparse
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError
 from heartspline.fitting._kernels import compiled_moments
-from heartspline.spline.basis import find_spans, span_polynomials
+from heartspline.spline.basis import find_spans, span_polynomials, uniform_domain
 from heartspline.spline.knots import n_basis
 
 __all__ = ["PoleRule", "RowRules", "fit_scattered", "roughness_matrix"]
@@ -121,7 +120,7 @@ def _moments(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArr
     nu_pow = 2 * p + 1
     n_left = nu_pow + d * (p + 1)
     mom = np.zeros((n_cells, n_left, 2 * q + 1))
-    ends_u, ends_v = _uniform_domain(knots_u, p), _uniform_domain(knots_v, q)
+    ends_u, ends_v = uniform_domain(knots_u, p), uniform_domain(knots_v, q)
     pays = len(u) >= _COMPILED_MIN and n_cells >= _COMPILED_MIN_CELLS
     kernel = compiled_moments() if pays else None
     if kernel is not None:
@@ -154,16 +153,6 @@ def _kernel_axis(knots: FloatArray, degree: int, inv_width: FloatArray,
     return 0.0, 0.0, breaks, np.ascontiguousarray(inv_width, dtype=float)
 
 
-def _uniform_domain(knots: FloatArray, degree: int) -> tuple[float, float] | None:
-    """(start, length) of the domain when its knots are uniform (as ``find_spans`` tests)."""
-    n = len(knots) - degree - 1
-    steps = np.diff(knots[degree:n + 1])
-    lo, hi = float(knots[degree]), float(knots[n])
-    if len(steps) and steps.min() > 0 and steps.max() - steps.min() <= 1e-12 * (hi - lo):
-        return lo, hi - lo
-    return None
-
-
 def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: FloatArray,
                    knots_v: FloatArray, p: int, q: int, inv_u: FloatArray, inv_v: FloatArray,
                    mom: FloatArray) -> None:
@@ -189,9 +178,8 @@ def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: Fl
     tau = np.empty((2, chunk))
     span = np.empty((2, chunk), dtype=np.intp)
     xs = np.empty((2, d, chunk))  # the chunk's data values, in order and by cell
-    axes = [(x, knots, deg, inv, _uniform_domain(knots, deg)
-             or _SpanTable.of(knots, deg, len(inv)))
-            for x, knots, deg, inv in ((u, knots_u, p, inv_u), (v, knots_v, q, inv_v))]
+    axes = ((u, knots_u, p, inv_u, uniform_domain(knots_u, p)),
+            (v, knots_v, q, inv_v, uniform_domain(knots_v, q)))
     for start in range(0, len(u), chunk):
         n = min(chunk, len(u) - start)
         for k, (x, knots, deg, inv, uniform) in enumerate(axes):
@@ -227,66 +215,17 @@ def _moments_numpy(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: Fl
         mom[cells] += part
 
 
-@dataclass(frozen=True)
-class _SpanTable:
-    """Spans of uneven knots looked up on a uniform grid of cells over the domain.
-
-    Every cell is at most half the shortest span wide, so that a parameter lies in the
-    span at its cell's start or in the next one (or, by rounding at a cell's edge, the
-    one before): two comparisons with the span's knots settle it, with no search.
-    """
-
-    breaks: FloatArray      # the domain knots, (n + 1,)
-    start: float
-    cells_per_unit: float
-    first_span: IntArray    # the span at each cell's start, (cells,)
-
-    @classmethod
-    def of(cls, knots: FloatArray, degree: int, n_spans: int) -> _SpanTable | None:
-        """The table of a knot vector, or None where a span is too short for one."""
-        breaks = np.asarray(knots[degree:degree + n_spans + 1], dtype=float)
-        lo, length = float(breaks[0]), float(breaks[-1] - breaks[0])
-        shortest = float(np.diff(breaks).min()) if n_spans else 0.0
-        if shortest <= 0.0 or length / shortest > _MAX_TABLE / 2:
-            return None
-        cells = int(np.ceil(2.0 * length / shortest))
-        starts = lo + length * np.arange(cells) / cells
-        first = np.searchsorted(breaks, starts, side="right") - 1
-        return cls(breaks, lo, cells / length, np.clip(first, 0, n_spans - 1))
-
-    def locate(self, x: FloatArray, inv_width: FloatArray, span: IntArray, tau: FloatArray
-               ) -> None:
-        """Spans (from 0) and local coordinates of ``x``, as ``find_spans`` and ``_local``."""
-        np.subtract(x, self.start, out=tau)
-        tau *= self.cells_per_unit
-        np.floor(tau, out=span, casting="unsafe")
-        np.clip(span, 0, len(self.first_span) - 1, out=span)
-        np.take(self.first_span, span, out=span, mode="clip")
-        span += x >= np.take(self.breaks, span + 1, mode="clip")
-        span -= x < np.take(self.breaks, span, mode="clip")
-        np.clip(span, 0, len(inv_width) - 1, out=span)
-        np.subtract(x, np.take(self.breaks, span, mode="clip"), out=tau)
-        tau *= np.take(inv_width, span, mode="clip")
-
-
-#: Most cells of a :class:`_SpanTable` (uneven knots with a shorter span are searched).
-_MAX_TABLE = 1 << 16
-
-
 def _span_and_local(x: FloatArray, knots: FloatArray, degree: int, inv_width: FloatArray,
-                    uniform: tuple[float, float] | _SpanTable | None, span: IntArray,
-                    tau: FloatArray) -> None:
+                    uniform: tuple[float, float] | None, span: IntArray, tau: FloatArray
+                    ) -> None:
     """Span numbers counted from 0 and local coordinates of ``x`` into ``span``, ``tau``.
 
     On uniform knots (``uniform`` = (start, length) of the domain) by division in
     place, as :func:`~heartspline.spline.basis.find_spans` finds them (a parameter
     within rounding of a knot may land in the span on its left, where every basis
-    function has the same value); on uneven ones by a :class:`_SpanTable`, or where
-    there is none by that search and :func:`_local`.
+    function has the same value); on uneven ones by ``find_spans`` itself (its span
+    table) and :func:`_local`.
     """
-    if isinstance(uniform, _SpanTable):
-        uniform.locate(x, inv_width, span, tau)
-        return
     if uniform is None:
         s = find_spans(x, knots, degree)
         tau[:] = _local(x, s, knots, degree, inv_width)

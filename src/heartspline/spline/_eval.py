@@ -26,7 +26,7 @@ import numpy as np
 from scipy import sparse
 
 from heartspline._typing import FloatArray, IntArray
-from heartspline.spline.basis import find_spans, local_basis, span_polynomials
+from heartspline.spline.basis import find_spans, local_basis, span_polynomials, uniform_domain
 
 __all__ = ["CHUNK", "MAX_PATCH_DEGREE", "patch_points", "patch_table", "point_basis",
            "tensor_grid", "tensor_points", "uniform_cubic"]
@@ -88,21 +88,6 @@ def patch_table(net: FloatArray, knots_u: FloatArray, knots_v: FloatArray, p: in
     return inv_u, inv_v, np.ascontiguousarray(t.reshape(net.shape[2], -1, su * sv))
 
 
-def _span_locator(knots: FloatArray, degree: int) -> tuple[float, float] | None:
-    """(domain start, spans per unit) where the domain's knots are uniform, else None.
-
-    The test of :func:`~heartspline.spline.basis.find_spans`, made once per call: on
-    uniform spans a parameter's span and local coordinate are the integer and the
-    fractional part of its scaled offset.
-    """
-    n = len(knots) - degree - 1
-    lo, hi = float(knots[degree]), float(knots[n])
-    steps = np.diff(knots[degree:n + 1])
-    if len(steps) and steps.min() > 0 and steps.max() - steps.min() <= 1e-12 * (hi - lo):
-        return lo, len(steps) / (hi - lo)
-    return None
-
-
 def patch_points(patches: tuple[FloatArray, FloatArray, FloatArray], knots_u: FloatArray,
                  knots_v: FloatArray, p: int, q: int, u: FloatArray, v: FloatArray
                  ) -> FloatArray:
@@ -118,7 +103,7 @@ def patch_points(patches: tuple[FloatArray, FloatArray, FloatArray], knots_u: Fl
     kk = table.shape[1]
     rows = np.ascontiguousarray(table.transpose(2, 0, 1)).reshape(-1, d * kk)  # per patch
     sv_count = len(inv_v)
-    loc_u, loc_v = _span_locator(knots_u, p), _span_locator(knots_v, q)
+    loc_u, loc_v = uniform_domain(knots_u, p), uniform_domain(knots_v, q)
     out = np.empty((d, n))
     chunk = min(n, CHUNK)
     # monomials and weights parameter-last: every product below runs over a whole chunk
@@ -137,7 +122,7 @@ def patch_points(patches: tuple[FloatArray, FloatArray, FloatArray], knots_u: Fl
                 np.multiply(x - knots[s + k], inv[s], out=pw[1, :m])
             else:  # uniform spans: the local coordinate is the scaled parameter's fraction
                 y = np.subtract(x, loc[0])
-                y *= loc[1]
+                y *= len(inv) / loc[1]           # spans per unit
                 s = y.astype(np.intp)
                 np.maximum(s, 0, out=s)  # np.clip costs several times two ufuncs here
                 np.minimum(s, len(inv) - 1, out=s)

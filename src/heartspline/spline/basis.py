@@ -24,7 +24,57 @@ from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import InputError
 
 __all__ = ["basis_values", "design_matrix", "find_spans", "in_domain", "local_basis",
-           "span_polynomials", "wrap_unit"]
+           "span_polynomials", "uniform_domain", "wrap_unit"]
+
+
+def uniform_domain(knots: FloatArray, degree: int) -> tuple[float, float] | None:
+    """``(start, length)`` of the base domain when its knots are uniformly spaced, else None.
+
+    Uniform means every domain span is non-empty and the spans agree to 1e-12 of the
+    domain: the default clamped and periodic vectors, whose spans are found by division.
+    """
+    n = len(knots) - degree - 1
+    lo, hi = float(knots[degree]), float(knots[n])
+    steps = np.diff(knots[degree:n + 1])
+    if len(steps) and steps.min() > 0 and steps.max() - steps.min() <= 1e-12 * (hi - lo):
+        return lo, hi - lo
+    return None
+
+
+#: Most cells of a span table (uneven knots with a span shorter than 2 / this of the
+#: domain are searched instead).
+_MAX_TABLE_CELLS = 1 << 16
+
+
+def _span_table(knots: FloatArray, degree: int) -> tuple[FloatArray, IntArray] | None:
+    """Domain knots and, on a uniform grid of cells over the domain, the span at each start.
+
+    Every cell is at most half the shortest span wide, so a parameter lies in the span
+    at its cell's start or in the next one (or, by rounding at a cell's edge, the one
+    before). None where a span is empty or too short for :data:`_MAX_TABLE_CELLS`.
+    """
+    n = len(knots) - degree - 1
+    breaks = np.asarray(knots[degree:n + 1], dtype=float)
+    length = float(breaks[-1] - breaks[0])
+    shortest = float(np.diff(breaks).min()) if len(breaks) > 1 else 0.0
+    if shortest <= 0.0 or length / shortest > _MAX_TABLE_CELLS / 2:
+        return None
+    cells = int(np.ceil(2.0 * length / shortest))
+    starts = breaks[0] + length * np.arange(cells) / cells
+    first = np.clip(np.searchsorted(breaks, starts, side="right") - 1, 0, len(breaks) - 2)
+    return breaks, first
+
+
+def _spans_by_table(x: FloatArray, breaks: FloatArray, first: IntArray) -> IntArray:
+    """Spans (counted from the domain's first) of ``x``: the cell's, then two comparisons."""
+    cell = np.subtract(x, breaks[0])
+    cell *= len(first) / (breaks[-1] - breaks[0])
+    span = np.floor(cell, out=cell).astype(np.intp)
+    np.clip(span, 0, len(first) - 1, out=span)
+    np.take(first, span, out=span)
+    span += x >= np.take(breaks, span + 1, mode="clip")
+    span -= x < np.take(breaks, span, mode="clip")
+    return span
 
 
 def find_spans(x: FloatArray, knots: FloatArray, degree: int) -> IntArray:
@@ -34,14 +84,16 @@ def find_spans(x: FloatArray, knots: FloatArray, degree: int) -> IntArray:
     evaluates the closed interval. Uniformly spaced domain knots (the default clamped
     and periodic vectors) are located by division instead of a search; a parameter
     within rounding of a knot may then land in the span on its left, where every basis
-    function below degree k has the same value.
+    function below degree k has the same value. Uneven knots (data-placed, refined) are
+    located through a table of cells half the shortest span wide and two comparisons,
+    exactly as the search would; empty spans (repeated knots) fall back to the search.
     """
     n = len(knots) - degree - 1
-    lo, hi = knots[degree], knots[n]
-    inner = knots[degree:n + 1]
-    steps = np.diff(inner)
-    if len(steps) and steps.min() > 0 and steps.max() - steps.min() <= 1e-12 * (hi - lo):
-        span = np.floor((x - lo) * (len(steps) / (hi - lo))).astype(np.intp) + degree
+    domain = uniform_domain(knots, degree)
+    if domain is not None:
+        span = np.floor((x - domain[0]) * ((n - degree) / domain[1])).astype(np.intp) + degree
+    elif (table := _span_table(knots, degree)) is not None:
+        span = _spans_by_table(np.asarray(x, dtype=float), *table) + degree
     else:
         span = np.searchsorted(knots, x, side="right") - 1
     np.clip(span, degree, n - 1, out=span)
