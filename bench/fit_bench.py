@@ -476,14 +476,10 @@ def run_head_to_head(n: int, rounds: int) -> list[dict[str, Any]]:
 
 def table_head_to_head(rows: list[dict[str, Any]]) -> str:
     ref = next(r for r in rows if r["method"] == "heartspline cylindrical")
-    lines = [_conditions(rows), "",
-             "| method | wall s min / median | CPU s min / median | CPU median x cyl |",
-             "|" + "---|" * 4]
-    for r in rows:
-        lines.append(f"| {r['method']} | {r['wall_min_s']:.3f} / {r['wall_s']:.3f} | "
-                     f"{r['cpu_min_s']:.3f} / {r['cpu_s']:.3f} | "
-                     f"{r['cpu_s'] / ref['cpu_s']:.2f} |")
-    return "\n".join(lines)
+    return _conditioned_table(
+        rows, ["method", "wall s min / median", "CPU s min / median", "CPU median x cyl"],
+        lambda r: f"| {r['method']} | {r['wall_min_s']:.3f} / {r['wall_s']:.3f} | "
+                  f"{r['cpu_min_s']:.3f} / {r['cpu_s']:.3f} | {r['cpu_s'] / ref['cpu_s']:.2f} |")
 
 
 @contextmanager
@@ -545,47 +541,49 @@ def _conditions(rows: list[dict[str, Any]]) -> str:
             "(heartspline/_threads.py)_")
 
 
+def _conditioned_table(rows: list[dict[str, Any]], columns: list[str],
+                       line: Callable[[dict[str, Any]], str]) -> str:
+    """A markdown table of ``rows`` (one ``line`` each) under the load they ran at."""
+    return "\n".join([_conditions(rows), "", "| " + " | ".join(columns) + " |",
+                      "|" + "---|" * len(columns), *map(line, rows)])
+
+
 def table(rows: list[dict[str, Any]]) -> str:
     ref = next(r for r in rows if r["method"] == "heartspline cylindrical")
-    lines = [_conditions(rows), "",
-             "| method | fit ms (min) | x cyl | eval 200^2 ms (min) | x cyl | RMS mm | x cyl | "
-             "max mm | RMS off bump mm | RMS apex 5 mm | RMS base 5 mm | tracemalloc MiB | "
-             "RSS MiB | load |", "|" + "---|" * 14]
-    for r in rows:
+
+    def line(r: dict[str, Any]) -> str:
         if "skip" in r:
-            lines.append(f"| {r['method']} | skipped: {r['skip']} |" + " |" * 12)
-            continue
-        lines.append(
-            f"| {r['method']} | {r['fit_s'] * 1e3:.3g} ({r['fit_min_s'] * 1e3:.3g}) | "
-            f"{r['fit_s'] / ref['fit_s']:.2g} | {r['eval_s'] * 1e3:.3g} "
-            f"({r['eval_min_s'] * 1e3:.3g}) | {r['eval_s'] / ref['eval_s']:.2g} | "
-            f"{r['rms_mm']:.4f} | {r['rms_mm'] / ref['rms_mm']:.2g} | {r['max_mm']:.3f} | "
-            f"{r['rms_off_bump_mm']:.4f} | {r['rms_apex_mm']:.4f} | {r['rms_base_mm']:.4f} | "
-            f"{r['tracemalloc_mib']:.1f} | {r['rss_mib']:.1f} | {r['load']:.2f} |")
-    return "\n".join(lines)
+            return f"| {r['method']} | skipped: {r['skip']} |" + " |" * 12
+        return (f"| {r['method']} | {r['fit_s'] * 1e3:.3g} ({r['fit_min_s'] * 1e3:.3g}) | "
+                f"{r['fit_s'] / ref['fit_s']:.2g} | {r['eval_s'] * 1e3:.3g} "
+                f"({r['eval_min_s'] * 1e3:.3g}) | {r['eval_s'] / ref['eval_s']:.2g} | "
+                f"{r['rms_mm']:.4f} | {r['rms_mm'] / ref['rms_mm']:.2g} | {r['max_mm']:.3f} | "
+                f"{r['rms_off_bump_mm']:.4f} | {r['rms_apex_mm']:.4f} | "
+                f"{r['rms_base_mm']:.4f} | {r['tracemalloc_mib']:.1f} | {r['rss_mib']:.1f} | "
+                f"{r['load']:.2f} |")
+
+    return _conditioned_table(rows, [
+        "method", "fit ms (min)", "x cyl", "eval 200^2 ms (min)", "x cyl", "RMS mm", "x cyl",
+        "max mm", "RMS off bump mm", "RMS apex 5 mm", "RMS base 5 mm", "tracemalloc MiB",
+        "RSS MiB", "load"], line)
 
 
 def table_threads(rows: list[dict[str, Any]]) -> str:
-    lines = [_conditions(rows), "",
-             "| case | method | default BLAS threads ms (min) | one thread ms (min) | ratio | "
-             "load |", "|" + "---|" * 6]
-    for r in rows:
-        lines.append(f"| {r['case']} | {r['method']} | {r['default_s'] * 1e3:.4g} "
-                     f"({r['default_min_s'] * 1e3:.4g}) | {r['one_s'] * 1e3:.4g} "
-                     f"({r['one_min_s'] * 1e3:.4g}) | {r['default_s'] / r['one_s']:.2f} | "
-                     f"{r['load']:.2f} |")
-    return "\n".join(lines)
+    return _conditioned_table(
+        rows, ["case", "method", "default BLAS threads ms (min)", "one thread ms (min)",
+               "ratio", "load"],
+        lambda r: f"| {r['case']} | {r['method']} | {r['default_s'] * 1e3:.4g} "
+                  f"({r['default_min_s'] * 1e3:.4g}) | {r['one_s'] * 1e3:.4g} "
+                  f"({r['one_min_s'] * 1e3:.4g}) | {r['default_s'] / r['one_s']:.2f} | "
+                  f"{r['load']:.2f} |")
 
 
 def table_big(rows: list[dict[str, Any]]) -> str:
-    lines = [_conditions(rows), "",
-             "| case | method | fit s (min) | RMS mm | tracemalloc MiB | RSS MiB | load |",
-             "|" + "---|" * 7]
-    for r in rows:
-        lines.append(f"| {r['case']} | {r['method']} | {r['fit_s']:.3g} ({r['fit_min_s']:.3g})"
-                     f" | {r['rms_mm']:.4f} | {r['tracemalloc_mib']:.1f} | {r['rss_mib']:.1f} | "
-                     f"{r['load']:.2f} |")
-    return "\n".join(lines)
+    return _conditioned_table(
+        rows, ["case", "method", "fit s (min)", "RMS mm", "tracemalloc MiB", "RSS MiB", "load"],
+        lambda r: f"| {r['case']} | {r['method']} | {r['fit_s']:.3g} ({r['fit_min_s']:.3g}) | "
+                  f"{r['rms_mm']:.4f} | {r['tracemalloc_mib']:.1f} | {r['rss_mib']:.1f} | "
+                  f"{r['load']:.2f} |")
 
 
 def main() -> None:
