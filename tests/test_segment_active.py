@@ -145,6 +145,30 @@ def test_ef_command_on_a_cine_mri_series_without_contours(phantom, tmp_path: Pat
                  str(tmp_path / "paper"), "--no-figures", "-q"]) in (0, 3, 4)
 
 
+def test_ef_command_on_a_cine_as_4d_nifti(phantom, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """UK Biobank's sa.nii.gz and ACDC's patientNNN_4d.nii.gz carry no modality tag."""
+    from heartspline.cli import main
+    from heartspline.imaging.writers import write_nifti
+
+    src = write_nifti(phantom.volume, tmp_path / "sa.nii.gz")
+    out = tmp_path / "ef"
+    assert main(["ef", str(src), "--out", str(out), "--no-figures", "-q"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert json.loads((out / "ed" / "metrics.json").read_text())["method"] == "active"
+    assert m["ef_percent"] == pytest.approx(phantom.truth["ef_percent"], abs=3.0)
+
+
+def test_an_untagged_series_is_mri_only_without_ct_numbers(phantom) -> None:  # type: ignore[no-untyped-def]
+    from heartspline.study.segmentation import is_cine_mri
+
+    untagged = Volume(phantom.volume.data, phantom.volume.affine)
+    assert is_cine_mri(phantom.volume) and is_cine_mri(untagged)
+    ct = np.asarray(phantom.volume.data, dtype=float) - 1000.0  # air, as in any CT
+    assert not is_cine_mri(Volume(ct, phantom.volume.affine))
+    assert not is_cine_mri(Volume(ct, phantom.volume.affine, meta={"modality": "CT"}))
+    assert not is_cine_mri(phantom.volume.phase(0))  # one volume is no cine
+
+
 @pytest.mark.parametrize(("kind", "low", "high"), [("lv-es", -0.30, 0.0), ("heart3", -0.03, 0.03)])
 def test_active_surface_on_ct_phantoms_against_exact_volumes(kind: str, low: float,
                                                              high: float) -> None:

@@ -4,7 +4,9 @@ An input that already outlines its structures (contours, guide points, a label m
 mesh, points) is never segmented. An intensity image is segmented by the method that
 ``FitOptions.method`` names, or for ``"auto"``:
 
-- a cine MRI series (MR modality, several phases): the B-spline explicit active surface
+- a cine MRI series (several phases, tagged MR, or untagged and without the negative
+  CT numbers of air, lung and fat: a 4-D NIfTI such as UK Biobank's ``sa.nii.gz`` or
+  ACDC's ``patientNNN_4d.nii.gz``, see :func:`is_cine_mri`): the B-spline explicit active surface
   (:func:`heartspline.segment.cycle.segment_cine`): the LV is found in the images, the
   endocardium and epicardium are evolved at every phase, and the study goes on with those
   contours exactly as with expert ones;
@@ -28,7 +30,8 @@ from heartspline.imaging import Volume
 from heartspline.study.options import FitOptions
 from heartspline.study.progress import Progress, quiet
 
-__all__ = ["CHEST_CT_LUNG_SHARE", "chosen_method", "looks_like_chest_ct", "segment_if_asked"]
+__all__ = ["CHEST_CT_LUNG_SHARE", "CT_NEGATIVE_SHARE", "chosen_method", "is_cine_mri",
+           "looks_like_chest_ct", "segment_if_asked"]
 
 #: A CT holding more than this share of lung (-950 to -400 HU) and some contrast blood
 #: (> 200 HU) is a real chest CT: the heart lies among lung, fat, vessels and bone, and
@@ -36,9 +39,27 @@ __all__ = ["CHEST_CT_LUNG_SHARE", "chosen_method", "looks_like_chest_ct", "segme
 #: phantoms (an object in air at -1000 HU, or in fat) hold no lung.
 CHEST_CT_LUNG_SHARE = 0.05
 
+#: An image without a modality tag (NIfTI, bitmaps) is taken for CT when more than this
+#: share of its voxels lie below -200 (air, lung and fat in HU); MRI magnitudes are >= 0.
+CT_NEGATIVE_SHARE = 0.01
 
-def _is_cine_mri(vol: Volume) -> bool:
-    return vol.n_phases > 1 and str(vol.meta.get("modality", "")).upper() == "MR"
+
+def is_cine_mri(vol: Volume) -> bool:
+    """Whether an intensity image is a cine MRI series: several phases, in MR units.
+
+    DICOM says so in its Modality tag. NIfTI and bitmap stacks carry no modality; a
+    cardiac CT, cine or not, always holds air, lung or fat far below zero, while an MRI
+    magnitude image holds none, so an untagged series is MRI when at most
+    :data:`CT_NEGATIVE_SHARE` of its voxels (every second one along each axis of the
+    first phase) lie below -200.
+    """
+    if vol.n_phases < 2:
+        return False
+    modality = str(vol.meta.get("modality", "")).upper()
+    if modality:
+        return modality == "MR"
+    first = np.asarray(vol.data[0])[::2, ::2, ::2]
+    return bool(np.count_nonzero(first < -200) <= CT_NEGATIVE_SHARE * first.size)
 
 
 def looks_like_chest_ct(vol: Volume) -> bool:
@@ -56,7 +77,7 @@ def chosen_method(data: Any, options: FitOptions) -> str | None:
         return None
     if options.method != "auto":
         return options.method
-    return "active" if _is_cine_mri(data) else "paper"
+    return "active" if is_cine_mri(data) else "paper"
 
 
 def segment_if_asked(data: Any, options: FitOptions, progress: Progress = quiet) -> Any:
