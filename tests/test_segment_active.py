@@ -158,15 +158,41 @@ def test_ef_command_on_a_cine_as_4d_nifti(phantom, tmp_path: Path) -> None:  # t
     assert m["ef_percent"] == pytest.approx(phantom.truth["ef_percent"], abs=3.0)
 
 
+def test_one_mri_volume_is_refused_with_what_to_give_instead(phantom, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """ACDC's patientNNN_frameMM.nii.gz: one phase, no modality tag; the LV needs the cycle."""
+    from heartspline.cli import main
+    from heartspline.imaging.writers import write_nifti
+
+    frame = write_nifti(phantom.volume.phase(0), tmp_path / "frame01.nii.gz")
+    out = tmp_path / "fit"
+    assert main(["fit", str(frame), "--out", str(out), "--no-figures", "-q"]) == 3
+    assert not out.exists()  # a failed first run leaves no folder behind
+
+
+def test_one_mri_volume_refusal_names_the_inputs_that_work(phantom) -> None:  # type: ignore[no-untyped-def]
+    from heartspline.study.options import FitOptions
+    from heartspline.study.segmentation import segment_if_asked
+
+    one = phantom.volume.phase(0)
+    with pytest.raises(InputError, match=r"single phase.*4-D NIfTI.*label map.*--method paper"):
+        segment_if_asked(one, FitOptions())
+    # asked for, with a threshold, the paper's pipeline still gets the volume
+    assert segment_if_asked(one, FitOptions(method="paper", threshold=150.0)) is one
+
+
 def test_an_untagged_series_is_mri_only_without_ct_numbers(phantom) -> None:  # type: ignore[no-untyped-def]
     from heartspline.study.segmentation import is_cine_mri
 
-    untagged = Volume(phantom.volume.data, phantom.volume.affine)
+    nifti = {"reader": "nifti"}  # no modality tag
+    untagged = Volume(phantom.volume.data, phantom.volume.affine, meta=nifti)
     assert is_cine_mri(phantom.volume) and is_cine_mri(untagged)
     ct = np.asarray(phantom.volume.data, dtype=float) - 1000.0  # air, as in any CT
-    assert not is_cine_mri(Volume(ct, phantom.volume.affine))
+    assert not is_cine_mri(Volume(ct, phantom.volume.affine, meta=nifti))
     assert not is_cine_mri(Volume(ct, phantom.volume.affine, meta={"modality": "CT"}))
     assert not is_cine_mri(phantom.volume.phase(0))  # one volume is no cine
+    # bitmaps hold display grey levels (the paper's CT slices), whatever their values
+    assert not is_cine_mri(Volume(phantom.volume.data, phantom.volume.affine,
+                                  meta={"reader": "bitmap"}))
 
 
 @pytest.mark.parametrize(("kind", "low", "high"), [("lv-es", -0.30, 0.0), ("heart3", -0.03, 0.03)])

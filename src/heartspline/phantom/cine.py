@@ -14,8 +14,9 @@ Each short-axis slice at height :math:`z` above the apex and phase :math:`t` hol
   area includes them: the smooth-endocardium convention);
 - a right ventricle, a bright crescent beside the septum that beats with the LV;
 - lung (dark) around it and a bright layer of fat against the lateral wall;
-- receiver-coil shading (a linear gain from 0.7 to 1.3 across the image) and Gaussian
-  noise.
+- receiver-coil shading (a linear gain from 0.7 to 1.3 across the image) and the noise of
+  a magnitude image: the modulus of the signal plus complex Gaussian noise (Rician, never
+  negative, as a scanner's cine).
 
 The truth is analytic: blood-pool and epicardial section areas per slice and phase
 (:math:`\pi r^2`), and their disc sums (area times slice step), in ml.
@@ -77,7 +78,8 @@ def cine_lv_phantom(*, n_phases: int = 16, n_slices: int = 10, slice_step_mm: fl
         :math:`w`: the myocardial ring's area is :math:`\pi w^2` (about 8 mm thick at
         the base at ED).
     noise : float
-        Gaussian noise sigma (the blood is 300, the muscle 100).
+        Sigma of the complex Gaussian noise under the magnitude (the blood is 300, the
+        muscle 100, the lung 20).
     seed : int
         Noise seed.
 
@@ -114,7 +116,8 @@ def cine_lv_phantom(*, n_phases: int = 16, n_slices: int = 10, slice_step_mm: fl
                 c = (re - 3.0) * np.array([np.cos(ang), np.sin(ang)])
                 if re > 8:
                     img[np.hypot(xx - c[0], yy - c[1]) < 2.5] = 110.0
-            data[i, k] = img * gain + rng.normal(0, noise, img.shape)
+            data[i, k] = np.hypot(img * gain + rng.normal(0, noise, img.shape),
+                                  rng.normal(0, noise, img.shape))
     affine = np.diag([pixel_mm, pixel_mm, -slice_step_mm, 1.0])
     affine[:3, 3] = [-(size - 1) / 2 * pixel_mm, -(size - 1) / 2 * pixel_mm, h]
     vol = Volume(data, affine, trigger_times_ms=40.0 * t.astype(float),

@@ -164,7 +164,8 @@ def output_run(out_dir: str | Path, inputs: Iterable[str | Path] = (),
     Path
         The stage folder: write every output there under its final relative name. When the
         block ends normally its files replace the previous run's; when it raises nothing in
-        ``out_dir`` changes and the stage is removed.
+        ``out_dir`` changes and the stage is removed (and ``out_dir`` itself, where this
+        run created it).
 
     Raises
     ------
@@ -175,7 +176,21 @@ def output_run(out_dir: str | Path, inputs: Iterable[str | Path] = (),
         The folder is in use by another writer ("in use by PID ... on HOST"), or cannot
         be written.
     """
+    created = not os.path.lexists(out_dir)
     out = prepare_out(out_dir, inputs)
+    try:
+        with _locked_stage(out, command) as stage:
+            yield stage
+    except BaseException:
+        if created:  # a failed first run leaves no empty folder behind
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+
+
+@contextlib.contextmanager
+def _locked_stage(out: Path, command: str) -> Iterator[Path]:
+    """:func:`output_run` in a folder that exists: lock, stage, commit."""
     with folder_lock(out, command):
         ours = _recorded(out)
         _check_folder(out, ours)

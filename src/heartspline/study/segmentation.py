@@ -6,14 +6,18 @@ mesh, points) is never segmented. An intensity image is segmented by the method 
 
 - a cine MRI series (several phases, tagged MR, or untagged and without the negative
   CT numbers of air, lung and fat: a 4-D NIfTI such as UK Biobank's ``sa.nii.gz`` or
-  ACDC's ``patientNNN_4d.nii.gz``, see :func:`is_cine_mri`): the B-spline explicit active surface
-  (:func:`heartspline.segment.cycle.segment_cine`): the LV is found in the images, the
-  endocardium and epicardium are evolved at every phase, and the study goes on with those
-  contours exactly as with expert ones;
+  ACDC's ``patientNNN_4d.nii.gz``, see :func:`is_mri`): the B-spline explicit active
+  surface (:func:`heartspline.segment.cycle.segment_cine`): the LV is found in the images,
+  the endocardium and epicardium are evolved at every phase, and the study goes on with
+  those contours exactly as with expert ones;
+- one MRI volume (a single phase, such as ACDC's ``patientNNN_frameMM.nii.gz``): refused
+  with what to give instead, since the LV is found by its motion over the cycle and the
+  threshold pipeline is for CT (it still runs where ``--method paper`` is asked for with a
+  threshold or a seed point);
 - a real contrast chest CT (:func:`looks_like_chest_ct`): the heart and its LV blood
   pool found among the lung, fat, vessels and bone
   (:func:`heartspline.imaging.ct_heart.segment_ct_heart`);
-- anything else (CT phantoms, one MRI volume): the paper's threshold and
+- anything else (CT phantoms, other CT volumes): the paper's threshold and
   grey-level slope pipeline (:func:`heartspline.imaging.extract`); with ``"active"``
   asked for, its edges then start the active surface on the unsmoothed image
   (:func:`heartspline.segment.refine.refine_stack`, in
@@ -26,12 +30,13 @@ from typing import Any
 
 import numpy as np
 
+from heartspline.errors import InputError
 from heartspline.imaging import Volume
 from heartspline.study.options import FitOptions
 from heartspline.study.progress import Progress, quiet
 
 __all__ = ["CHEST_CT_LUNG_SHARE", "CT_NEGATIVE_SHARE", "chosen_method", "is_cine_mri",
-           "looks_like_chest_ct", "segment_if_asked"]
+           "is_mri", "looks_like_chest_ct", "segment_if_asked"]
 
 #: A CT holding more than this share of lung (-950 to -400 HU) and some contrast blood
 #: (> 200 HU) is a real chest CT: the heart lies among lung, fat, vessels and bone, and
@@ -40,26 +45,35 @@ __all__ = ["CHEST_CT_LUNG_SHARE", "CT_NEGATIVE_SHARE", "chosen_method", "is_cine
 CHEST_CT_LUNG_SHARE = 0.05
 
 #: An image without a modality tag (NIfTI, bitmaps) is taken for CT when more than this
-#: share of its voxels lie below -200 (air, lung and fat in HU); MRI magnitudes are >= 0.
+#: share of its voxels lie below 0 (air, lung and fat in HU, or a phantom's fat
+#: background); MRI magnitudes are >= 0.
 CT_NEGATIVE_SHARE = 0.01
 
 
-def is_cine_mri(vol: Volume) -> bool:
-    """Whether an intensity image is a cine MRI series: several phases, in MR units.
+def is_mri(vol: Volume) -> bool:
+    """Whether an intensity image is MRI (in any number of phases).
 
-    DICOM says so in its Modality tag. NIfTI and bitmap stacks carry no modality; a
-    cardiac CT, cine or not, always holds air, lung or fat far below zero, while an MRI
-    magnitude image holds none, so an untagged series is MRI when at most
-    :data:`CT_NEGATIVE_SHARE` of its voxels (every second one along each axis of the
-    first phase) lie below -200.
+    DICOM says so in its Modality tag. NIfTI carries no modality but keeps the scanner's
+    units: a cardiac CT holds air, lung or fat below zero (the phantoms their fat or air
+    background), while an MRI magnitude image holds no negative values, so a NIfTI image
+    is MRI when at most :data:`CT_NEGATIVE_SHARE` of its voxels (every second one along
+    each axis of the first phase) lie below 0. A CT cropped to the contrast-filled heart
+    alone would pass for MRI; ``--method paper`` then says otherwise. Bitmap stacks hold
+    display grey levels, not units, and are never taken for MRI (the paper's CT slices).
     """
-    if vol.n_phases < 2:
-        return False
     modality = str(vol.meta.get("modality", "")).upper()
     if modality:
         return modality == "MR"
-    first = np.asarray(vol.data[0])[::2, ::2, ::2]
-    return bool(np.count_nonzero(first < -200) <= CT_NEGATIVE_SHARE * first.size)
+    if vol.meta.get("reader") != "nifti":
+        return False
+    first = np.asarray(vol.data[0] if vol.n_phases > 1 else vol.data)[::2, ::2, ::2]
+    return bool(first.max() > first.min()  # a constant image is neither MRI nor CT
+                and np.count_nonzero(first < 0) <= CT_NEGATIVE_SHARE * first.size)
+
+
+def is_cine_mri(vol: Volume) -> bool:
+    """Whether an intensity image is a cine MRI series: several phases, MRI (:func:`is_mri`)."""
+    return vol.n_phases > 1 and is_mri(vol)
 
 
 def looks_like_chest_ct(vol: Volume) -> bool:
@@ -90,10 +104,21 @@ def segment_if_asked(data: Any, options: FitOptions, progress: Progress = quiet)
         (:class:`~heartspline.io.contours.SunnybrookCase`) with every phase that passed its
         checks.
     """
-    if chosen_method(data, options) != "active" or data.n_phases < 2:
+    method = chosen_method(data, options)
+    if (method == "paper" and options.method == "auto" and options.threshold is None
+            and options.seed_point is None and is_mri(data)):
+        raise InputError(
+            "one MRI volume (a single phase) cannot be segmented unaided: the LV is found "
+            "in cine MRI by its motion over the cardiac cycle, and the paper's threshold "
+            "pipeline is for CT; give the whole cine (its DICOM series, or a 4-D NIfTI such "
+            "as ACDC's patientNNN_4d.nii.gz or UK Biobank's sa.nii.gz), or this frame's "
+            "label map (ACDC's _gt.nii.gz, UK Biobank's seg_sa_ED.nii.gz), or ask for the "
+            "threshold pipeline with --method paper and --threshold or --seed-point")
+    if method != "active" or data.n_phases < 2:
         return data          # one volume: the active surface refines the paper's edges
     from heartspline.segment.cycle import segment_cine
 
     progress(f"segmenting the LV in {data.n_phases} phases (B-spline active surface)")
     seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
     return segment_cine(data, seed, n_angles=max(options.n_angles, 96))
+
