@@ -78,3 +78,23 @@ def test_the_same_cavity_when_the_image_grid_is_mirrored_and_rescaled() -> None:
         assert b[t]["volume_discs_ml"] == pytest.approx(a[t]["volume_discs_ml"], rel=0.02)
     assert np.isclose(sum(p["volume_discs_ml"] for p in a.values()),
                       sum(p["volume_discs_ml"] for p in b.values()), rtol=0.02)
+
+
+def test_the_cine_as_a_4d_nifti_gives_the_dicom_figures(tmp_path: Path) -> None:
+    """UK Biobank's sa.nii.gz and ACDC's patientNNN_4d.nii.gz: a NIfTI cine has no modality
+    tag, yet ``heartspline ef`` segments it as the DICOM series, to the same figures."""
+    import json
+
+    from heartspline.cli import main
+    from heartspline.imaging.writers import write_nifti
+    from heartspline.io import read
+
+    images = DATA / "sunnybrook-SC-HF-I-1" / "images"
+    nifti = write_nifti(read(images), tmp_path / "sa.nii.gz")
+    figures = {}
+    for name, src in (("dicom", images), ("nifti", nifti)):
+        assert main(["ef", str(src), "--out", str(tmp_path / name), "--no-figures", "-q"]) == 0
+        figures[name] = json.loads((tmp_path / name / "metrics.json").read_text())
+    for key in ("edv_ml", "esv_ml", "ef_percent", "lv_mass_g"):
+        assert figures["nifti"][key] == pytest.approx(figures["dicom"][key], rel=1e-3), key
+    assert figures["nifti"]["ed_phase"] == figures["dicom"]["ed_phase"]
