@@ -50,7 +50,8 @@ def write_nifti(volume: Volume, path: str | Path) -> Path:
     -------
     Path
         The file written. Integer data keeps its dtype; other data is written float32.
-        For 4-D volumes ``pixdim[4]`` is the mean phase step of ``trigger_times_ms`` (ms).
+        For 4-D volumes ``pixdim[4]`` is the mean phase step of ``trigger_times_ms`` (ms),
+        0 (not recorded) without them.
 
     Notes
     -----
@@ -72,7 +73,7 @@ def write_nifti(volume: Volume, path: str | Path) -> Path:
     dt = 0.0
     if data.ndim == 4:
         times = volume.trigger_times_ms
-        dt = float(np.mean(np.diff(times))) if times is not None and len(times) > 1 else 1.0
+        dt = float(np.mean(np.diff(times))) if times is not None and len(times) > 1 else 0.0
     if data.dtype.newbyteorder("<") in _NIFTI_CODES and data.ndim in (3, 4):
         with atomic_open(path, "wb") as fh:
             if path.name.lower().endswith(".gz"):

@@ -137,7 +137,9 @@ def read_nifti(path: str | Path) -> Volume:
         Unscaled integer files keep their integer dtype; scaled or float files become
         float32. ``affine`` is the file's best affine (sform, else qform), which maps
         (column, row, slice) = nibabel's (i, j, k) to RAS mm, so it is kept unchanged.
-        For 4-D files, ``trigger_times_ms`` is ``t * pixdim[4]`` converted to ms.
+        For 4-D files, ``trigger_times_ms`` is ``t * pixdim[4]`` converted to ms; None
+        where the step is 0 (not recorded) or its unit unknown (``xyzt_units``), so no
+        time is reported that the file does not give.
 
     Raises
     ------
@@ -194,12 +196,12 @@ def read_nifti(path: str | Path) -> Volume:
     times = None
     if data.ndim == 4:
         t_unit = hdr.get_xyzt_units()[1]
-        dt = float(hdr["pixdim"][4]) * _TIME_TO_MS.get(t_unit, 1.0)
-        if not (math.isfinite(dt) and dt >= 0):
+        step = float(hdr["pixdim"][4])
+        if not (math.isfinite(step) and step >= 0):
             raise ReaderError(f"{p}: the header gives the time step pixdim[4] = "
-                              f"{float(hdr['pixdim'][4])!r}; expected a finite step >= 0 "
-                              "(0: not recorded)")
-        times = np.arange(data.shape[0], dtype=np.float64) * dt
+                              f"{step!r}; expected a finite step >= 0 (0: not recorded)")
+        if step > 0 and t_unit in _TIME_TO_MS:
+            times = np.arange(data.shape[0], dtype=np.float64) * step * _TIME_TO_MS[t_unit]
     meta = {"source": str(p), "reader": "nifti", "world_frame": "RAS",
             "description": hdr["descrip"].tobytes().rstrip(b"\x00").decode("latin-1")}
     return Volume(data=data, affine=np.asarray(img.affine, dtype=float),
