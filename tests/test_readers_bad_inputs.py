@@ -304,3 +304,29 @@ def test_read_volume_unknown_format_name(tmp_path):
         read_volume(tmp_path, format="tiff")
     with pytest.raises(ReaderError, match="unknown format 'tiff'; expected one of sunnybrook"):
         read(tmp_path, format="tiff")
+
+
+def test_a_folder_of_several_inputs_names_them(tmp_path: Path) -> None:
+    """A folder of NIfTI files (image beside its masks) is no one input: say which are there."""
+    folder = tmp_path / "case"
+    folder.mkdir()
+    write_nifti(Volume(np.random.default_rng(0).normal(size=(4, 8, 8)).astype(np.float32)),
+                folder / "ct.nii.gz")
+    labels = np.zeros((4, 8, 8), np.int16)
+    labels[1:3, 2:6, 2:6] = 1
+    write_nifti(Volume(labels), folder / "heart_mask.nii.gz")
+    before = _digest(folder)
+    with pytest.raises(ReaderError, match=r"holds 2 input\(s\) read one at a time: "
+                                          r"ct\.nii\.gz \(nifti\), heart_mask\.nii\.gz"):
+        read(folder)
+    assert _digest(folder) == before
+
+
+def test_sunnybrook_contours_without_their_images_say_what_is_missing(tmp_path: Path) -> None:
+    folder = tmp_path / "contours"
+    folder.mkdir()
+    (folder / "IM-0001-0048-icontour-manual.txt").write_text("120.5 130.0\n121.0 131.5\n"
+                                                             "119.0 132.0\n")
+    with pytest.raises(ReaderError, match=r"1 Sunnybrook contour file\(s\) but no DICOM image"
+                                          r".*images/ and contours/"):
+        read(folder)

@@ -22,6 +22,7 @@ from heartspline.errors import ReaderError
 from heartspline.geometry import AxisFrame, ContourStack
 from heartspline.imaging.readers import read_dicom
 from heartspline.imaging.readers._common import check_coordinates
+from heartspline.imaging.readers.dicom import sniff as sniff_dicom
 from heartspline.imaging.volume import Volume
 
 __all__ = [
@@ -201,7 +202,15 @@ def read_sunnybrook(root: str | Path) -> SunnybrookCase:
                           "*-ocontour-manual.txt) found")
     _check_one_case(files, root)
     images_dir = root / "images" if (root / "images").is_dir() else root
-    volume = read_dicom(images_dir)
+    try:
+        volume = read_dicom(images_dir)
+    except ReaderError as exc:
+        if not sniff_dicom(images_dir):  # contours only: no DICOM file at all
+            raise ReaderError(f"{root}: holds {len(files)} Sunnybrook contour file(s) but no "
+                              "DICOM image; the contours are in pixel coordinates of their "
+                              "cine images: give the case folder that holds both (images/ "
+                              "and contours/)") from exc
+        raise
     if volume.data.ndim == 3:
         volume = Volume(volume.data[None], volume.affine, meta=volume.meta)
     where: dict[str, tuple[int, int]] = {}

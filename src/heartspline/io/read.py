@@ -109,7 +109,29 @@ def read(path: str | Path, format: str | None = None, **opts: Any) -> Any:
         format = sniff(p, labels="labels" in opts)
         if format is None:
             raise ReaderError(f"{p}: cannot tell what this input is; tried "
-                              f"{', '.join(FORMATS)}; pass format= if it is one of them")
+                              f"{', '.join(FORMATS)}; pass format= if it is one of them"
+                              f"{_inside(p)}")
     if format not in FORMATS:
         raise ReaderError(f"unknown format {format!r}; expected one of {', '.join(FORMATS)}")
     return FORMATS[format].read(p, **opts)
+
+
+#: :func:`_inside` looks at no more than this many entries of a folder.
+_LOOKED_AT = 100
+
+
+def _inside(folder: Path) -> str:
+    """For an error about a folder: the inputs it holds that are read one at a time.
+
+    A folder of several NIfTI files, meshes or guide-point files is no one input. Empty
+    for a file, or for a folder holding none (of its first :data:`_LOOKED_AT` entries).
+    """
+    if not folder.is_dir():
+        return ""
+    found = [f"{e.name} ({name})" for e in sorted(folder.iterdir())[:_LOOKED_AT]
+             if e.is_file() and (name := sniff(e)) is not None]
+    if not found:
+        return ""
+    return (f"; it holds {len(found)} input(s) read one at a time: {', '.join(found[:6])}"
+            f"{'...' if len(found) > 6 else ''}; give one of them (to ef: the ED one and the "
+            "ES one)")
