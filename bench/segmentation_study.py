@@ -13,7 +13,11 @@ Not a test (``tests/test_segment_realdata.py`` asserts bounds on the same number
 2. *biv-me patient 1* (automatic guide points, no expert contours): the distance of each
    guide point of the LV endocardium and epicardium to the segmented contour of its
    slice, at ED and ES; and the volumes beside biv-me's own meshes.
-3. *CT phantoms* (exact truth): the model volume from the paper's threshold pipeline
+3. *Acquired otherwise*: both cines changed as studies the team has not seen differ (the
+   atrial slice above the base not acquired, the apical slice missing, half or a third of
+   the frames, added noise, Rician noise, coil shading, pixels twice as large, the FOV
+   cropped, the slice order reversed): the disc EDV, ESV and EF beside the original's.
+4. *CT phantoms* (exact truth): the model volume from the paper's threshold pipeline
    against the active surface started from it (:func:`heartspline.segment.refine.refine_stack`),
    on the artificial heart (levels 1-3), the LV at ED and ES and the oblique LV, with
    noise 0, 15 and 30 HU.
@@ -211,6 +215,101 @@ def bivme_study(root: Path) -> dict[str, Any]:
     return out
 
 
+def _variants(vol: Any) -> dict[str, Any]:
+    """The cine as other scanners and protocols would have acquired it (see the docstring)."""
+    from scipy import ndimage
+
+    from heartspline.imaging.volume import Volume
+
+    d = np.asarray(vol.data, dtype=float)
+    a, times, meta = vol.affine, vol.trigger_times_ms, dict(vol.meta)
+    n_z, ny, nx = d.shape[1:]
+    p99 = float(np.percentile(d, 99))
+    rng = np.random.default_rng(0)
+
+    def shift(di: float = 0.0, dj: float = 0.0, dk: float = 0.0) -> np.ndarray:
+        step = np.eye(4)
+        step[:3, 3] = [di, dj, dk]             # (column, row, slice) index offsets
+        return np.asarray(a @ step)
+
+    def flip_slices() -> np.ndarray:
+        m = np.eye(4)
+        m[2, 2], m[2, 3] = -1.0, n_z - 1
+        return np.asarray(a @ m)
+
+    out: dict[str, tuple[np.ndarray, np.ndarray, Any]] = {
+        "first slice not acquired": (d[:, 1:], shift(dk=1.0), times),
+        "last slice not acquired": (d[:, :-1], a, times),
+        "every second frame": (d[::2], a, None),
+        "every third frame": (d[::3], a, None),
+        "noise 8 % of the bright blood": (d + rng.normal(0, 0.08 * p99, d.shape), a, times),
+        "Rician noise 8 %": (np.hypot(d + rng.normal(0, 0.08 * p99, d.shape),
+                                      rng.normal(0, 0.08 * p99, d.shape)), a, times),
+        "coil shading 0.5-1.5 across": (d * np.linspace(0.5, 1.5, nx), a, times),
+        "pixels twice as large": (ndimage.zoom(d, (1, 1, 0.5, 0.5), order=1),
+                                  a @ np.diag([2.0, 2.0, 1.0, 1.0]), times),
+        "FOV cropped to 128 x 128": (d[:, :, ny // 2 - 64:ny // 2 + 64, nx // 2 - 64:nx // 2 + 64],
+                                     shift(nx // 2 - 64, ny // 2 - 64), times),
+        "slice order reversed": (d[:, ::-1], flip_slices(), times)}
+    return {k: Volume(v, aff, None, t, meta) for k, (v, aff, t) in out.items()}
+
+
+def otherwise_study(root: Path) -> list[dict[str, Any]]:
+    """Disc EDV, ESV and EF of both cines and of their :func:`_variants`."""
+    from heartspline.errors import HeartsplineError
+    from heartspline.io import read
+
+    rows = []
+    for case, path in (("Sunnybrook", root / SUNNYBROOK / "images"),
+                       ("biv-me", root / BIVME / "dicoms")):
+        if not path.is_dir():
+            continue
+        vol = read(path)
+        for name, v in {"as acquired": vol, **_variants(vol)}.items():
+            row: dict[str, Any] = {"case": case, "variant": name}
+            try:
+                rep = segment_cine(v).report
+            except HeartsplineError as exc:
+                row["refused"] = str(exc)
+            else:
+                vols = {t: p["volume_discs_ml"] for t, p in rep["phases"].items() if p["ok"]}
+                ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+                row.update(edv_ml=vols[ed], esv_ml=vols[es],
+                           ef_pct=100 * (1 - vols[es] / vols[ed]),
+                           n_slices=len(rep["phases"][ed]["slices"]),
+                           n_failed=len(rep["failed_phases"]), n_phases=len(rep["phases"]))
+            rows.append(row)
+    return rows
+
+
+def _otherwise_lines(rows: list[dict[str, Any]]) -> list[str]:
+    L = ["## Studies acquired otherwise", "",
+         "Each cine changed as studies the team has not seen differ (`_variants` in this "
+         "script), segmented with the same defaults; disc volumes (ml) and EF (%), with the "
+         "difference from the cine as acquired. A missing end slice removes real volume "
+         "where it held ventricle (biv-me's first slice is its apex, Sunnybrook's first two "
+         "lie above its base).", "",
+         "| case | variant | LV slices | frames (failed) | EDV | ESV | EF | EDV vs as acquired "
+         "| EF vs as acquired |", "|---|---|---|---|---|---|---|---|---|"]
+    base: dict[str, dict[str, Any]] = {}
+    for r in rows:
+        if "refused" in r:
+            L.append(f"| {r['case']} | {r['variant']} | refused: {r['refused'][:120]} "
+                     "| | | | | | |")
+            continue
+        b = base.setdefault(r["case"], r)
+        L.append(f"| {r['case']} | {r['variant']} | {r['n_slices']} | {r['n_phases']} "
+                 f"({r['n_failed']}) | {r['edv_ml']:.1f} | {r['esv_ml']:.1f} | "
+                 f"{r['ef_pct']:.1f} | {100 * (r['edv_ml'] / b['edv_ml'] - 1):+.1f} % | "
+                 f"{r['ef_pct'] - b['ef_pct']:+.1f} |")
+    L += ["", "Before the basal-slice rule looked at whether a slice beats with the ventricle "
+          "(it looked at how much its section shortens) and before the frame-to-frame limit "
+          "followed the frame rate (25 % at any), biv-me without its atrial slice lost its "
+          "basal LV slice (EDV 104 ml), with noise kept the atrium (EDV 211 ml, ESV 118 ml) "
+          "and at 13 frames was refused (measured 2026-12-16).", ""]
+    return L
+
+
 def _radial_error(surface: Any, points: np.ndarray) -> dict[str, float]:
     """Signed radial offset of contour points from the analytic surface, mm.
 
@@ -324,7 +423,8 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
 
 
 def report(sb: dict[str, Any], bv: dict[str, Any] | None,
-           phantoms: list[dict[str, Any]] | None = None) -> str:
+           phantoms: list[dict[str, Any]] | None = None,
+           otherwise: list[dict[str, Any]] | None = None) -> str:
     """The markdown of docs/accuracy_segmentation.md."""
     load = os.getloadavg()
     L = ["# Segmentation from the images alone: the active surface against experts",
@@ -389,6 +489,8 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
               f"phases: {bv['failed_phases'] or 'none'}; run time {bv['segment_seconds']:.2f} s "
               f"for {bv['n_phases']} phases; "
               f"{_wall_line(bv['wall_ml'], bv['ed_phase'], bv['es_phase'])}.", ""]
+    if otherwise:
+        L += _otherwise_lines(otherwise)
     if phantoms:
         L += ["## CT phantoms: the paper's pipeline and the active surface started from it", "",
               "Model volume (cylindrical, 16 x 12) against the exact truth; the active surface "
@@ -448,7 +550,7 @@ def main() -> None:
         sys.exit(f"{args.data / SUNNYBROOK} not found: give --data")
     sb = sunnybrook_study(args.data)
     bv = bivme_study(args.data) if (args.data / BIVME).is_dir() else None
-    text = report(sb, bv, phantom_study())
+    text = report(sb, bv, phantom_study(), otherwise_study(args.data))
     with atomic_open(args.out) as fh:
         fh.write(text + "\n")
     if args.json:

@@ -261,3 +261,39 @@ def test_refined_ends_lie_nearer_the_true_apex_and_base(phase: str, oblique: boo
     assert abs(off(ends["z_apex_mm"], "apex_world")) < 0.16
     assert abs(off(ends["z_base_mm"], "base_world")) < 0.12
     assert abs(off(ends["z_apex_mm"], "apex_world")) < abs(off(was["z_apex_mm"], "apex_world"))
+
+
+def _slice_radii(n_phases: int = 25) -> np.ndarray:
+    """Localised radii (t, 6): five LV slices beating with a volume curve, apex first."""
+    t = np.arange(n_phases) / n_phases
+    area = 1.0 - 0.6 * np.sin(np.pi * np.minimum(t / 0.4, 1.0)) ** 2   # systole in 0.4
+    sizes = np.array([4.0, 12.0, 18.0, 22.0, 24.0])
+    shortening = np.array([0.9, 0.5, 0.4, 0.3, 0.12])   # the basal LV section barely shortens
+    r2 = sizes[None, :] ** 2 * (1.0 - shortening[None, :] * (1.0 - area[:, None]) / 0.6)
+    return np.sqrt(r2)
+
+
+def test_basal_slices_that_do_not_beat_with_the_ventricle_are_left_out() -> None:
+    from heartspline.segment.cycle import MIN_SLICES, _beating
+
+    lv = _slice_radii()
+    n = len(lv)
+    atrium = np.sqrt(600.0 * (1.0 + 0.3 * np.sin(2 * np.pi * np.arange(n) / n)))  # fills late
+    valve = np.full(n, 20.0) + 0.05 * np.cos(np.arange(n))         # barely changing, no beat
+    radii = np.column_stack([lv, valve, atrium])  # slice 5 the valve plane, 6 the atrium
+    # the basal LV slice shortens by only 12 % (the apex by 90 %) and is kept: it beats
+    assert _beating(np.arange(5), radii).tolist() == [0, 1, 2, 3, 4]
+    assert _beating(np.arange(6), radii).tolist() == [0, 1, 2, 3, 4]
+    assert _beating(np.arange(7), radii).tolist() == [0, 1, 2, 3, 4]  # both left out
+    assert _beating(np.array([0, 5, 6]), radii).tolist() == [0, 5, 6]  # never fewer than 3
+    assert MIN_SLICES == 3
+
+
+def test_the_frame_to_frame_limit_follows_the_frame_count() -> None:
+    from heartspline.segment.cycle import MAX_PHASE_CHANGE, max_phase_change
+
+    for n in (10, 13, 16, 20, 25, 30, 50):  # EF 80 % in a third of the cycle, peak 1.5 x mean
+        plain = 1.0 - 0.2 ** (1.5 / (n / 3.0))
+        assert max_phase_change(n) == pytest.approx(max(plain, MAX_PHASE_CHANGE), rel=1e-12)
+    assert max_phase_change(25) == pytest.approx(0.2515, abs=1e-3)
+    assert max_phase_change(13) > 0.40 and max_phase_change(50) == MAX_PHASE_CHANGE

@@ -98,3 +98,38 @@ def test_the_cine_as_a_4d_nifti_gives_the_dicom_figures(tmp_path: Path) -> None:
     for key in ("edv_ml", "esv_ml", "ef_percent", "lv_mass_g"):
         assert figures["nifti"][key] == pytest.approx(figures["dicom"][key], rel=1e-3), key
     assert figures["nifti"]["ed_phase"] == figures["dicom"]["ed_phase"]
+
+
+@pytest.mark.skipif(not (DATA / "bivme-patient1").is_dir(), reason="biv-me case absent")
+@pytest.mark.parametrize("variant", ["atrial slice not acquired", "every second frame",
+                                     "noise of 8 % of the bright blood"])
+def test_bivme_figures_hold_on_a_study_acquired_otherwise(variant: str) -> None:
+    """Studies not seen by the team differ in coverage, frame rate and noise. biv-me's cine
+    without the atrial slice above its base (5 slices, not 6), at 13 frames instead of 25,
+    or with noise added gives its own EDV within 3 % and EF within 3 points: before, the
+    first lost the basal LV slice to the shortening rule (EDV 104 ml instead of 163), the
+    second was refused (systole changes the cavity by 30 % a frame at 13 frames) and the
+    third kept the atrium (EDV 211 ml)."""
+    import numpy as np
+
+    from heartspline.imaging.volume import Volume
+    from heartspline.io import read
+    from heartspline.segment.cycle import segment_cine
+
+    vol = read(DATA / "bivme-patient1" / "dicoms")
+    d = np.asarray(vol.data, dtype=float)
+    data, times = {
+        "atrial slice not acquired": (d[:, :-1], vol.trigger_times_ms),
+        "every second frame": (d[::2], None),
+        "noise of 8 % of the bright blood": (
+            d + np.random.default_rng(0).normal(0, 0.08 * np.percentile(d, 99), d.shape),
+            vol.trigger_times_ms)}[variant]
+
+    def figures(v: Volume) -> tuple[float, float]:
+        ph = segment_cine(v).report["phases"]
+        vols = [p["volume_discs_ml"] for p in ph.values() if p["ok"]]
+        return max(vols), 100 * (1 - min(vols) / max(vols))
+
+    edv, ef = figures(vol)
+    edv2, ef2 = figures(Volume(data, vol.affine, None, times, vol.meta))
+    assert edv2 == pytest.approx(edv, rel=0.03) and abs(ef2 - ef) < 3.0

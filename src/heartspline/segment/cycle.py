@@ -6,9 +6,10 @@ the endocardium and the epicardium at end-diastole from that localisation
 initialised with the converged surfaces of the phase next to it towards ED (forwards and
 backwards round the cycle) and held within the ED endocardium. Every phase is checked:
 an evolution that did not converge, a surface that leaves the field of view, a cavity
-volume that jumps by more than ``MAX_PHASE_CHANGE`` from its neighbour's. A phase that
-fails is reported and left out of the ED/ES choice; when more than ``MAX_FAILED_SHARE`` of
-the phases fail the segmentation is refused (:class:`~heartspline.errors.FitError`), never a number.
+volume that jumps from its neighbour's by more than one frame can change
+(:func:`max_phase_change`). A phase that fails is reported and left out of the ED/ES
+choice; when more than ``MAX_FAILED_SHARE`` of the phases fail the segmentation is refused
+(:class:`~heartspline.errors.FitError`), never a number.
 
 The result is an :class:`ActiveSegmentation`: the contours of every phase on the image
 slices, used by the study exactly as expert contours are (:mod:`heartspline.io.contours`).
@@ -31,12 +32,16 @@ from heartspline.io.contours import SunnybrookCase
 from heartspline.segment.active import ActiveOptions, Evolution, evolve_endo, evolve_epi
 from heartspline.segment.polar import PolarSlices, sample_polar
 
-__all__ = ["MAX_FAILED_SHARE", "MAX_PHASE_CHANGE", "ActiveSegmentation", "PhaseResult",
-           "segment_cine"]
+__all__ = ["MAX_FAILED_SHARE", "MAX_PHASE_CHANGE", "MIN_BEAT_CORRELATION", "ActiveSegmentation",
+           "PhaseResult", "max_phase_change", "segment_cine"]
 
-#: Largest relative change of the cavity volume between neighbouring phases (a healthy
-#: LV changes by under 15 % per frame at 20-30 frames per cycle).
+#: Largest relative change of the cavity volume between neighbouring phases at 25 frames
+#: per cycle (a healthy LV changes by under 15 % per frame at 20-30 frames);
+#: :func:`max_phase_change` scales it to other frame counts.
 MAX_PHASE_CHANGE = 0.25
+#: :func:`max_phase_change`: the largest ejection fraction allowed for (hyperdynamic), the
+#: share of the cycle that systole takes and the peak ejection rate over its mean.
+_EF_MAX, _SYSTOLE_SHARE, _PEAK_RATE = 0.8, 1.0 / 3.0, 1.5
 #: More failed phases than this share end the segmentation.
 MAX_FAILED_SHARE = 0.25
 #: A basal section larger than this times the largest section below it has opened into
@@ -54,9 +59,10 @@ LOCATED_MARGIN_MM = 3.0
 #: the cavity is largest at ED, and a basal section that opens into the outflow tract or
 #: the atrium as the valve plane descends in systole cannot leak past it.
 ED_MARGIN_MM = 2.0
-#: A basal slice whose section changes over the cycle by less than this share of the
-#: other slices' median change is the valve plane or the atrium, not the ventricle.
-MIN_SHORTENING_SHARE = 0.4
+#: A basal slice whose section follows the ventricle's over the cycle with a correlation
+#: below this is the valve plane or the atrium, not the ventricle (which contracts with
+#: the slices below it: 0.9-1.0 on the real cines, against 0.3 and below for an atrium).
+MIN_BEAT_CORRELATION = 0.6
 #: Fewest slices of an LV segmentation.
 MIN_SLICES = 3
 #: Gaussian smoothing of each slice before sampling, mm (the image noise, not anatomy).
@@ -189,22 +195,42 @@ def _basal_excess(radius: FloatArray) -> float:
 
 
 def _beating(slices: np.ndarray, radii: FloatArray) -> np.ndarray:
-    """The LV slices (apex first) without a basal slice that does not contract.
+    """The LV slices (apex first) without the basal slices that do not beat with it.
 
-    A section through the valve plane or the atrium keeps its size over the cycle while
-    the ventricle's sections shorten: a basal slice whose localised radius changes
-    (max / min - 1) by less than :data:`MIN_SHORTENING_SHARE` of the median change of
-    the other slices is left out.
+    A section through the valve plane or the atrium does not contract with the ventricle:
+    its area (the localised radius squared) keeps its size, or grows as the atrium fills
+    in systole. The basal slice is left out, and the next one looked at, while its area
+    over the cycle correlates with the median area of the slices below it (each scaled
+    by its mean) by less than :data:`MIN_BEAT_CORRELATION`; at least :data:`MIN_SLICES`
+    remain. Its amount of shortening is no criterion: on a coarse stack the basal LV
+    section shortens less than the apical ones, which nearly vanish at end-systole.
     """
-    if len(slices) <= MIN_SLICES:
-        return slices
-    r = radii[:, slices]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        change = np.nanmax(r, axis=0) / np.nanmin(r, axis=0) - 1
-    if np.isfinite(change[-1]) and change[-1] < MIN_SHORTENING_SHARE * np.nanmedian(
-            change[:-1]):
-        return slices[:-1]
-    return slices
+    keep = np.asarray(slices)
+    while len(keep) > MIN_SLICES:
+        area = radii[:, keep] ** 2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            area = area / np.nanmean(area, axis=0)
+            ventricle = np.nanmedian(area[:, :-1], axis=1)
+        basal = area[:, -1]
+        both = np.isfinite(basal) & np.isfinite(ventricle)
+        if both.sum() < 3 or np.ptp(basal[both]) == 0 or np.ptp(ventricle[both]) == 0:
+            break
+        if np.corrcoef(basal[both], ventricle[both])[0, 1] >= MIN_BEAT_CORRELATION:
+            break
+        keep = keep[:-1]
+    return keep
+
+
+def max_phase_change(n_phases: int) -> float:
+    """Largest plausible cavity change between neighbouring frames of an n-frame cine.
+
+    An ejection fraction of up to 80 % over a systole of a third of the cycle, at a peak
+    rate 1.5 times its mean: :math:`1 - 0.2^{1.5 / (n / 3)}`, which is
+    :data:`MAX_PHASE_CHANGE` (25 %) at 25 frames, 30 % at 20, 43 % at 13; never below
+    :data:`MAX_PHASE_CHANGE`.
+    """
+    per_frame = 1.0 - (1.0 - _EF_MAX) ** (_PEAK_RATE / (_SYSTOLE_SHARE * max(n_phases, 1)))
+    return float(max(MAX_PHASE_CHANGE, per_frame))
 
 
 def _matching(values: FloatArray, have: np.ndarray, want: np.ndarray) -> FloatArray:
@@ -340,6 +366,7 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
                        f"{ed}): {'; '.join(results[ed].problems)}; expected a short-axis "
                        "cine with the LV inside the field of view")
     half = n_t // 2
+    max_change = max_phase_change(n_t)
     for direction, count in ((1, half), (-1, n_t - 1 - half)):
         prev = results[ed]
         for i in range(1, count + 1):
@@ -348,10 +375,11 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
                 continue
             r, polars[t] = run(t, prev)
             change = _common_change(prev, r)
-            if change > MAX_PHASE_CHANGE:
+            if change > max_change:
                 r.problems.append(f"the cavity changed by {100 * change:.0f} % from phase "
                                   f"{prev.phase} on the slices both hold (at most "
-                                  f"{100 * MAX_PHASE_CHANGE:.0f} % expected)")
+                                  f"{100 * max_change:.0f} % expected at {n_t} frames "
+                                  "per cycle)")
             results[t] = r
             if r.ok:
                 prev = r
