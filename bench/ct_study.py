@@ -43,6 +43,19 @@ TARGET_VOLUME_PCT = 5.0
 TARGET_MEAN_MM = 2.0
 
 
+def seg_stability(r: dict[str, Any]) -> str:
+    """One sentence on ``report['stability']``: do the volumes hold at the other blurs?"""
+    from heartspline.study.inputs import ct_stability_warnings
+
+    st = r["seg"].report["stability"]
+    shown = ", ".join(f"{b:g}" for b in st["smooth_mm"])
+    heart = " / ".join(f"{v:.0f}" for v in st["heart_ml"])
+    lv = " / ".join(f"{v:.0f}" for v in st["lv_ml"])
+    verdict = ("Not stable: the agreement holds at this scan's resolution only"
+               if ct_stability_warnings(st) else "Stable")
+    return f"{verdict} (blurred by {shown} mm: heart {heart} ml, LV pool {lv} ml)."
+
+
 def mask_surface(mask: Volume) -> tuple[np.ndarray, np.ndarray]:
     """Marching-cubes vertices of a mask (world mm) and 15 points on every face."""
     data = np.pad(np.asarray(mask.data) > 0, 1).astype(np.float32)
@@ -236,7 +249,7 @@ def report(r: dict[str, Any]) -> str:
         f"{_pct(_net(r['seg_fits'], (32, 24))['volume_ml'], r['ref_ml'])} (within 5 %), "
         f"symmetric mean distance {_net(r['seg_fits'], (32, 24))['symmetric_mean']:.2f} mm "
         "(**not** within 2 mm; the segmented mask itself is "
-        f"{r['seg_raw']['symmetric_mean']:.2f} mm from the reference).",
+        f"{r['seg_raw']['symmetric_mean']:.2f} mm from the reference). {seg_stability(r)}",
         f"- LV blood pool: {r['lv']['ml']:.1f} ml, inside the reference heart mask "
         f"{100 * r['lv']['inside_ref']:.0f} %, median {r['lv']['median_hu']:.0f} HU; a "
         "lower bound (section 3). LV phantoms within 1.5 % (section 4).",
@@ -300,6 +313,14 @@ def report(r: dict[str, Any]) -> str:
         f"- axis: star-hull excess {100 * seg.heart_axis.excess:.1f} %, rays meeting the "
         f"mask {100 * seg.heart_axis.coverage:.1f} %, rays without a point "
         f"{_dropped(seg.stack)}",
+        "- stability (`report['stability']`, step 5 of the module docstring): smoothed by "
+        + ", ".join(f"{b:g}" for b in seg.report["stability"]["smooth_mm"])
+        + " mm, heart " + " / ".join(f"{v:.0f}" for v in seg.report["stability"]["heart_ml"])
+        + " ml, LV pool " + " / ".join(f"{v:.0f}" for v in seg.report["stability"]["lv_ml"])
+        + " ml: at a quarter millimetre more blur the core of a neighbouring basin (76 ml "
+        "at 1.5 mm) joins the chambers' and the heart grows by 14 % while the LV basin left is a "
+        "deep pocket of 23 ml; `heartspline fit` says so in two warnings, and the numbers "
+        "here hold for this scan's resolution only",
         "",
         *_fit_table(r["seg_fits"], r["ref_ml"]),
         "",

@@ -129,6 +129,30 @@ def test_real_cta_lv_blood_pool_is_a_contrast_chamber_inside_the_heart(
         seg.lv_ml, rel=0.1)
 
 
+def test_real_cta_segmentation_is_repeated_at_two_other_blurs(
+        real: tuple[CTHeart, Volume]) -> None:
+    seg, _ = real
+    st = seg.report["stability"]
+    assert st["smooth_mm"] == [1.25, 1.5, 1.75]
+    assert st["heart_ml"][1] == pytest.approx(seg.heart_ml) and st["lv_ml"][1] == seg.lv_ml
+    # measured 689 / 696 / 791 ml and 61 / 58 / 23 ml
+    assert st["heart_ml"][0] == pytest.approx(seg.heart_ml, rel=0.03)
+    assert st["heart_ml"][2] > 1.1 * seg.heart_ml and st["lv_ml"][2] < 0.5 * seg.lv_ml
+
+
+def test_ct_stability_warnings_name_the_spread_beyond_its_bound() -> None:
+    from heartspline.study.inputs import ct_stability_warnings
+
+    steady = {"smooth_mm": [1.25, 1.5, 1.75], "heart_ml": [690.0, 696.0, 710.0],
+              "lv_ml": [60.0, 58.0, 57.0]}   # 2.9 % and 5.2 %: within 5 and 10 %
+    assert ct_stability_warnings(steady) == []
+    jumpy = {**steady, "lv_ml": [61.0, 58.0, 23.0]}
+    (line,) = ct_stability_warnings(jumpy)
+    assert "LV blood pool" in line and "61, 58, 23 ml" in line
+    lost = {**steady, "heart_ml": [690.0, 696.0, None]}  # no LV at one blur: unknown
+    assert "696, none ml" in ct_stability_warnings(lost)[0]
+
+
 @pytest.mark.parametrize(("phase", "oblique", "noise"),
                          [("ed", False, 0.0), ("es", False, 30.0), ("es", True, 15.0)])
 def test_lv_phantom_blood_pool_matches_its_true_cavity(phase: str, oblique: bool,
@@ -166,6 +190,9 @@ def test_fit_command_on_the_real_cta_finds_the_heart_unaided(tmp_path: Path) -> 
     assert set(m["surfaces"]) == {"outer", "endo"}
     assert m["surfaces"]["outer"]["volume_ml"] == pytest.approx(668.8, rel=0.05)
     assert any("lower bound" in w for w in m["warnings"])
+    # the chain stands near a jump on this scan (1.75 mm of blur: 791 ml, LV 23 ml): said
+    assert any("hinges on the image's blur" in w and "LV blood pool" in w
+               for w in m["warnings"])
     assert not looks_like_chest_ct(lv_phantom("ed", noise_hu=30).volume)
     # --method active takes the same unaided path (the paper's pipeline fails on it)
     out = tmp_path / "ct-active"

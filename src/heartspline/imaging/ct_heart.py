@@ -27,6 +27,13 @@ sets the heart apart, step by step (HU after a Gaussian of :data:`SMOOTH_MM`):
    muscles and trabeculae stay in the cavity (closed by :data:`CLOSE_MM`, holes
    filled), the smooth-endocardium convention.
 
+5. **Stability.** Steps 1-4 again with the Gaussian :data:`STABILITY_MM` narrower and
+   wider: a scan of another resolution or noise blurs the image by about that much, and
+   the watershed's cuts (a valve, a vessel origin) can jump with it. ``report["stability"]``
+   holds the three heart and LV volumes; the study warns where they disagree (on the
+   shared CTA the heart is 689 / 696 / 791 ml and the LV pool 61 / 58 / 23 ml at 1.25 /
+   1.5 / 1.75 mm: the chain stands close to such a jump there).
+
 The surface of each mask is then sampled as a graph about its own straight axis
 (:func:`heartspline.imaging.star.star_axis`, :func:`~heartspline.imaging.star.star_stack`):
 the contour stacks that :func:`heartspline.fitting.fit` takes. HU thresholds are
@@ -53,7 +60,7 @@ from heartspline.imaging.star import StarFit, star_axis, star_stack
 from heartspline.imaging.volume import Volume
 
 __all__ = ["BLOOD_HU", "CLOSE_MM", "CORE_MM", "LV_CORE_MM", "REACH_MM", "SMOOTH_MM",
-           "WALL_HU", "WALL_MM", "CTHeart", "segment_ct_heart"]
+           "STABILITY_MM", "WALL_HU", "WALL_MM", "CTHeart", "segment_ct_heart"]
 
 SMOOTH_MM = 1.5
 """Standard deviation of the Gaussian applied before any threshold, mm."""
@@ -71,6 +78,8 @@ CLOSE_MM = 3.0
 """Radius of the closing that fills the clefts between chambers and wall, mm."""
 LV_CORE_MM = 14.0
 """Depth of the cores that split the blood into single chambers, mm."""
+STABILITY_MM = 0.25
+"""The segmentation is repeated with :data:`SMOOTH_MM` this much narrower and wider, mm."""
 
 _MIN_LV_ML = 10.0
 _LIKE_WALL = 0.75  # a neighbouring basin with at least this share of the LV's wall joins it
@@ -236,6 +245,16 @@ def _lv(blood: np.ndarray, depth: FloatArray, sm: FloatArray, heart: np.ndarray,
         if r["ml"] >= _MIN_LV_ML or r["basin"] in touching | joined]
 
 
+def _masks(data: np.ndarray, spacing: tuple[float, float, float], smooth_mm: float
+           ) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
+    """Steps 1-4 of the module docstring after a Gaussian of ``smooth_mm``: heart, LV, basins."""
+    sm = ndimage.gaussian_filter(data.astype(np.float32), [smooth_mm / s for s in spacing])
+    blood, depth = _blood(sm, spacing)
+    heart = _grow_wall(_chambers(blood, depth, spacing), sm, spacing)
+    lv, basins = _lv(blood, depth, sm, heart, spacing)
+    return heart, lv, basins
+
+
 def segment_ct_heart(volume: Volume, *, n_angles: int = 120, step_mm: float = 1.5
                      ) -> CTHeart:
     """Find the heart and the LV blood pool of a contrast CT (module docstring).
@@ -273,21 +292,28 @@ def segment_ct_heart(volume: Volume, *, n_angles: int = 120, step_mm: float = 1.
         raise InputError(f"segment_ct_heart needs one 3-D CT; got shape {data.shape} "
                          "(pick a phase with volume.phase(t))")
     spacing = volume.spacing
-    sm = ndimage.gaussian_filter(data.astype(np.float32),
-                                 [SMOOTH_MM / s for s in spacing])
-    blood, depth = _blood(sm, spacing)
-    heart = _grow_wall(_chambers(blood, depth, spacing), sm, spacing)
-    lv, basins = _lv(blood, depth, sm, heart, spacing)
+    heart, lv, basins = _masks(data, spacing, SMOOTH_MM)
+    voxel_ml = float(np.prod(spacing)) / 1000.0
+    stability: dict[str, list[float | None]] = {"smooth_mm": [], "heart_ml": [], "lv_ml": []}
+    for smooth in (SMOOTH_MM - STABILITY_MM, SMOOTH_MM, SMOOTH_MM + STABILITY_MM):
+        found: tuple[np.ndarray, np.ndarray] | None = (heart, lv)
+        if smooth != SMOOTH_MM:
+            try:
+                found = _masks(data, spacing, smooth)[:2]
+            except InputError:    # no chamber found at that blur: the volumes are unknown
+                found = None
+        stability["smooth_mm"].append(smooth)
+        for key, mask in zip(("heart_ml", "lv_ml"), found or (None, None), strict=True):
+            stability[key].append(None if mask is None else float(mask.sum()) * voxel_ml)
     heart_vol = Volume(heart.astype(np.uint8), volume.affine, meta={"label_map": True})
     lv_vol = Volume(lv.astype(np.uint8), volume.affine, meta={"label_map": True})
     heart_axis = star_axis(heart_vol)
     lv_axis = star_axis(lv_vol)
-    voxel_ml = float(np.prod(spacing)) / 1000.0
     report = {
         "heart_ml": float(heart.sum()) * voxel_ml, "lv_ml": float(lv.sum()) * voxel_ml,
         "lv_mean_hu": float(data[lv].mean()), "lv_inside_heart": float(heart[lv].mean()),
         "heart_axis_excess": heart_axis.excess, "lv_axis_excess": lv_axis.excess,
-        "lv_basins": basins,
+        "lv_basins": basins, "stability": stability,
         "parameters": {"smooth_mm": SMOOTH_MM, "blood_hu": BLOOD_HU, "core_mm": CORE_MM,
                        "reach_mm": REACH_MM, "wall_hu": WALL_HU, "wall_mm": WALL_MM,
                        "close_mm": CLOSE_MM, "lv_core_mm": LV_CORE_MM},

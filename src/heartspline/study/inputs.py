@@ -275,8 +275,45 @@ def _chest_ct_stacks(vol: Volume, options: FitOptions, progress: Progress,
                   "segmentation on the one case measured); the LV blood pool is cut at the "
                   "valve planes by a watershed and is likely too small (a lower bound)",
                   stacklevel=2)
+    for line in ct_stability_warnings(ct.report["stability"]):
+        warnings.warn(line, stacklevel=2)
     found = {"outer": ct.stack, "endo": ct.lv_stack}
     return {k: found[k] for k in wanted}, geometry
+
+
+#: The heart's and the LV pool's volume may differ by at most these shares between the
+#: blurs of ``report["stability"]`` (:func:`heartspline.imaging.ct_heart.segment_ct_heart`).
+CT_STABLE_HEART, CT_STABLE_LV = 0.05, 0.10
+
+
+def ct_stability_warnings(stability: dict[str, list[float | None]]) -> list[str]:
+    """Warnings where the CT segmentation's volumes hinge on the image's blur.
+
+    Parameters
+    ----------
+    stability : dict
+        ``smooth_mm``, ``heart_ml`` and ``lv_ml``: three blurs, the middle one the
+        result's (None where that blur found no LV).
+    """
+    out = []
+    blur = stability["smooth_mm"]
+    for key, name, bound in (("heart_ml", "heart", CT_STABLE_HEART),
+                             ("lv_ml", "LV blood pool", CT_STABLE_LV)):
+        vals = stability[key]
+        mid = vals[1]
+        if mid is None:
+            continue
+        found = [v for v in vals if v is not None]
+        spread = (max(found) - min(found)) / mid if len(found) == len(vals) else np.inf
+        if spread > bound:
+            shown = ", ".join("none" if v is None else f"{v:.0f}" for v in vals)
+            out.append(f"the {name}'s volume hinges on the image's blur: smoothed by "
+                       f"{blur[0]:g}, {blur[1]:g} and {blur[2]:g} mm the segmentation gives "
+                       f"{shown} ml (this result {mid:.0f} ml; at most {100 * bound:.0f} % "
+                       "apart expected): a cut at a valve or a vessel origin moves with the "
+                       f"scan's resolution and noise, so the {name}'s figures are not "
+                       "reliable here; check the overlays, or give a label map of this scan")
+    return out
 
 
 def _label_stacks(vol: Volume, options: FitOptions) -> Stacks:
