@@ -43,17 +43,20 @@ TARGET_VOLUME_PCT = 5.0
 TARGET_MEAN_MM = 2.0
 
 
+def _mls(values: list[float | None]) -> str:
+    """Volumes as ``a / b / c`` (ml), ``none`` where a blur found no LV."""
+    return " / ".join("none" if v is None else f"{v:.0f}" for v in values)
+
+
 def seg_stability(r: dict[str, Any]) -> str:
     """One sentence on ``report['stability']``: do the volumes hold at the other blurs?"""
     from heartspline.study.inputs import ct_stability_warnings
 
     st = r["seg"].report["stability"]
-    shown = ", ".join(f"{b:g}" for b in st["smooth_mm"])
-    heart = " / ".join(f"{v:.0f}" for v in st["heart_ml"])
-    lv = " / ".join(f"{v:.0f}" for v in st["lv_ml"])
     verdict = ("Not stable: the agreement holds at this scan's resolution only"
                if ct_stability_warnings(st) else "Stable")
-    return f"{verdict} (blurred by {shown} mm: heart {heart} ml, LV pool {lv} ml)."
+    return (f"{verdict} (blurred by {', '.join(f'{b:g}' for b in st['smooth_mm'])} mm: "
+            f"heart {_mls(st['heart_ml'])} ml, LV pool {_mls(st['lv_ml'])} ml).")
 
 
 def mask_surface(mask: Volume) -> tuple[np.ndarray, np.ndarray]:
@@ -315,12 +318,12 @@ def report(r: dict[str, Any]) -> str:
         f"{_dropped(seg.stack)}",
         "- stability (`report['stability']`, step 5 of the module docstring): smoothed by "
         + ", ".join(f"{b:g}" for b in seg.report["stability"]["smooth_mm"])
-        + " mm, heart " + " / ".join(f"{v:.0f}" for v in seg.report["stability"]["heart_ml"])
-        + " ml, LV pool " + " / ".join(f"{v:.0f}" for v in seg.report["stability"]["lv_ml"])
-        + " ml: at a quarter millimetre more blur the core of a neighbouring basin (76 ml "
-        "at 1.5 mm) joins the chambers' and the heart grows by 14 % while the LV basin left is a "
-        "deep pocket of 23 ml; `heartspline fit` says so in two warnings, and the numbers "
-        "here hold for this scan's resolution only",
+        + f" mm, heart {_mls(seg.report['stability']['heart_ml'])} ml, LV pool "
+        + f"{_mls(seg.report['stability']['lv_ml'])} ml. Where these differ, a watershed "
+        "cut (a valve, a vessel origin) has moved with the blur: on this scan, at the "
+        "widest blur the core of a neighbouring basin joins the chambers' and the LV basin "
+        "left is a deep pocket (figures in the session, not kept); `heartspline fit` says "
+        "so in its warnings, and the numbers here hold for this scan's resolution only",
         "",
         *_fit_table(r["seg_fits"], r["ref_ml"]),
         "",

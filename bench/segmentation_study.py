@@ -217,8 +217,6 @@ def bivme_study(root: Path) -> dict[str, Any]:
 
 def _variants(vol: Any) -> dict[str, Any]:
     """The cine as other scanners and protocols would have acquired it (see the docstring)."""
-    from scipy import ndimage
-
     from heartspline.imaging.volume import Volume
 
     d = np.asarray(vol.data, dtype=float)
@@ -246,12 +244,19 @@ def _variants(vol: Any) -> dict[str, Any]:
         "Rician noise 8 %": (np.hypot(d + rng.normal(0, 0.08 * p99, d.shape),
                                       rng.normal(0, 0.08 * p99, d.shape)), a, times),
         "coil shading 0.5-1.5 across": (d * np.linspace(0.5, 1.5, nx), a, times),
-        "pixels twice as large": (ndimage.zoom(d, (1, 1, 0.5, 0.5), order=1),
-                                  a @ np.diag([2.0, 2.0, 1.0, 1.0]), times),
+        "pixels twice as large": (_binned(d), shift(0.5, 0.5) @ np.diag([2.0, 2.0, 1.0, 1.0]),
+                                  times),
         "FOV cropped to 128 x 128": (d[:, :, ny // 2 - 64:ny // 2 + 64, nx // 2 - 64:nx // 2 + 64],
                                      shift(nx // 2 - 64, ny // 2 - 64), times),
         "slice order reversed": (d[:, ::-1], flip_slices(), times)}
     return {k: Volume(v, aff, None, t, meta) for k, (v, aff, t) in out.items()}
+
+
+def _binned(d: np.ndarray) -> np.ndarray:
+    """Pixels twice as large: the mean of every 2 x 2 block (as a coarser scan averages)."""
+    ny, nx = (d.shape[-2] // 2) * 2, (d.shape[-1] // 2) * 2
+    blocks = d[..., :ny, :nx].reshape(*d.shape[:-2], ny // 2, 2, nx // 2, 2)
+    return np.asarray(blocks.mean(axis=(-3, -1)))
 
 
 def otherwise_study(root: Path) -> list[dict[str, Any]]:
@@ -297,11 +302,14 @@ def _otherwise_lines(rows: list[dict[str, Any]]) -> list[str]:
             L.append(f"| {r['case']} | {r['variant']} | refused: {r['refused'][:120]} "
                      "| | | | | | |")
             continue
-        b = base.setdefault(r["case"], r)
+        if r["variant"] == "as acquired":
+            base[r["case"]] = r
+        b = base.get(r["case"])   # none where the cine as acquired was refused
+        versus = ("— | —" if b is None else f"{100 * (r['edv_ml'] / b['edv_ml'] - 1):+.1f} % | "
+                  f"{r['ef_pct'] - b['ef_pct']:+.1f}")
         L.append(f"| {r['case']} | {r['variant']} | {r['n_slices']} | {r['n_phases']} "
                  f"({r['n_failed']}) | {r['edv_ml']:.1f} | {r['esv_ml']:.1f} | "
-                 f"{r['ef_pct']:.1f} | {100 * (r['edv_ml'] / b['edv_ml'] - 1):+.1f} % | "
-                 f"{r['ef_pct'] - b['ef_pct']:+.1f} |")
+                 f"{r['ef_pct']:.1f} | {versus} |")
     L += ["", "Before the basal-slice rule looked at whether a slice beats with the ventricle "
           "(it looked at how much its section shortens) and before the frame-to-frame limit "
           "followed the frame rate (25 % at any), biv-me without its atrial slice lost its "

@@ -135,7 +135,8 @@ def test_real_cta_segmentation_is_repeated_at_two_other_blurs(
     st = seg.report["stability"]
     assert st["smooth_mm"] == [1.25, 1.5, 1.75]
     assert st["heart_ml"][1] == pytest.approx(seg.heart_ml) and st["lv_ml"][1] == seg.lv_ml
-    # measured 689 / 696 / 791 ml and 61 / 58 / 23 ml
+    # measured 689 / 696 / 791 ml and 61 / 58 / 23 ml: the instability itself, which a
+    # more robust chamber split would remove (then these two bounds are to be rewritten)
     assert st["heart_ml"][0] == pytest.approx(seg.heart_ml, rel=0.03)
     assert st["heart_ml"][2] > 1.1 * seg.heart_ml and st["lv_ml"][2] < 0.5 * seg.lv_ml
 

@@ -230,7 +230,8 @@ def _unknown_content(tmp: Path):
     (tmp / "in").mkdir()
     (tmp / "in" / "thing.bin").write_bytes(b"\x00\x01\x02")
     return (lambda: read(tmp / "in" / "thing.bin"), ReaderError,
-            "cannot tell what this input is; tried sunnybrook, guidepoints, dicom")
+            "cannot tell what this input is; tried sunnybrook, guidepoints, guidepoint_cine, "
+            "dicom")
 
 
 CASES = [_truncated_dicom_only, _non_dicom_only, _dicom_missing_slice, _dicom_mixed_sizes,

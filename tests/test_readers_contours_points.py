@@ -53,6 +53,29 @@ def test_guide_points_columns_and_accessors(tmp_path):
     assert gp.meta["reader"] == read_guidepoints(tmp_path / "GPFile_012.txt").meta["reader"]
 
 
+def test_a_folder_of_guide_point_files_is_a_cine_by_frame(tmp_path):
+    from heartspline.errors import ReaderError
+    from heartspline.io.contours import GuidePointCine
+
+    text = ("x\ty\tz\tcontour type\tframeID\tweight\ttime frame\n"
+            "1.0\t2.0\t3.0\tSAX_LV_ENDOCARDIAL\t2\t1.0\t0\n")
+    for t in (3, 0, 12):
+        (tmp_path / f"GPFile_{t:03d}.txt").write_text(text)
+    (tmp_path / "SliceInfoFile.txt").write_text("not guide points\n")
+    cine = read(tmp_path)
+    assert isinstance(cine, GuidePointCine) and cine.phases() == [0, 3, 12]
+    assert cine.frames[12].meta["source"].endswith("GPFile_012.txt")
+    (tmp_path / "GPFile_12.txt").write_text(text)              # frame 12 twice
+    with pytest.raises(ReaderError, match="frame 12 has a second file"):
+        read(tmp_path)
+    one = tmp_path / "one"
+    one.mkdir()
+    (one / "GPFile_000.txt").write_text(text)                  # one file: no cine
+    assert not isinstance(read(one / "GPFile_000.txt"), GuidePointCine)
+    with pytest.raises(ReaderError, match="cannot tell"):
+        read(one)
+
+
 @pytest.mark.parametrize("encoding", ["ascii", "binary_little_endian"])
 def test_ply_point_cloud_ascii_and_binary(tmp_path, encoding):
     pc = trimesh.PointCloud(PTS)

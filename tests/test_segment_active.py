@@ -164,9 +164,9 @@ def test_one_mri_volume_is_refused_with_what_to_give_instead(phantom, tmp_path: 
     from heartspline.imaging.writers import write_nifti
 
     frame = write_nifti(phantom.volume.phase(0), tmp_path / "frame01.nii.gz")
-    out = tmp_path / "fit"
+    out = tmp_path / "new" / "runs" / "fit"
     assert main(["fit", str(frame), "--out", str(out), "--no-figures", "-q"]) == 3
-    assert not out.exists()  # a failed first run leaves no folder behind
+    assert not (tmp_path / "new").exists()  # a failed first run leaves no folders behind
 
 
 def test_one_mri_volume_refusal_names_the_inputs_that_work(phantom) -> None:  # type: ignore[no-untyped-def]

@@ -139,6 +139,56 @@ def test_ed_and_es_masses_that_disagree_are_warned_about():
     assert len(less) == 1 and "-33 %" in less[0] and "ESV too large" in less[0]
 
 
+def test_an_es_cavity_beyond_the_ed_slices_is_warned_about():
+    """The cavity is largest at ED: an ES slice beyond the ED stack means a missing ED one."""
+    from heartspline.study.metrics import extent_consistency
+
+    heights = np.arange(0.0, 80.0, 10.0)          # 8 slices, 10 mm apart
+    assert extent_consistency(_rings(25.0, heights), _rings(20.0, heights)) == []
+    # ES without its basal slice (turned atrium) is normal; within half a spacing is too
+    assert extent_consistency(_rings(25.0, heights), _rings(20.0, heights[1:] + 4.0)) == []
+    (line,) = extent_consistency(_rings(25.0, heights[1:]), _rings(20.0, heights))
+    assert "1 slice(s) beyond" in line and "at 0.0 mm" in line and "10.0 to 70.0" in line
+    assert extent_consistency(_rings(25.0, heights), np.zeros((10, 3))) == []  # points
+    # in a tilted, shifted frame (the heights are taken along the ED stack's axis)
+    from heartspline.geometry.frames import AxisFrame
+
+    frame = AxisFrame(origin=[40.0, -25.0, 60.0], axis=[0.3, -0.2, 0.9])
+
+    def tilted(radius: float, h: np.ndarray) -> ContourStack:
+        st = _rings(radius, h)
+        return ContourStack(frame.to_world(st.points), st.slice_index, frame, label="endo")
+
+    assert extent_consistency(tilted(25.0, heights), tilted(20.0, heights)) == []
+    assert len(extent_consistency(tilted(25.0, heights[:-1]), tilted(20.0, heights))) == 1
+    rays = ContourStack(frame.to_world(_rings(20.0, heights).points), _rings(20.0, heights)
+                        .slice_index, frame, label="endo", meta={"n_angles": 40})
+    assert extent_consistency(tilted(25.0, heights[1:]), rays) == []  # ray planes: unchecked
+
+
+@needs_sb
+def test_ef_of_label_maps_whose_ed_basal_slice_is_unlabelled_says_so(tmp_path):
+    """Sunnybrook's expert contours as ACDC label maps, the ED map's basal slice erased."""
+    from heartspline.cli import main
+    from heartspline.imaging.volume import Volume
+    from heartspline.imaging.writers import write_nifti
+    from heartspline.io import read
+    from heartspline.io.rasterize import contours_to_labelmap
+
+    case = read(SB)
+    ed, es = (contours_to_labelmap(case, t, "acdc") for t in (18, 7))
+    erased = np.asarray(ed.data).astype(np.int16)
+    erased[np.flatnonzero(erased.any(axis=(1, 2)))[0]] = 0
+    paths = {}
+    for name, vol, data in (("ed", ed, erased), ("es", es, np.asarray(es.data))):
+        paths[name] = write_nifti(Volume(data.astype(np.int16), vol.affine, meta=dict(vol.meta)),
+                                  tmp_path / f"{name}.nii.gz")
+    assert main(["ef", str(paths["ed"]), str(paths["es"]), "--out", str(tmp_path / "out"),
+                 "--no-figures", "-q"]) == 0
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert any("beyond the ED cavity's end slices" in w for w in m["warnings"])
+
+
 def test_identical_contours_and_implausible_numbers_are_warned_about():
     st = _rings(20.0, np.arange(6) * 10.0)
     notes = plausibility({"lv_mass_g": 5.0, "edv_ml": 900.0, "ef_percent": 95.0}, {},
@@ -204,3 +254,21 @@ def test_slices_coarser_than_a_standard_cine_are_warned_with_the_ends_uncertaint
     assert f"+-{ends:.0f} ml" in notes[0] and "(20 %" in notes[0]
     assert not any("mm apart" in n for n in plausibility({}, {}, {"endo": _rings(
         20.0, np.arange(8) * 10.0)}))               # a standard 10 mm stack: no warning
+
+
+@pytest.mark.skipif(not BIVME.is_dir(), reason="../shared/data/bivme-patient1 is absent")
+def test_ef_of_the_guide_point_cine_finds_ed_and_es_and_leaves_out_bad_frames(tmp_path):
+    """biv-me's guidepoints/ folder (25 frames): ED and ES are biv-me's own frames 24 and 9,
+    the figures those of the ED/ES pair of files, and the two frames whose points are two
+    layers (6 and 13: the cavity jumps from 104 to 55 ml and back around them) are left
+    out of the ED/ES choice with their reason, not the end of the run."""
+    gp = BIVME                                     # the guidepoints/ folder
+    whole = run_ef(gp, None, tmp_path / "cine", FitOptions(figures=False))
+    pair = run_ef(gp / "GPFile_024.txt", gp / "GPFile_009.txt", tmp_path / "pair",
+                  FitOptions(figures=False))
+    assert (whole["ed_phase"], whole["es_phase"]) == (24, 9)
+    for key in ("edv_ml", "esv_ml", "ef_percent"):
+        assert whole[key] == pytest.approx(pair[key], rel=1e-9)
+    left = [w for w in whole["warnings"] if w.startswith("left out of ED/ES")]
+    assert [w.split(":")[1].strip() for w in left] == ["phase 6", "phase 13"]
+    assert 6 not in whole["phases"] and len(whole["phases"]) == 23

@@ -59,19 +59,22 @@ def test_nifti_4d_round_trip_keeps_phase_order_and_times(tmp_path):
     np.testing.assert_allclose(back.trigger_times_ms, [0.0, 40.0, 80.0])
 
 
+def test_nifti_4d_written_without_trigger_times_reads_back_without(tmp_path):
+    vol = Volume(np.zeros((3, 2, 4, 4), np.int16), AXIS)  # phases without trigger times
+    assert read_nifti(write_nifti(vol, tmp_path / "none.nii.gz")).trigger_times_ms is None
+
 
 @pytest.mark.parametrize("unit", ["msec", "unknown"])
 def test_nifti_4d_without_a_time_step_reports_no_times(tmp_path, unit):
     """No time is made up: a step of 0 (not recorded) or of an unknown unit gives none."""
     import nibabel as nib
 
-    vol = Volume(np.zeros((3, 2, 4, 4), np.int16), AXIS)  # phases without trigger times
-    assert read_nifti(write_nifti(vol, tmp_path / "none.nii.gz")).trigger_times_ms is None
     img = nib.Nifti1Image(np.zeros((4, 4, 2, 3), np.int16), np.eye(4))
     img.header.set_xyzt_units("mm", unit)
     img.header["pixdim"][4] = 0.0 if unit == "msec" else 40.0
     nib.save(img, tmp_path / "step.nii.gz")
     assert read_nifti(tmp_path / "step.nii.gz").trigger_times_ms is None
+
 
 def _sheared_lps_affine() -> np.ndarray:
     aff = np.eye(4)

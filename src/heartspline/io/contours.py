@@ -26,12 +26,15 @@ from heartspline.imaging.readers.dicom import sniff as sniff_dicom
 from heartspline.imaging.volume import Volume
 
 __all__ = [
+    "GuidePointCine",
     "GuidePoints",
     "SunnybrookCase",
     "read_contour_csv",
+    "read_guidepoint_cine",
     "read_guidepoints",
     "read_sunnybrook",
     "sniff_contour_csv",
+    "sniff_guidepoint_cine",
     "sniff_guidepoints",
     "sniff_sunnybrook",
 ]
@@ -623,3 +626,72 @@ def _check_star_shaped(local: FloatArray, groups: list[IntArray], values: FloatA
                 "per slice, star-shaped about the long axis (every ray from the axis "
                 f"crosses it once; {len(q)} points, centre {np.round(centre, 2).tolist()} mm "
                 "off the axis); split the structure or give one closed contour per slice")
+
+
+@dataclass(frozen=True)
+class GuidePointCine:
+    """biv-me guide points of every frame of a cine: a folder of ``GPFile_NNN.txt``.
+
+    Attributes
+    ----------
+    frames : dict of int to GuidePoints
+        Each file's points by its cine frame (the number in its name).
+    meta : dict
+    """
+
+    frames: dict[int, GuidePoints]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def phases(self) -> list[int]:
+        """The cine frames that have a file, in order."""
+        return sorted(self.frames)
+
+
+def _guidepoint_files(folder: Path) -> list[Path]:
+    """The guide-point files directly in ``folder`` (not below), sorted by name."""
+    return sorted(f for f in folder.iterdir() if f.is_file() and sniff_guidepoints(f))
+
+
+def sniff_guidepoint_cine(path: str | Path) -> bool:
+    """Tell whether ``path`` is a folder holding two or more guide-point files."""
+    p = Path(path)
+    return p.is_dir() and len(_guidepoint_files(p)) >= 2
+
+
+def read_guidepoint_cine(path: str | Path) -> GuidePointCine:
+    """Read a folder of biv-me guide-point files, one per cine frame.
+
+    Parameters
+    ----------
+    path : str or Path
+        A folder such as biv-me's ``guidepoints/``: ``GPFile_NNN.txt`` for frames NNN
+        (other files, ``SliceInfoFile.txt`` say, are left alone).
+
+    Returns
+    -------
+    GuidePointCine
+
+    Raises
+    ------
+    ReaderError
+        Fewer than two guide-point files, a file name without its frame number, two
+        files of one frame, or a file :func:`read_guidepoints` refuses.
+    """
+    p = Path(path)
+    files = _guidepoint_files(p) if p.is_dir() else []
+    if len(files) < 2:
+        raise ReaderError(f"{p}: expected a folder of biv-me guide-point files "
+                          f"(GPFile_NNN.txt, one per cine frame); found {len(files)}")
+    frames: dict[int, GuidePoints] = {}
+    for f in files:
+        gp = read_guidepoints(f)
+        if gp.time_frame is None:
+            raise ReaderError(f"{f}: its name holds no frame number; expected "
+                              "GPFile_NNN.txt for cine frame NNN")
+        if gp.time_frame in frames:
+            raise ReaderError(f"{f}: frame {gp.time_frame} has a second file "
+                              f"({frames[gp.time_frame].meta['source']}); expected one file "
+                              "per frame")
+        frames[gp.time_frame] = gp
+    return GuidePointCine(frames, {"source": str(p), "reader": "guidepoint_cine",
+                                   "n_files": len(files)})

@@ -12,9 +12,11 @@ from heartspline.imaging.readers import READERS as VOLUME_READERS
 from heartspline.imaging.readers.labelmap import sniff as labelmap_sniff
 from heartspline.io.contours import (
     read_contour_csv,
+    read_guidepoint_cine,
     read_guidepoints,
     read_sunnybrook,
     sniff_contour_csv,
+    sniff_guidepoint_cine,
     sniff_guidepoints,
     sniff_sunnybrook,
 )
@@ -42,6 +44,8 @@ def _vol(name: str) -> InputFormat:
 FORMATS: dict[str, InputFormat] = {
     "sunnybrook": InputFormat(read_sunnybrook, sniff_sunnybrook, "SunnybrookCase"),
     "guidepoints": InputFormat(read_guidepoints, sniff_guidepoints, "GuidePoints"),
+    "guidepoint_cine": InputFormat(read_guidepoint_cine, sniff_guidepoint_cine,
+                                   "GuidePointCine"),
     "dicom": _vol("dicom"),
     "labelmap": _vol("labelmap"),
     "nifti": _vol("nifti"),
@@ -79,10 +83,10 @@ def read(path: str | Path, format: str | None = None, **opts: Any) -> Any:
     path : str or Path
         A DICOM folder or file, a NIfTI file, a folder of bitmaps with an index, a label
         map (an integer NIfTI of few values, labels found from the anatomy; or any volume
-        with ``labels=``), a Sunnybrook case folder, a biv-me guide-point file, a
-        contour CSV (x, y, z with slice and/or label columns), a surface mesh (STL, OBJ,
-        VTK, VTP: its vertices) or a point-cloud file (CSV with only x, y, z, XYZ, PLY,
-        NPY).
+        with ``labels=``), a Sunnybrook case folder, a biv-me guide-point file or a folder
+        of them (one per cine frame), a contour CSV (x, y, z with slice and/or label
+        columns), a surface mesh (STL, OBJ, VTK, VTP: its vertices) or a point-cloud file
+        (CSV with only x, y, z, XYZ, PLY, NPY).
     format : str, optional
         A key of :data:`FORMATS` to skip sniffing.
     **opts
@@ -90,7 +94,7 @@ def read(path: str | Path, format: str | None = None, **opts: Any) -> Any:
 
     Returns
     -------
-    Volume, SunnybrookCase, GuidePoints, ContourStack or ndarray (N, 3)
+    Volume, SunnybrookCase, GuidePoints, GuidePointCine, ContourStack or ndarray (N, 3)
         According to the format; see ``FORMATS[name].returns``.
 
     Raises
@@ -129,9 +133,17 @@ def _inside(folder: Path) -> str:
     if not folder.is_dir():
         return ""
     found = [f"{e.name} ({name})" for e in sorted(folder.iterdir())[:_LOOKED_AT]
-             if e.is_file() and (name := sniff(e)) is not None]
+             if e.is_file() and (name := _sniff_quietly(e)) is not None]
     if not found:
         return ""
     return (f"; it holds {len(found)} input(s) read one at a time: {', '.join(found[:6])}"
             f"{'...' if len(found) > 6 else ''}; give one of them (to ef: the ED one and the "
             "ES one)")
+
+
+def _sniff_quietly(path: Path) -> str | None:
+    """:func:`sniff`, or None for an entry that cannot be read (it is only a hint)."""
+    try:
+        return sniff(path)
+    except OSError:
+        return None

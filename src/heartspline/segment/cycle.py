@@ -18,6 +18,7 @@ slices, used by the study exactly as expert contours are (:mod:`heartspline.io.c
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -208,7 +209,8 @@ def _beating(slices: np.ndarray, radii: FloatArray) -> np.ndarray:
     keep = np.asarray(slices)
     while len(keep) > MIN_SLICES:
         area = radii[:, keep] ** 2
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with warnings.catch_warnings():    # phases or slices without a localised pool
+            warnings.simplefilter("ignore", RuntimeWarning)
             area = area / np.nanmean(area, axis=0)
             ventricle = np.nanmedian(area[:, :-1], axis=1)
         basal = area[:, -1]
@@ -227,7 +229,18 @@ def max_phase_change(n_phases: int) -> float:
     An ejection fraction of up to 80 % over a systole of a third of the cycle, at a peak
     rate 1.5 times its mean: :math:`1 - 0.2^{1.5 / (n / 3)}`, which is
     :data:`MAX_PHASE_CHANGE` (25 %) at 25 frames, 30 % at 20, 43 % at 13; never below
-    :data:`MAX_PHASE_CHANGE`.
+    :data:`MAX_PHASE_CHANGE`. A change is measured against the larger of the two frames'
+    cavities, so rapid filling is held to the same bound as ejection.
+
+    Parameters
+    ----------
+    n_phases : int
+        Frames per cardiac cycle.
+
+    Returns
+    -------
+    float
+        The largest relative change, in (0, 1).
     """
     per_frame = 1.0 - (1.0 - _EF_MAX) ** (_PEAK_RATE / (_SYSTOLE_SHARE * max(n_phases, 1)))
     return float(max(MAX_PHASE_CHANGE, per_frame))
@@ -251,13 +264,17 @@ def _size_change(radii: FloatArray, t_from: int, t_to: int, slices: np.ndarray
 
 
 def _common_change(a: PhaseResult, b: PhaseResult) -> float:
-    """Relative change of the summed section area from phase ``a`` to ``b``, common slices."""
+    """Change of the summed section area between phases ``a`` and ``b``, common slices.
+
+    Relative to the larger of the two (as :func:`max_phase_change` bounds it: ejection and
+    filling alike).
+    """
     both = np.intersect1d(a.slices, b.slices)
     if len(both) == 0:
         return float("inf")
     area_a = _areas_mm2(a.endo.radius)[np.isin(a.slices, both)].sum()
     area_b = _areas_mm2(b.endo.radius)[np.isin(b.slices, both)].sum()
-    return float(abs(area_b - area_a) / max(area_a, 1e-9))
+    return float(abs(area_b - area_a) / max(area_a, area_b, 1e-9))
 
 
 def _disc_volume_ml(polar: PolarSlices, radius: FloatArray, step_mm: float) -> float:

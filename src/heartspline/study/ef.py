@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from heartspline._atomic import write_json
-from heartspline.errors import InputError
+from heartspline.errors import FitError, InputError
 from heartspline.imaging import Volume
 from heartspline.segment.cycle import ActiveSegmentation
 from heartspline.study import metrics as M
@@ -42,23 +42,41 @@ def _ef_options(data: Any, options: FitOptions) -> FitOptions:
     return options
 
 
-def _cavity_volume(an: Analysis, src: Any, notes: list[str] | None = None) -> float:
-    """The blood pool's volume of one analysed phase (ml), or an error naming what was found.
+def _cavity_key(an: Analysis) -> str | None:
+    """Which surface of one analysed phase is its blood pool (None: none is).
 
-    A label map holding a single structure (an end-systolic map with the cavity only,
-    say) gives that structure as the cavity, with a note.
+    ``endo``; or, of a label map holding a single structure (an end-systolic map with the
+    cavity only, say), that structure.
     """
     per = an.result.metrics["surfaces"]
     if "endo" in per:
-        return float(per["endo"]["volume_ml"])
+        return "endo"
     if set(per) == {"outer"} and an.geometry.get("kind") == "label map":
-        if notes is not None:
-            notes.append(f"{src}: the label map holds one structure; it is taken as the LV "
-                         "cavity (name it with --labels endo=VALUE to say so)")
-        return float(per["outer"]["volume_ml"])
-    raise InputError(f"{src}: no blood pool (endocardium) was found, so EDV/ESV cannot be "
-                     f"measured; found {sorted(per)}; give contours or labels of the LV "
-                     "cavity, or --target endo for an image")
+        return "outer"
+    return None
+
+
+def _cavity_volume(an: Analysis, src: Any, notes: list[str] | None = None) -> float:
+    """The blood pool's volume of one analysed phase (ml), or an error naming what was found.
+
+    A label map holding a single structure gives that structure as the cavity, with a note.
+    """
+    key = _cavity_key(an)
+    per = an.result.metrics["surfaces"]
+    if key is None:
+        raise InputError(f"{src}: no blood pool (endocardium) was found, so EDV/ESV cannot "
+                         f"be measured; found {sorted(per)}; give contours or labels of the "
+                         "LV cavity, or --target endo for an image")
+    if key == "outer" and notes is not None:
+        notes.append(f"{src}: the label map holds one structure; it is taken as the LV "
+                     "cavity (name it with --labels endo=VALUE to say so)")
+    return float(per[key]["volume_ml"])
+
+
+def _cavity_stack(an: Analysis) -> Any:
+    """The data of the blood pool that :func:`_cavity_volume` measures (None if absent)."""
+    key = _cavity_key(an)
+    return None if key is None else an.result.stacks.get(key)
 
 
 def _phase_block(an: Analysis) -> dict[str, Any]:
@@ -67,6 +85,51 @@ def _phase_block(an: Analysis) -> dict[str, Any]:
             "lv_mass_g", "lv_mass_discs_g", "convention", "convention_reason")
     return {**{k: m[k] for k in keys if k in m}, "surfaces": m["surfaces"],
             **({"voxel_count_ml": m["voxel_count_ml"]} if "voxel_count_ml" in m else {})}
+
+
+#: More phases of a cine than this share failing to fit end the run (as the active
+#: surface's :data:`~heartspline.segment.cycle.MAX_FAILED_SHARE`).
+MAX_FAILED_PHASES = 0.25
+
+
+def _volume_curve(data: Any, src: Path, options: FitOptions, progress: Progress,
+                  notes: list[str]) -> tuple[list[int], list[float], list[float]]:
+    """The cavity volume of every phase of a cine input that fits, with its trigger time.
+
+    A phase whose cavity cannot be fitted (its data two-layered, too few points) is left
+    out of the ED/ES choice with a note; more than :data:`MAX_FAILED_PHASES` of them end
+    the run. An active-surface segmentation gives its own disc volumes.
+
+    Returns
+    -------
+    phases, volumes_ml, times_ms : list
+        Of the phases kept, in order (times NaN where the input records none).
+    """
+    cavity = replace(_ef_options(data, options), target="endo", figures=False)
+    phases, volumes, failed = [], [], []
+    for t in cine_phases(data):
+        if isinstance(data, ActiveSegmentation):   # its disc volumes pick ED and ES
+            phases.append(t)
+            volumes.append(float(data.report["phases"][t]["volume_discs_ml"]))
+            continue
+        progress(f"fitting the cavity at phase {t}")
+        try:
+            stacks, geometry = stacks_from_input(data, replace(cavity, phase=t))
+            _, per = fit_stacks(stacks, cavity)
+            volumes.append(_cavity_volume(Analysis(StudyResult({"surfaces": per}, {}, stacks),
+                                                    geometry, None, None), src))
+        except (FitError, InputError) as exc:
+            failed.append(f"phase {t}: {exc}")
+            continue
+        phases.append(t)
+    n_all = len(phases) + len(failed)
+    if len(failed) > MAX_FAILED_PHASES * n_all or len(phases) < 2:
+        raise FitError(f"{src}: the cavity could not be fitted at {len(failed)} of {n_all} "
+                       f"phases (first: {failed[0] if failed else 'none'}); expected a cine "
+                       "whose every phase outlines the LV cavity; give ED and ES inputs of "
+                       "the phases that are right")
+    notes += [f"left out of ED/ES: {f}" for f in failed]
+    return phases, volumes, [trigger_time(data, t) for t in phases]
 
 
 def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Path,
@@ -114,19 +177,7 @@ def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
         notes += caught
         if isinstance(data, ActiveSegmentation):
             notes += [f"left out of ED/ES: {f}" for f in data.failures()]
-        phases = cine_phases(data)
-        cavity = replace(_ef_options(data, options), target="endo", figures=False)
-        volumes, times = [], []
-        for t in phases:
-            times.append(trigger_time(data, t))
-            if isinstance(data, ActiveSegmentation):   # its disc volumes pick ED and ES
-                volumes.append(float(data.report["phases"][t]["volume_discs_ml"]))
-                continue
-            progress(f"fitting the cavity at phase {t}")
-            stacks, geometry = stacks_from_input(data, replace(cavity, phase=t))
-            _, per = fit_stacks(stacks, cavity)
-            volumes.append(_cavity_volume(Analysis(StudyResult({"surfaces": per}, {}, stacks),
-                                                    geometry, None, None), sources[0]))
+        phases, volumes, times = _volume_curve(data, sources[0], options, progress, notes)
         curve = volume_curve_summary(np.asarray(volumes))
         analysed = {}
         for label, index in (("ED", curve["ed_index"]), ("ES", curve["es_index"])):
@@ -174,6 +225,7 @@ def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
     notes += M.plausibility({k: metrics[k] for k in ("edv_ml", "ef_percent", "lv_mass_g")
                              if k in metrics}, {}, {})
     notes += M.mass_consistency(metrics.get("lv_mass_g"), metrics.get("lv_mass_es_g"))
+    notes += M.extent_consistency(*(_cavity_stack(analysed[k]) for k in ("ED", "ES")))
     for label, sub in (("ed", "ED"), ("es", "ES")):
         (out / label).mkdir()
         write_study(analysed[sub], out / label, replace(options, figures=False), progress)

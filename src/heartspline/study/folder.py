@@ -164,8 +164,8 @@ def output_run(out_dir: str | Path, inputs: Iterable[str | Path] = (),
     Path
         The stage folder: write every output there under its final relative name. When the
         block ends normally its files replace the previous run's; when it raises nothing in
-        ``out_dir`` changes and the stage is removed (and ``out_dir`` itself, where this
-        run created it).
+        ``out_dir`` changes and the stage is removed (and ``out_dir`` with the parents this
+        run created, where they are empty).
 
     Raises
     ------
@@ -176,16 +176,24 @@ def output_run(out_dir: str | Path, inputs: Iterable[str | Path] = (),
         The folder is in use by another writer ("in use by PID ... on HOST"), or cannot
         be written.
     """
-    created = not os.path.lexists(out_dir)
-    out = prepare_out(out_dir, inputs)
+    made = _missing_folders(Path(out_dir))
     try:
-        with _locked_stage(out, command) as stage:
+        with _locked_stage(prepare_out(out_dir, inputs), command) as stage:
             yield stage
     except BaseException:
-        if created:  # a failed first run leaves no empty folder behind
+        for folder in made:  # a failed first run leaves no empty folders behind
             with contextlib.suppress(OSError):
-                out.rmdir()
+                folder.rmdir()
         raise
+
+
+def _missing_folders(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first."""
+    missing = []
+    while not os.path.lexists(path) and path != path.parent:
+        missing.append(path)
+        path = path.parent
+    return missing
 
 
 @contextlib.contextmanager

@@ -22,8 +22,8 @@ from heartspline.imaging import Volume
 from heartspline.study.options import FitOptions
 from heartspline.study.progress import Progress, quiet
 
-__all__ = ["Stacks", "cardiac_phase", "cine_phases", "read_input", "stacks_from_input",
-           "trigger_time"]
+__all__ = ["CT_STABLE_HEART", "CT_STABLE_LV", "Stacks", "cardiac_phase", "cine_phases",
+           "ct_stability_warnings", "read_input", "stacks_from_input", "trigger_time"]
 
 Stacks = dict[str, ContourStack | FloatArray]
 _MIN_SLICES = 3  # an image thinner than this in any direction holds no 3-D surface
@@ -77,14 +77,17 @@ def read_input(path: str | Path, options: FitOptions) -> Any:
 # -- phases ------------------------------------------------------------------------------
 def cine_phases(data: Any) -> list[int]:
     """The phases of a cine input that hold data (0-based), or an error for one phase."""
-    from heartspline.io.contours import SunnybrookCase
+    from heartspline.io.contours import GuidePointCine, SunnybrookCase
 
     if isinstance(data, SunnybrookCase):
         return list(data.phases("endo"))
+    if isinstance(data, GuidePointCine):
+        return data.phases()
     if isinstance(data, Volume) and data.n_phases > 1:
         return list(range(data.n_phases))
     raise InputError("one input for 'ef' must be a cine series (a 4-D image or label map, "
-                     "or contours over several phases); otherwise give ED and ES inputs")
+                     "contours over several phases, or a folder of guide-point files); "
+                     "otherwise give ED and ES inputs")
 
 
 def trigger_time(data: Any, phase: int) -> float:
@@ -96,7 +99,7 @@ def trigger_time(data: Any, phase: int) -> float:
 
 def _cavity_sizes(data: Any) -> dict[int, float]:
     """A cheap cavity size per phase (contour areas or cavity voxels), for ED/ES labels."""
-    from heartspline.io.contours import SunnybrookCase
+    from heartspline.io.contours import GuidePointCine, SunnybrookCase
 
     if isinstance(data, SunnybrookCase):
         from heartspline.study.metrics import slice_layout
@@ -106,6 +109,15 @@ def _cavity_sizes(data: Any) -> dict[int, float]:
             layout = slice_layout(data.stack(p, "endo"))
             out[p] = 0.0 if layout is None else float(layout["areas_mm2"].sum())
         return out
+    if isinstance(data, GuidePointCine):
+        from heartspline.study.metrics import slice_layout
+
+        sizes = {}
+        for t, gp in data.frames.items():
+            layout = (slice_layout(gp.stack(("SAX_LV_ENDOCARDIAL",), label="endo"))
+                      if "SAX_LV_ENDOCARDIAL" in gp.types else None)
+            sizes[t] = 0.0 if layout is None else float(layout["areas_mm2"].sum())
+        return sizes
     if isinstance(data, Volume) and data.labels and "endo" in data.labels and data.n_phases > 1:
         value = data.labels["endo"]
         return {t: float(np.count_nonzero(np.asarray(data.data[t]) == value))
@@ -149,9 +161,17 @@ def stacks_from_input(data: Any, options: FitOptions, progress: Progress = quiet
     geometry : dict
         JSON-ready description of the input (kind, shape, spacing, phase...).
     """
-    from heartspline.io.contours import GuidePoints, SunnybrookCase
+    from heartspline.io.contours import GuidePointCine, GuidePoints, SunnybrookCase
 
     target = options.target
+    if isinstance(data, GuidePointCine):     # one frame: the one asked for, else ED
+        sizes = _cavity_sizes(data)
+        frame = max(sizes, key=sizes.__getitem__) if options.phase is None else options.phase
+        if frame not in data.frames:
+            raise InputError(f"frame {frame} has no guide-point file; frames with one: "
+                             f"{data.phases()}")
+        stacks, geometry = stacks_from_input(data.frames[frame], options, progress)
+        return stacks, {**geometry, "phase": frame, "cardiac_phase": cardiac_phase(data, frame)}
     if isinstance(data, np.ndarray):
         return {"outer" if target == "auto" else target: data}, {
             "kind": "points", "n_points": len(data)}
@@ -293,7 +313,14 @@ def ct_stability_warnings(stability: dict[str, list[float | None]]) -> list[str]
     ----------
     stability : dict
         ``smooth_mm``, ``heart_ml`` and ``lv_ml``: three blurs, the middle one the
-        result's (None where that blur found no LV).
+        result's (both volumes None where a blur found no LV, and so no result).
+
+    Returns
+    -------
+    list of str
+        One warning per structure whose volumes lie further apart than
+        :data:`CT_STABLE_HEART` or :data:`CT_STABLE_LV` of the result's (or that a blur
+        did not find).
     """
     out = []
     blur = stability["smooth_mm"]
@@ -301,7 +328,7 @@ def ct_stability_warnings(stability: dict[str, list[float | None]]) -> list[str]
                              ("lv_ml", "LV blood pool", CT_STABLE_LV)):
         vals = stability[key]
         mid = vals[1]
-        if mid is None:
+        if mid is None or mid <= 0:
             continue
         found = [v for v in vals if v is not None]
         spread = (max(found) - min(found)) / mid if len(found) == len(vals) else np.inf

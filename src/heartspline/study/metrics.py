@@ -29,8 +29,8 @@ from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
 __all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "PLAUSIBLE", "body_indices",
-           "mass_consistency", "plausibility", "slice_layout", "summary", "surface_metrics",
-           "voxel_volumes_ml"]
+           "extent_consistency", "mass_consistency", "plausibility", "slice_layout", "summary",
+           "surface_metrics", "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
 PLAUSIBLE = {"lv_mass_g": (30.0, 400.0), "edv_ml": (20.0, 600.0), "ef_percent": (5.0, 90.0)}
@@ -333,6 +333,50 @@ def _spacing_warnings(name: str, stack: Any) -> list[str]:
             f"volume is uncertain by about +-{ends_ml:.0f} ml ({100 * ends_ml / total_ml:.0f} % "
             "of it, half a spacing of each end section); acquire the stack at 10 mm or "
             "finer for volumes to the usual accuracy"]
+
+
+def extent_consistency(ed: Any, es: Any) -> list[str]:
+    """A warning when the ES cavity has slices beyond the ED cavity's end slices.
+
+    The cavity is largest at end-diastole and the base descends towards the apex in
+    systole, so every slice holding the cavity at ES holds it at ED; an ES slice beyond
+    the ED stack (by more than half its spacing, along the ED stack's axis) means the ED
+    input misses one, an unlabelled basal slice say, and EDV and EF come out too small.
+    The reverse is normal (the experts leave out the basal slice that has become atrium
+    at ES).
+
+    Parameters
+    ----------
+    ed, es : ContourStack or ndarray
+        The two cavities' data; only stacks of several native image slices (contours,
+        label-map slices, guide points) are checked, not ray planes resampled along an
+        axis of their own.
+
+    Returns
+    -------
+    list of str
+        Empty, or one warning naming the ES slices beyond the ED ones.
+    """
+    lay = slice_layout(ed)
+    if (lay is None or slice_layout(es) is None
+            or not (getattr(ed, "native_slices", False) and getattr(es, "native_slices", False))):
+        return []
+    axis = np.asarray(ed.frame.axis, dtype=float)
+    counts = np.bincount(es.slice_index, minlength=es.n_slices)
+    sums = np.stack([np.bincount(es.slice_index, weights=es.points[:, k],
+                                 minlength=es.n_slices) for k in range(3)], axis=1)
+    es_h = ((sums / np.maximum(counts, 1)[:, None]) @ axis)[counts >= 3]
+    ed_h = lay["heights_mm"] + float(np.asarray(ed.frame.origin, float) @ axis)
+    lo, hi = float(ed_h.min()), float(ed_h.max())
+    margin = 0.5 * float(lay["spacing_mm"])
+    beyond = np.sort(es_h[(es_h < lo - margin) | (es_h > hi + margin)])
+    if not len(beyond):
+        return []
+    return [f"the ES cavity holds {len(beyond)} slice(s) beyond the ED cavity's end slices "
+            f"(at {', '.join(f'{h:.1f}' for h in beyond)} mm along the long axis; ED spans "
+            f"{lo:.1f} to {hi:.1f} mm): the cavity is largest at ED, so the ED input "
+            "probably misses a slice (an unlabelled basal slice), and EDV and EF are too "
+            "small; check that both inputs label the cavity on the same slices"]
 
 
 def mass_consistency(ed_g: float | None, es_g: float | None) -> list[str]:

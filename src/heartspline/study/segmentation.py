@@ -10,10 +10,10 @@ mesh, points) is never segmented. An intensity image is segmented by the method 
   surface (:func:`heartspline.segment.cycle.segment_cine`): the LV is found in the images,
   the endocardium and epicardium are evolved at every phase, and the study goes on with
   those contours exactly as with expert ones;
-- one MRI volume (a single phase, such as ACDC's ``patientNNN_frameMM.nii.gz``): refused
-  with what to give instead, since the LV is found by its motion over the cycle and the
-  threshold pipeline is for CT (it still runs where ``--method paper`` is asked for with a
-  threshold or a seed point);
+- one MRI volume (a single phase: a DICOM MR series of one frame, ACDC's
+  ``patientNNN_frameMM.nii.gz``): refused with what to give instead, since the LV is
+  found by its motion over the cycle and the threshold pipeline is for CT (it still runs
+  where ``--method paper``, a threshold or a seed point is given);
 - a real contrast chest CT (:func:`looks_like_chest_ct`): the heart and its LV blood
   pool found among the lung, fat, vessels and bone
   (:func:`heartspline.imaging.ct_heart.segment_ct_heart`);
@@ -44,8 +44,8 @@ __all__ = ["CHEST_CT_LUNG_SHARE", "CT_NEGATIVE_SHARE", "chosen_method", "is_cine
 #: phantoms (an object in air at -1000 HU, or in fat) hold no lung.
 CHEST_CT_LUNG_SHARE = 0.05
 
-#: An image without a modality tag (NIfTI, bitmaps) is taken for CT when more than this
-#: share of its voxels lie below 0 (air, lung and fat in HU, or a phantom's fat
+#: A NIfTI image (no modality tag) is taken for CT when more than this share of its voxels
+#: lie below -5 % of its bright level (air, lung and fat in HU, or a phantom's fat
 #: background); MRI magnitudes are >= 0.
 CT_NEGATIVE_SHARE = 0.01
 
@@ -54,21 +54,37 @@ def is_mri(vol: Volume) -> bool:
     """Whether an intensity image is MRI (in any number of phases).
 
     DICOM says so in its Modality tag. NIfTI carries no modality but keeps the scanner's
-    units: a cardiac CT holds air, lung or fat below zero (the phantoms their fat or air
-    background), while an MRI magnitude image holds no negative values, so a NIfTI image
-    is MRI when at most :data:`CT_NEGATIVE_SHARE` of its voxels (every second one along
-    each axis of the first phase) lie below 0. A CT cropped to the contrast-filled heart
-    alone would pass for MRI; ``--method paper`` then says otherwise. Bitmap stacks hold
-    display grey levels, not units, and are never taken for MRI (the paper's CT slices).
+    units: a cardiac CT holds air, lung or fat well below zero (the phantoms their fat or
+    air background), while an MRI magnitude image holds no negative values (resampling
+    leaves a slight undershoot at most), so a NIfTI image is MRI when at most
+    :data:`CT_NEGATIVE_SHARE` of its voxels (every second one along each axis of the first
+    phase) lie below -5 % of its bright level (the 99th percentile). A CT cropped to the
+    contrast-filled heart alone, or stored without its rescale intercept, would pass for
+    MRI; ``--method paper`` then says otherwise. Bitmap stacks hold display grey levels,
+    not units, and are never taken for MRI (the paper's CT slices).
+
+    Parameters
+    ----------
+    vol : Volume
+        An intensity image, (z, y, x) or (t, z, y, x).
+
+    Returns
+    -------
+    bool
     """
     modality = str(vol.meta.get("modality", "")).upper()
     if modality:
         return modality == "MR"
     if vol.meta.get("reader") != "nifti":
         return False
-    first = np.asarray(vol.data[0] if vol.n_phases > 1 else vol.data)[::2, ::2, ::2]
-    return bool(first.max() > first.min()  # a constant image is neither MRI nor CT
-                and np.count_nonzero(first < 0) <= CT_NEGATIVE_SHARE * first.size)
+    data = np.asarray(vol.data)
+    first = (data[0] if data.ndim == 4 else data)[::2, ::2, ::2]
+    first = first[np.isfinite(first)]
+    if first.size == 0 or first.max() <= first.min():  # constant: neither MRI nor CT
+        return False
+    bright = float(np.percentile(first, 99))
+    return bool(bright > 0 and np.count_nonzero(first < -0.05 * bright)
+                <= CT_NEGATIVE_SHARE * first.size)
 
 
 def is_cine_mri(vol: Volume) -> bool:
@@ -113,7 +129,7 @@ def segment_if_asked(data: Any, options: FitOptions, progress: Progress = quiet)
             "pipeline is for CT; give the whole cine (its DICOM series, or a 4-D NIfTI such "
             "as ACDC's patientNNN_4d.nii.gz or UK Biobank's sa.nii.gz), or this frame's "
             "label map (ACDC's _gt.nii.gz, UK Biobank's seg_sa_ED.nii.gz), or ask for the "
-            "threshold pipeline with --method paper and --threshold or --seed-point")
+            "threshold pipeline with --method paper (or give --threshold or --seed-point)")
     if method != "active" or data.n_phases < 2:
         return data          # one volume: the active surface refines the paper's edges
     from heartspline.segment.cycle import segment_cine
@@ -121,4 +137,3 @@ def segment_if_asked(data: Any, options: FitOptions, progress: Progress = quiet)
     progress(f"segmenting the LV in {data.n_phases} phases (B-spline active surface)")
     seed = None if options.seed_point is None else np.asarray(options.seed_point, float)
     return segment_cine(data, seed, n_angles=max(options.n_angles, 96))
-
