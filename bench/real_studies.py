@@ -141,6 +141,14 @@ def main() -> None:
                                {"edv_ml": m["edv_discs_ml"], "esv_ml": m["esv_discs_ml"],
                                 "ef_percent": m["ef_discs_percent"]}, "discs of its points",
                                False)
+        t = time.perf_counter()
+        m = run_ef(BIVME, None, tmp / "bivme_cine", QUIET)   # the folder: every frame
+        timing.append(("biv-me guide-point cine (25 frames)", m["convention"],
+                       time.perf_counter() - t))
+        said[("biv-me guide-point cine", m["convention"])] = m["warnings"]
+        lines += _rows(f"biv-me patient1, guide-point cine (ED {m['ed_phase']}, ES "
+                       f"{m['es_phase']} found)", m["convention"], m, BIVME_REF,
+                       "biv-me mesh", False)
         for conv in ("surface", "slabs"):
             t = time.perf_counter()
             try:
