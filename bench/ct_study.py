@@ -367,7 +367,16 @@ def report(r: dict[str, Any]) -> str:
         "the LV with the other chambers (236 and 570 ml, measured), so this rule cannot "
         "be loosened: the LV needs its valve planes (mitral annulus, aortic root), which "
         "this classical pipeline does not find. The phantoms, whose LV has no outflow "
-        "tract, are within 1 % (section 4).",
+        "tract, are within 1 % (section 4). How much is missing (measured 2026-12-16 in a "
+        "session, not rerun here): a watershed from the depth's h-maxima (h = 2 mm) splits "
+        "the cavity into an apical part of 48 ml, one of 10 ml and the LV body of 90 ml, "
+        "about 147 ml in all, of which this rule returns the apical two: the body shares "
+        "one basin with the left atrium, its saddle through the mitral opening (15-17 mm "
+        "deep) being deeper than the 14 mm cores. No rule on depth alone (fixed cores, "
+        "h-maxima dynamics, peak depth, plateau shape) separated the chambers from the "
+        "ascending aorta and kept the volumes within 10 % from 1 to 2 mm of blur and at 2 "
+        "and 3 mm voxels: the aorta's neck to the LV (9-11 mm) is no shallower than the "
+        "right heart's to the left atrium (10-12 mm).",
         "",
         "Basins of at least 10 ml or touching the LV (wall: lower quartile of the distance to "
         "fat or lung, mm; inside: fraction inside the heart found):",

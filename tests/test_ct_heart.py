@@ -190,7 +190,8 @@ def test_fit_command_on_the_real_cta_finds_the_heart_unaided(tmp_path: Path) -> 
     assert m["method"].startswith("chest CT")
     assert set(m["surfaces"]) == {"outer", "endo"}
     assert m["surfaces"]["outer"]["volume_ml"] == pytest.approx(668.8, rel=0.05)
-    assert any("lower bound" in w for w in m["warnings"])
+    assert any("part of the cavity only" in w for w in m["warnings"])
+    assert m["surface"] == "outer"  # the headline: the LV pool found is partial
     # the chain stands near a jump on this scan (1.75 mm of blur: 791 ml, LV 23 ml): said
     assert any("hinges on the image's blur" in w and "LV blood pool" in w
                for w in m["warnings"])

@@ -288,13 +288,15 @@ def _chest_ct_stacks(vol: Volume, options: FitOptions, progress: Progress,
     progress("finding the heart in the chest CT (contrast-filled chambers, myocardium)")
     ct = segment_ct_heart(vol, n_angles=max(options.n_angles, 120))
     geometry.update({"method": "chest CT: contrast chambers and myocardium "
-                               "(imaging.ct_heart)", "ct_heart": ct.report})
+                               "(imaging.ct_heart)", "ct_heart": ct.report,
+                     "headline": "outer"})
     warnings.warn("chest CT found unaided (docs/accuracy_ct.md): the heart's outer surface "
-                  "keeps the aortic root a few mm beyond the chambers and leaves out the "
-                  "pulmonary trunk (volume within 5 %, surface ~3.4 mm from a whole-heart "
-                  "segmentation on the one case measured); the LV blood pool is cut at the "
-                  "valve planes by a watershed and is likely too small (a lower bound)",
-                  stacklevel=2)
+                  "(the headline) keeps the aortic root a few mm beyond the chambers and "
+                  "leaves out the pulmonary trunk (volume within 5 %, surface ~3.4 mm from a "
+                  "whole-heart segmentation on the one case measured); the LV blood pool is "
+                  "cut by a watershed where the blood narrows and is a part of the cavity "
+                  "only (on that case 58 ml of about 147: the LV body goes with the left "
+                  "atrium), not an LV volume", stacklevel=2)
     for line in ct_stability_warnings(ct.report["stability"]):
         warnings.warn(line, stacklevel=2)
     found = {"outer": ct.stack, "endo": ct.lv_stack}

@@ -161,13 +161,17 @@ def summary(per: Mapping[str, Mapping[str, Any]], density_g_per_ml: float,
     """Top-level metrics: the headline surface, the myocardium and the clinical names.
 
     The headline (``surface``) is the endocardium when there is one (the cavity is what
-    EDV, ESV and EF are about), else the only surface; ``volume_ml``,
+    EDV, ESV and EF are about), else the only surface, unless ``geometry["headline"]``
+    names another (a chest CT: its whole heart, the LV pool found there being partial);
+    ``volume_ml``,
     ``surface_area_cm2``, ``fit_rms_mm``... are all that surface's own. With both
     borders: ``v_endo_ml``, ``v_epi_ml``, ``myocardial_volume_ml``, ``lv_mass_g`` and the
     disc-summation figures beside them; at a known ED or ES phase the cavity volume is
     also ``edv_ml`` or ``esv_ml``.
     """
-    main = "endo" if "endo" in per else next(iter(per))
+    main = geometry.get("headline") or ("endo" if "endo" in per else next(iter(per)))
+    if main not in per:
+        main = "endo" if "endo" in per else next(iter(per))
     m: dict[str, Any] = {k: per[main][k] for k in (
         "volume_ml", "surface_area_cm2", "fit_rms_mm", "fit_max_mm", "n_points",
         "n_control_points", "model", "degree", "convention", "convention_reason")}
