@@ -192,6 +192,10 @@ def test_fit_command_on_the_real_cta_finds_the_heart_unaided(tmp_path: Path) -> 
     assert m["surfaces"]["outer"]["volume_ml"] == pytest.approx(668.8, rel=0.05)
     assert any("part of the cavity only" in w for w in m["warnings"])
     assert m["surface"] == "outer"  # the headline: the LV pool found is partial
+    # which is no cavity to take EF from
+    assert main(["ef", str(src), str(src), "--out", str(tmp_path / "ef"), "--no-figures",
+                 "-q"]) == 3
+    assert not (tmp_path / "ef").exists()
     # the chain stands near a jump on this scan (1.75 mm of blur: 791 ml, LV 23 ml): said
     assert any("hinges on the image's blur" in w and "LV blood pool" in w
                for w in m["warnings"])

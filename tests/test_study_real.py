@@ -272,3 +272,30 @@ def test_ef_of_the_guide_point_cine_finds_ed_and_es_and_leaves_out_bad_frames(tm
     left = [w for w in whole["warnings"] if w.startswith("left out of ED/ES")]
     assert [w.split(":")[1].strip() for w in left] == ["phase 6", "phase 13"]
     assert 6 not in whole["phases"] and len(whole["phases"]) == 23
+
+
+@needs_sb
+def test_ef_of_a_cine_label_map_labelled_at_ed_and_es_only(tmp_path):
+    """Sunnybrook's expert contours as one 4-D UK Biobank map: ED (cavity and wall) and ES
+    (cavity only, as the experts drew it) labelled, the other 18 phases empty. The map's
+    phases are the labelled two, the labels are identified from the ED slices (where the
+    wall is), and the figures are those of the two 3-D maps; no ES mass from a missing wall."""
+    from heartspline.imaging.volume import Volume
+    from heartspline.imaging.writers import write_nifti
+    from heartspline.io import read
+    from heartspline.io.rasterize import contours_to_labelmap
+
+    case = read(SB)
+    ed, es = (contours_to_labelmap(case, t, "ukbb") for t in (18, 7))
+    cine = np.zeros((20, *ed.data.shape), np.int16)
+    cine[18], cine[7] = ed.data, es.data
+    src = write_nifti(Volume(cine, ed.affine, meta=dict(ed.meta)), tmp_path / "seg_sa.nii.gz")
+    pair = [write_nifti(Volume(np.asarray(v.data).astype(np.int16), v.affine,
+                               meta=dict(v.meta)), tmp_path / f"{n}.nii.gz")
+            for n, v in (("ed", ed), ("es", es))]
+    whole = run_ef(src, None, tmp_path / "cine", FitOptions(figures=False))
+    two = run_ef(pair[0], pair[1], tmp_path / "pair", FitOptions(figures=False))
+    assert whole["phases"] == [7, 18] and (whole["ed_phase"], whole["es_phase"]) == (18, 7)
+    for key in ("edv_ml", "esv_ml", "ef_percent", "lv_mass_g"):
+        assert whole[key] == pytest.approx(two[key], rel=1e-9), key
+    assert "lv_mass_es_g" not in whole and whole["trigger_times_ms"] is None

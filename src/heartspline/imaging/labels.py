@@ -63,7 +63,13 @@ PRESETS: dict[str, dict[str, int]] = {
 #: counts as "enclosed" by it.
 ENCLOSED_FRACTION = 0.9
 #: A label enclosed on at least this fraction of its slices is enclosed (the LV cavity).
+#: Only the slices that hold the other label too count (a cine map may draw the
+#: myocardium at some phases only: Sunnybrook's experts, at end-diastole), when they are
+#: at least :data:`SHARED_SLICES` of the label's.
 ENCLOSED_SLICES = 0.5
+#: Fewest of a label's slices, as a fraction, that must hold the other label for the
+#: enclosure to be judged at all.
+SHARED_SLICES = 1.0 / 3.0
 #: A label with at least this fraction of its boundary against the myocardium touches it.
 TOUCH_FRACTION = 0.02
 #: Largest number of distinct values (0 included) that makes an integer image a label map.
@@ -171,8 +177,12 @@ def _anatomy(volume: Volume) -> tuple[dict[str, int] | None, dict[str, Any]]:
             if a == b:
                 continue
             ib = pos[b]
-            frac = c[present, ia, ib] / border[present, ia]
-            enclosed[(a, b)] = float(np.mean(frac >= ENCLOSED_FRACTION))
+            shared = present & (border[:, ib] > 0)
+            if shared.sum() < max(2, SHARED_SLICES * present.sum()):
+                enclosed[(a, b)] = 0.0
+            else:
+                frac = c[shared, ia, ib] / border[shared, ia]
+                enclosed[(a, b)] = float(np.mean(frac >= ENCLOSED_FRACTION))
             touching[(a, b)] = float(c[:, ia, ib].sum() / max(border[:, ia].sum(), 1))
     report["enclosed"] = {f"{a} in {b}": round(v, 3) for (a, b), v in enclosed.items()}
     report["touching"] = {f"{a}-{b}": round(v, 3) for (a, b), v in touching.items()}
@@ -584,11 +594,11 @@ def extract_label_structures(volume: Volume, *, n_angles: int = 48,
                             "mapping": dict(volume.labels), "from": "given", **report}})
     names = volume.labels or {}
     kw: dict[str, Any] = {"n_angles": n_angles, "method": method}
-    if "endo" in names and "myo" in names:
+    if "endo" in names and "myo" in names and np.any(np.asarray(volume.data) == names["myo"]):
         epi = extract_labels(volume, "epi", **kw)
         same = epi.frame if epi.meta.get("method") == "slices" else "auto"
         return {"endo": extract_labels(volume, "endo", axis=same, **kw), "epi": epi}
-    if "endo" in names:
+    if "endo" in names:  # (a cine map's phase may hold the cavity without its wall)
         return {"endo": extract_labels(volume, "endo", **kw)}
     if "outer" in names or len(names) == 1:
         return {"outer": extract_labels(volume, "outer", **kw)}

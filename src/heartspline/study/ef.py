@@ -8,6 +8,7 @@ with :mod:`~heartspline.study.run`, and writes ``ed/``, ``es/``, ``metrics.json`
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -63,6 +64,11 @@ def _cavity_volume(an: Analysis, src: Any, notes: list[str] | None = None) -> fl
     """
     key = _cavity_key(an)
     per = an.result.metrics["surfaces"]
+    if str(an.geometry.get("method", "")).startswith("chest CT"):
+        raise InputError(f"{src}: the LV blood pool of a chest CT found unaided is part of "
+                         "the cavity only (the watershed gives the LV body to the left "
+                         "atrium: docs/accuracy_ct.md), so EDV, ESV and EF cannot be "
+                         "measured from it; give LV label maps of both phases")
     if key is None:
         raise InputError(f"{src}: no blood pool (endocardium) was found, so EDV/ESV cannot "
                          f"be measured; found {sorted(per)}; give contours or labels of the "
@@ -114,8 +120,10 @@ def _volume_curve(data: Any, src: Path, options: FitOptions, progress: Progress,
             continue
         progress(f"fitting the cavity at phase {t}")
         try:
-            stacks, geometry = stacks_from_input(data, replace(cavity, phase=t))
-            _, per = fit_stacks(stacks, cavity)
+            with warnings.catch_warnings():  # said again by the ED and ES analyses
+                warnings.simplefilter("ignore")
+                stacks, geometry = stacks_from_input(data, replace(cavity, phase=t))
+                _, per = fit_stacks(stacks, cavity)
             volumes.append(_cavity_volume(Analysis(StudyResult({"surfaces": per}, {}, stacks),
                                                     geometry, None, None), src))
         except (FitError, InputError) as exc:

@@ -83,6 +83,10 @@ def cine_phases(data: Any) -> list[int]:
         return list(data.phases("endo"))
     if isinstance(data, GuidePointCine):
         return data.phases()
+    if isinstance(data, Volume) and data.n_phases > 1 and data.labels:
+        # a cine label map may label some phases only (ED and ES): those are its phases
+        held = np.asarray(data.data).reshape(data.n_phases, -1).any(axis=1)
+        return [int(t) for t in np.flatnonzero(held)]
     if isinstance(data, Volume) and data.n_phases > 1:
         return list(range(data.n_phases))
     raise InputError("one input for 'ef' must be a cine series (a 4-D image or label map, "

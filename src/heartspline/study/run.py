@@ -125,7 +125,22 @@ class Analysis:
 
 def analyse(data: Any, src: Path, options: FitOptions, progress: Progress,
              caught: list[str]) -> Analysis:
-    """Fit and measure every structure of one input (one phase); nothing is written."""
+    """Fit and measure every structure of one input (one phase); nothing is written.
+
+    ``caught`` are the reader's warnings; those raised on the way here (the segmentation
+    of an image, a fit) follow them in ``result.warnings``.
+    """
+    with pywarnings.catch_warnings(record=True) as more:
+        pywarnings.simplefilter("always")
+        an = _analysed(data, src, options, progress, caught)
+    an.result.warnings[len(caught):len(caught)] = [" ".join(str(w.message).split())
+                                                   for w in more]
+    return an
+
+
+def _analysed(data: Any, src: Path, options: FitOptions, progress: Progress,
+              caught: list[str]) -> Analysis:
+    """:func:`analyse` without collecting the warnings raised on the way."""
     from heartspline.io.contours import SunnybrookCase
 
     stacks, geometry = stacks_from_input(data, options, progress)
@@ -209,11 +224,7 @@ def _fit_into(src: Path, stage: Path, options: FitOptions,
               progress: Progress) -> StudyResult:
     """Read, analyse and write one study into the stage folder of its run."""
     data, caught = read_study(src, options, progress)
-    with pywarnings.catch_warnings(record=True) as more:
-        pywarnings.simplefilter("always")
-        an = analyse(data, src, options, progress, caught)
-    an.result.warnings[len(caught):len(caught)] = [" ".join(str(w.message).split())
-                                                   for w in more]
+    an = analyse(data, src, options, progress, caught)
     write_study(an, stage, options, progress)
     return an.result
 
