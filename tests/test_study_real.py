@@ -299,3 +299,19 @@ def test_ef_of_a_cine_label_map_labelled_at_ed_and_es_only(tmp_path):
     for key in ("edv_ml", "esv_ml", "ef_percent", "lv_mass_g"):
         assert whole[key] == pytest.approx(two[key], rel=1e-9), key
     assert "lv_mass_es_g" not in whole and whole["trigger_times_ms"] is None
+
+
+
+def test_a_surface_in_other_units_is_warned_about_with_the_unit_that_fits():
+    from heartspline.study.metrics import unit_warnings
+
+    assert unit_warnings("endo", 76.4) == [] and unit_warnings("outer", None) == []
+    (cm,) = unit_warnings("outer", 0.0764)           # a mesh written in cm
+    assert "0.0764 ml" in cm and "read in cm it would hold 76.4 ml" in cm
+    assert "scale the coordinates by 10" in cm
+    (m,) = unit_warnings("outer", 7.64e-8)           # in metres
+    assert "read in m it would hold 76.4 ml" in m and "by 1000" in m
+    (um,) = unit_warnings("outer", 7.64e10)          # in micrometres
+    assert "read in um it would hold 76.4 ml" in um and "by 0.001" in um
+    (far,) = unit_warnings("outer", 1e20)            # no unit brings it in: none named
+    assert "read in" not in far and "reads coordinates in mm" in far

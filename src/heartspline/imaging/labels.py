@@ -178,7 +178,7 @@ def _anatomy(volume: Volume) -> tuple[dict[str, int] | None, dict[str, Any]]:
                 continue
             ib = pos[b]
             shared = present & (border[:, ib] > 0)
-            if shared.sum() < max(2, SHARED_SLICES * present.sum()):
+            if shared.sum() < max(1, SHARED_SLICES * present.sum()):
                 enclosed[(a, b)] = 0.0
             else:
                 frac = c[shared, ia, ib] / border[shared, ia]

@@ -28,12 +28,17 @@ from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
-__all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "PLAUSIBLE", "body_indices",
+__all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "PLAUSIBLE", "SURFACE_ML", "body_indices",
            "extent_consistency", "mass_consistency", "plausibility", "slice_layout", "summary",
-           "surface_metrics", "voxel_volumes_ml"]
+           "surface_metrics", "unit_warnings", "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
 PLAUSIBLE = {"lv_mass_g": (30.0, 400.0), "edv_ml": (20.0, 600.0), "ef_percent": (5.0, 90.0)}
+#: Volumes of any cardiac surface, ml (an infant's end-systolic LV to a dilated whole
+#: heart): outside, the coordinates are probably not in mm.
+SURFACE_ML = (1.0, 5000.0)
+#: Units a mesh or point set may have come in, with their factor to mm.
+_UNITS = (("cm", 10.0), ("m", 1000.0), ("um", 1e-3))
 _RESIDUAL_SAMPLE = 50_000
 _THIN_SHARE = 0.10      # warn when more than this share of the wall is under 2 mm
 #: The slab volume and the disc figure of the same contours differ only by the smooth
@@ -312,7 +317,38 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
     cavity = stacks.get("endo")
     if cavity is not None:
         out += _spacing_warnings("endo", cavity)
+    for name, m in metrics.get("surfaces", {}).items():
+        out += unit_warnings(name, m.get("volume_ml"))
     return out
+
+
+def unit_warnings(name: str, volume_ml: float | None) -> list[str]:
+    """A warning when a surface's volume is no heart's at all: its input is not in mm.
+
+    Meshes, point clouds and contour files carry no unit; heartspline reads mm. A
+    volume outside :data:`SURFACE_ML` is named with the unit that would bring it inside
+    (cm, m or micrometres), where one does.
+
+    Parameters
+    ----------
+    name : str
+        The surface (``endo``, ``outer``...).
+    volume_ml : float or None
+        Its volume as read, ml.
+
+    Returns
+    -------
+    list of str
+        Empty, or one warning.
+    """
+    lo, hi = SURFACE_ML
+    if volume_ml is None or not np.isfinite(volume_ml) or lo <= volume_ml <= hi:
+        return []
+    guess = next((f"; read in {unit} it would hold {volume_ml * k ** 3:.4g} ml: scale the "
+                  f"coordinates by {k:g}" for unit, k in _UNITS
+                  if lo <= volume_ml * k ** 3 <= hi), "")
+    return [f"the {name} surface holds {volume_ml:.4g} ml, outside the {lo:g}-{hi:g} ml of "
+            f"any cardiac structure: heartspline reads coordinates in mm{guess}"]
 
 
 def _spacing_warnings(name: str, stack: Any) -> list[str]:
