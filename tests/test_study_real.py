@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from heartspline.cli import main
+from heartspline.errors import InputError
 from heartspline.geometry import ContourStack
 from heartspline.study import FitOptions, run_ef, run_fit
 from heartspline.study import run as study_run
@@ -272,6 +273,23 @@ def test_ef_of_the_guide_point_cine_finds_ed_and_es_and_leaves_out_bad_frames(tm
     left = [w for w in whole["warnings"] if w.startswith("left out of ED/ES")]
     assert [w.split(":")[1].strip() for w in left] == ["phase 6", "phase 13"]
     assert 6 not in whole["phases"] and len(whole["phases"]) == 23
+    assert (whole["ed"]["cardiac_phase"], whole["es"]["cardiac_phase"]) == ("ED", "ES")
+
+
+@pytest.mark.skipif(not BIVME.is_dir(), reason="../shared/data/bivme-patient1 is absent")
+def test_a_guide_point_frame_without_its_endocardium_is_left_out(tmp_path):
+    """Frame 3 without its SAX_LV_ENDOCARDIAL rows: that frame is left out, the others
+    still give ED 24 and ES 9 with their cardiac phases named."""
+    folder = tmp_path / "guidepoints"
+    shutil.copytree(BIVME, folder)
+    f3 = folder / "GPFile_003.txt"
+    lines = f3.read_text().splitlines(keepends=True)
+    f3.write_text("".join([lines[0]] + [ln for ln in lines[1:]
+                                        if "SAX_LV_ENDOCARDIAL" not in ln]))
+    m = run_ef(folder, None, tmp_path / "out", FitOptions(figures=False))
+    assert (m["ed_phase"], m["es_phase"]) == (24, 9) and 3 not in m["phases"]
+    assert (m["ed"]["cardiac_phase"], m["es"]["cardiac_phase"]) == ("ED", "ES")
+    assert any(w.startswith("left out of ED/ES: phase 3") for w in m["warnings"])
 
 
 @needs_sb
@@ -299,6 +317,16 @@ def test_ef_of_a_cine_label_map_labelled_at_ed_and_es_only(tmp_path):
     for key in ("edv_ml", "esv_ml", "ef_percent", "lv_mass_g"):
         assert whole[key] == pytest.approx(two[key], rel=1e-9), key
     assert "lv_mass_es_g" not in whole and whole["trigger_times_ms"] is None
+    assert (whole["ed"]["cardiac_phase"], whole["es"]["cardiac_phase"]) == ("ED", "ES")
+    # fit takes the map's ED (its largest cavity), not its empty phase 0
+    fitted = run_fit(src, tmp_path / "fit", FitOptions(figures=False)).metrics
+    assert fitted["phase"] == 18 and fitted["cardiac_phase"] == "ED"
+    # a cine map labelled at one phase only is no cine: said so, as an input error
+    one = np.zeros_like(cine)
+    one[18] = ed.data
+    with pytest.raises(InputError, match=r"at 1 phase\(s\) only"):
+        run_ef(write_nifti(Volume(one, ed.affine, meta=dict(ed.meta)), tmp_path / "one.nii.gz"),
+               None, tmp_path / "one", FitOptions(figures=False))
 
 
 

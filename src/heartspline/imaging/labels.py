@@ -152,7 +152,8 @@ def _anatomy(volume: Volume) -> tuple[dict[str, int] | None, dict[str, Any]]:
     axis = _thick_axis(volume.spacing)
     report: dict[str, Any] = {"values": voxels, "slice_axis": axis,
                               "rule": f"enclosed: >= {ENCLOSED_FRACTION:.0%} of the boundary "
-                                      f"on >= {ENCLOSED_SLICES:.0%} of the slices"}
+                                      f"on >= {ENCLOSED_SLICES:.0%} of the slices holding "
+                                      f"both labels (>= {SHARED_SLICES:.0%} of its own)"}
     labels = sorted(voxels)
     if len(values) > _MAX_COMPARED:
         report["decision"] = (f"{len(values)} distinct values, more than a label map holds "

@@ -647,15 +647,24 @@ class GuidePointCine:
         return sorted(self.frames)
 
 
-def _guidepoint_files(folder: Path) -> list[Path]:
-    """The guide-point files directly in ``folder`` (not below), sorted by name."""
-    return sorted(f for f in folder.iterdir() if f.is_file() and sniff_guidepoints(f))
+def _guidepoint_files(folder: Path, stop: int | None = None) -> list[Path]:
+    """The guide-point files directly in ``folder`` (not below), sorted by name.
+
+    ``stop``: return once that many are found (a sniff of a large folder).
+    """
+    found = []
+    for f in sorted(folder.iterdir()):
+        if f.suffix.lower() == ".txt" and f.is_file() and sniff_guidepoints(f):
+            found.append(f)
+            if stop is not None and len(found) >= stop:
+                break
+    return found
 
 
 def sniff_guidepoint_cine(path: str | Path) -> bool:
     """Tell whether ``path`` is a folder holding two or more guide-point files."""
     p = Path(path)
-    return p.is_dir() and len(_guidepoint_files(p)) >= 2
+    return p.is_dir() and len(_guidepoint_files(p, stop=2)) >= 2
 
 
 def read_guidepoint_cine(path: str | Path) -> GuidePointCine:
@@ -687,7 +696,8 @@ def read_guidepoint_cine(path: str | Path) -> GuidePointCine:
         gp = read_guidepoints(f)
         if gp.time_frame is None:
             raise ReaderError(f"{f}: its name holds no frame number; expected "
-                              "GPFile_NNN.txt for cine frame NNN")
+                              "GPFile_NNN.txt for cine frame NNN in a folder of a cine's "
+                              "guide points; or give the ED and the ES file to ef one by one")
         if gp.time_frame in frames:
             raise ReaderError(f"{f}: frame {gp.time_frame} has a second file "
                               f"({frames[gp.time_frame].meta['source']}); expected one file "

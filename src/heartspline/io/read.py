@@ -127,8 +127,9 @@ _LOOKED_AT = 100
 def _inside(folder: Path) -> str:
     """For an error about a folder: the inputs it holds that are read one at a time.
 
-    A folder of several NIfTI files, meshes or guide-point files is no one input. Empty
-    for a file, or for a folder holding none (of its first :data:`_LOOKED_AT` entries).
+    A folder of several NIfTI files or meshes is no one input (a folder of guide-point
+    files is read as a cine). Empty for a file, or for a folder holding none (of its
+    first :data:`_LOOKED_AT` entries).
     """
     if not folder.is_dir():
         return ""

@@ -64,11 +64,6 @@ def _cavity_volume(an: Analysis, src: Any, notes: list[str] | None = None) -> fl
     """
     key = _cavity_key(an)
     per = an.result.metrics["surfaces"]
-    if str(an.geometry.get("method", "")).startswith("chest CT"):
-        raise InputError(f"{src}: the LV blood pool of a chest CT found unaided is part of "
-                         "the cavity only (the watershed gives the LV body to the left "
-                         "atrium: docs/accuracy_ct.md), so EDV, ESV and EF cannot be "
-                         "measured from it; give LV label maps of both phases")
     if key is None:
         raise InputError(f"{src}: no blood pool (endocardium) was found, so EDV/ESV cannot "
                          f"be measured; found {sorted(per)}; give contours or labels of the "
@@ -77,6 +72,18 @@ def _cavity_volume(an: Analysis, src: Any, notes: list[str] | None = None) -> fl
         notes.append(f"{src}: the label map holds one structure; it is taken as the LV "
                      "cavity (name it with --labels endo=VALUE to say so)")
     return float(per[key]["volume_ml"])
+
+
+def _refuse_chest_ct(data: Any, src: Path, options: FitOptions) -> None:
+    """Refuse, before any segmentation, a chest CT whose LV pool would be found unaided."""
+    from heartspline.study.segmentation import looks_like_chest_ct
+
+    if (isinstance(data, Volume) and not data.labels and options.method in ("auto", "active")
+            and looks_like_chest_ct(data)):
+        raise InputError(f"{src}: the LV blood pool of a chest CT found unaided is part of "
+                         "the cavity only (the watershed gives the LV body to the left "
+                         "atrium: docs/accuracy_ct.md), so EDV, ESV and EF cannot be "
+                         "measured from it; give LV label maps of both phases")
 
 
 def _cavity_stack(an: Analysis) -> Any:
@@ -112,7 +119,9 @@ def _volume_curve(data: Any, src: Path, options: FitOptions, progress: Progress,
         Of the phases kept, in order (times NaN where the input records none).
     """
     cavity = replace(_ef_options(data, options), target="endo", figures=False)
-    phases, volumes, failed = [], [], []
+    phases: list[int] = []
+    volumes: list[float] = []
+    failed: list[tuple[int, Exception]] = []
     for t in cine_phases(data):
         if isinstance(data, ActiveSegmentation):   # its disc volumes pick ED and ES
             phases.append(t)
@@ -127,16 +136,21 @@ def _volume_curve(data: Any, src: Path, options: FitOptions, progress: Progress,
             volumes.append(_cavity_volume(Analysis(StudyResult({"surfaces": per}, {}, stacks),
                                                     geometry, None, None), src))
         except (FitError, InputError) as exc:
-            failed.append(f"phase {t}: {exc}")
+            failed.append((t, exc))
             continue
         phases.append(t)
     n_all = len(phases) + len(failed)
+    if n_all < 2:
+        raise InputError(f"{src}: the cine holds the LV cavity at {n_all} phase(s) only; "
+                         "expected ED and ES at least; give ED and ES inputs instead")
     if len(failed) > MAX_FAILED_PHASES * n_all or len(phases) < 2:
-        raise FitError(f"{src}: the cavity could not be fitted at {len(failed)} of {n_all} "
-                       f"phases (first: {failed[0] if failed else 'none'}); expected a cine "
-                       "whose every phase outlines the LV cavity; give ED and ES inputs of "
-                       "the phases that are right")
-    notes += [f"left out of ED/ES: {f}" for f in failed]
+        t0, first = failed[0]
+        error = InputError if all(isinstance(e, InputError) for _, e in failed) else FitError
+        raise error(f"{src}: the cavity could not be fitted at {len(failed)} of {n_all} "
+                    f"phases (first, phase {t0}: {first}); expected a cine whose every phase "
+                    "outlines the LV cavity; give ED and ES inputs of the phases that are "
+                    "right")
+    notes += [f"left out of ED/ES: phase {t}: {e}" for t, e in failed]
     return phases, volumes, [trigger_time(data, t) for t in phases]
 
 
@@ -173,6 +187,7 @@ def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
         analysed = {}
         for label, src in zip(("ED", "ES"), sources, strict=True):
             data, caught = read_study(src, options, progress)
+            _refuse_chest_ct(data, src, options)
             progress(f"fitting the {label} study")
             analysed[label] = analyse(data, src, _ef_options(data, options), progress, caught)
             notes += [f"{label}: {w}" for w in analysed[label].result.warnings]

@@ -117,15 +117,21 @@ def _cavity_sizes(data: Any) -> dict[int, float]:
         from heartspline.study.metrics import slice_layout
 
         sizes = {}
-        for t, gp in data.frames.items():
-            layout = (slice_layout(gp.stack(("SAX_LV_ENDOCARDIAL",), label="endo"))
-                      if "SAX_LV_ENDOCARDIAL" in gp.types else None)
-            sizes[t] = 0.0 if layout is None else float(layout["areas_mm2"].sum())
+        for t, gp in data.frames.items():   # a frame without a usable cavity has no size
+            if "SAX_LV_ENDOCARDIAL" not in gp.types:
+                continue
+            try:
+                layout = slice_layout(gp.stack(("SAX_LV_ENDOCARDIAL",), label="endo"))
+            except HeartsplineError:
+                continue
+            if layout is not None:
+                sizes[t] = float(layout["areas_mm2"].sum())
         return sizes
     if isinstance(data, Volume) and data.labels and "endo" in data.labels and data.n_phases > 1:
         value = data.labels["endo"]
-        return {t: float(np.count_nonzero(np.asarray(data.data[t]) == value))
-                for t in range(data.n_phases)}
+        counts = {t: float(np.count_nonzero(np.asarray(data.data[t]) == value))
+                  for t in range(data.n_phases)}
+        return {t: c for t, c in counts.items() if c > 0}   # unlabelled phases: no size
     return {}
 
 
@@ -170,7 +176,9 @@ def stacks_from_input(data: Any, options: FitOptions, progress: Progress = quiet
     target = options.target
     if isinstance(data, GuidePointCine):     # one frame: the one asked for, else ED
         sizes = _cavity_sizes(data)
-        frame = max(sizes, key=sizes.__getitem__) if options.phase is None else options.phase
+        frame = options.phase
+        if frame is None:
+            frame = max(sizes, key=sizes.__getitem__) if sizes else data.phases()[0]
         if frame not in data.frames:
             raise InputError(f"frame {frame} has no guide-point file; frames with one: "
                              f"{data.phases()}")
@@ -234,7 +242,10 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
     if vol.labels:
         geometry["labels"] = dict(vol.labels)
     if vol.n_phases > 1:
-        phase = options.phase or 0
+        phase = options.phase
+        if phase is None:   # a label map's ED (its largest cavity), else the first phase
+            sizes = _cavity_sizes(vol)
+            phase = max(sizes, key=sizes.__getitem__) if sizes else 0
         if phase >= vol.n_phases:
             raise InputError(f"phase {phase} does not exist: the input has {vol.n_phases} "
                              f"phases (0..{vol.n_phases - 1})")

@@ -317,17 +317,18 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
     cavity = stacks.get("endo")
     if cavity is not None:
         out += _spacing_warnings("endo", cavity)
+    unitless = metrics.get("input", {}).get("kind") in ("points", "contours")
     for name, m in metrics.get("surfaces", {}).items():
-        out += unit_warnings(name, m.get("volume_ml"))
+        out += unit_warnings(name, m.get("volume_ml"), unitless)
     return out
 
 
-def unit_warnings(name: str, volume_ml: float | None) -> list[str]:
-    """A warning when a surface's volume is no heart's at all: its input is not in mm.
+def unit_warnings(name: str, volume_ml: float | None, unitless: bool = True) -> list[str]:
+    """A warning when a surface's volume is no heart's at all (outside :data:`SURFACE_ML`).
 
-    Meshes, point clouds and contour files carry no unit; heartspline reads mm. A
-    volume outside :data:`SURFACE_ML` is named with the unit that would bring it inside
-    (cm, m or micrometres), where one does.
+    Meshes, point clouds and contour files carry no unit; heartspline reads mm. For them
+    the warning names the unit that would bring the volume inside (cm, m or
+    micrometres), where one does; an image's affine is in mm already.
 
     Parameters
     ----------
@@ -335,6 +336,8 @@ def unit_warnings(name: str, volume_ml: float | None) -> list[str]:
         The surface (``endo``, ``outer``...).
     volume_ml : float or None
         Its volume as read, ml.
+    unitless : bool
+        The input carries no unit (a mesh, points, a contour file).
 
     Returns
     -------
@@ -346,7 +349,7 @@ def unit_warnings(name: str, volume_ml: float | None) -> list[str]:
         return []
     guess = next((f"; read in {unit} it would hold {volume_ml * k ** 3:.4g} ml: scale the "
                   f"coordinates by {k:g}" for unit, k in _UNITS
-                  if lo <= volume_ml * k ** 3 <= hi), "")
+                  if unitless and lo <= volume_ml * k ** 3 <= hi), "")
     return [f"the {name} surface holds {volume_ml:.4g} ml, outside the {lo:g}-{hi:g} ml of "
             f"any cardiac structure: heartspline reads coordinates in mm{guess}"]
 
