@@ -18,7 +18,7 @@ import numpy as np
 from heartspline._atomic import write_json
 from heartspline.errors import FitError, InputError
 from heartspline.imaging import Volume
-from heartspline.segment.cycle import ActiveSegmentation
+from heartspline.segment.cycle import MAX_FAILED_SHARE, ActiveSegmentation
 from heartspline.study import metrics as M
 from heartspline.study.folder import output_run
 from heartspline.study.inputs import cine_phases, stacks_from_input, trigger_time
@@ -100,18 +100,14 @@ def _phase_block(an: Analysis) -> dict[str, Any]:
             **({"voxel_count_ml": m["voxel_count_ml"]} if "voxel_count_ml" in m else {})}
 
 
-#: More phases of a cine than this share failing to fit end the run (as the active
-#: surface's :data:`~heartspline.segment.cycle.MAX_FAILED_SHARE`).
-MAX_FAILED_PHASES = 0.25
-
-
 def _volume_curve(data: Any, src: Path, options: FitOptions, progress: Progress,
                   notes: list[str]) -> tuple[list[int], list[float], list[float]]:
     """The cavity volume of every phase of a cine input that fits, with its trigger time.
 
     A phase whose cavity cannot be fitted (its data two-layered, too few points) is left
-    out of the ED/ES choice with a note; more than :data:`MAX_FAILED_PHASES` of them end
-    the run. An active-surface segmentation gives its own disc volumes.
+    out of the ED/ES choice with a note; more than
+    :data:`~heartspline.segment.cycle.MAX_FAILED_SHARE` of them end the run, as for the
+    active surface's own phases. An active-surface segmentation gives its own disc volumes.
 
     Returns
     -------
@@ -143,7 +139,7 @@ def _volume_curve(data: Any, src: Path, options: FitOptions, progress: Progress,
     if n_all < 2:
         raise InputError(f"{src}: the cine holds the LV cavity at {n_all} phase(s) only; "
                          "expected ED and ES at least; give ED and ES inputs instead")
-    if len(failed) > MAX_FAILED_PHASES * n_all or len(phases) < 2:
+    if len(failed) > MAX_FAILED_SHARE * n_all or len(phases) < 2:
         t0, first = failed[0]
         error = InputError if all(isinstance(e, InputError) for _, e in failed) else FitError
         raise error(f"{src}: the cavity could not be fitted at {len(failed)} of {n_all} "

@@ -106,26 +106,18 @@ def _cavity_sizes(data: Any) -> dict[int, float]:
     from heartspline.io.contours import GuidePointCine, SunnybrookCase
 
     if isinstance(data, SunnybrookCase):
-        from heartspline.study.metrics import slice_layout
-
-        out = {}
-        for p in data.phases("endo"):
-            layout = slice_layout(data.stack(p, "endo"))
-            out[p] = 0.0 if layout is None else float(layout["areas_mm2"].sum())
-        return out
+        return {p: _area_sum(data.stack(p, "endo")) or 0.0 for p in data.phases("endo")}
     if isinstance(data, GuidePointCine):
-        from heartspline.study.metrics import slice_layout
-
         sizes = {}
         for t, gp in data.frames.items():   # a frame without a usable cavity has no size
             if "SAX_LV_ENDOCARDIAL" not in gp.types:
                 continue
             try:
-                layout = slice_layout(gp.stack(("SAX_LV_ENDOCARDIAL",), label="endo"))
+                area = _area_sum(gp.stack(("SAX_LV_ENDOCARDIAL",), label="endo"))
             except HeartsplineError:
                 continue
-            if layout is not None:
-                sizes[t] = float(layout["areas_mm2"].sum())
+            if area is not None:
+                sizes[t] = area
         return sizes
     if isinstance(data, Volume) and data.labels and "endo" in data.labels and data.n_phases > 1:
         value = data.labels["endo"]
@@ -133,6 +125,14 @@ def _cavity_sizes(data: Any) -> dict[int, float]:
                   for t in range(data.n_phases)}
         return {t: c for t, c in counts.items() if c > 0}   # unlabelled phases: no size
     return {}
+
+
+def _area_sum(stack: ContourStack) -> float | None:
+    """The summed contour areas of a stack of slices, mm^2 (None for fewer than two)."""
+    from heartspline.study.metrics import slice_layout
+
+    layout = slice_layout(stack)
+    return None if layout is None else float(layout["areas_mm2"].sum())
 
 
 def cardiac_phase(data: Any, phase: int | None) -> str | None:

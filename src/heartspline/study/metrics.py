@@ -404,12 +404,13 @@ def extent_consistency(ed: Any, es: Any) -> list[str]:
     if (lay is None or slice_layout(es) is None
             or not (getattr(ed, "native_slices", False) and getattr(es, "native_slices", False))):
         return []
-    axis = np.asarray(ed.frame.axis, dtype=float)
-    counts = np.bincount(es.slice_index, minlength=es.n_slices)
-    sums = np.stack([np.bincount(es.slice_index, weights=es.points[:, k],
-                                 minlength=es.n_slices) for k in range(3)], axis=1)
-    es_h = ((sums / np.maximum(counts, 1)[:, None]) @ axis)[counts >= 3]
-    ed_h = lay["heights_mm"] + float(np.asarray(ed.frame.origin, float) @ axis)
+    # both stacks' slice heights along the ED stack's axis, from the world origin
+    es_lay = slice_layout(ContourStack(es.points, es.slice_index, ed.frame, label=es.label))
+    if es_lay is None:
+        return []
+    offset = float(np.asarray(ed.frame.origin, float) @ np.asarray(ed.frame.axis, float))
+    es_h = es_lay["heights_mm"] + offset
+    ed_h = lay["heights_mm"] + offset
     lo, hi = float(ed_h.min()), float(ed_h.max())
     margin = 0.5 * float(lay["spacing_mm"])
     beyond = np.sort(es_h[(es_h < lo - margin) | (es_h > hi + margin)])
