@@ -287,8 +287,72 @@ def test_several_series_read_the_largest_with_a_warning_or_the_one_asked(tmp_pat
         assert read_dicom(tmp_path / "in").shape == (4, 6, 7)
     assert read_dicom(tmp_path / "in", series="SMALL").shape == (2, 6, 7)
     assert read_dicom(tmp_path / "in", series="heartspline").shape == (4, 6, 7)
-    with pytest.raises(ReaderError, match="stack_series=True needs series of one slice"):
+    with pytest.raises(ReaderError, match="stack_series=True needs at least two series of one slice"):
         read_dicom(tmp_path / "in", stack_series=True)
+
+
+def _one_slice_series(folder: Path, number: int, position: float, *, long_axis: bool = False,
+                      phases: int = 3, description: str = "sax") -> Path:
+    """A single-position cine series (1 slice x ``phases``) at ``position`` mm along z."""
+    import pydicom
+
+    affine = np.diag([1.0, 1.0, 8.0, 1.0])
+    if long_axis:  # columns along z: a plane through the short-axis normal
+        affine[:3, :3] = [[1.0, 0.0, 0.0], [0.0, 0.0, 8.0], [0.0, 1.0, 0.0]]
+    affine[2, 3] = position
+    data = np.full((phases, 1, 6, 7), float(number % 97), dtype=np.float32)
+    out = write_dicom_series(Volume(data, affine, None, 40.0 * np.arange(phases)), folder,
+                             modality="MR", series_description=description)
+    for f in out.glob("*.dcm"):
+        ds = pydicom.dcmread(f)
+        ds.SeriesNumber = number
+        ds.save_as(f)
+    return out
+
+
+def test_a_whole_mr_study_reads_its_short_axis_stack_and_says_what_it_left_out(tmp_path):
+    root = tmp_path / "study"
+    for k in range(4):                                 # one series per short-axis slice
+        _one_slice_series(root / f"sax_{k}", 10 + k, 8.0 * k)
+    _one_slice_series(root / "la_4ch", 5, 0.0, long_axis=True, description="4ch")
+    _one_slice_series(root / "la_2ch", 6, 8.0, long_axis=True, description="2ch")
+    before = _digest(root)
+    with pytest.warns(UserWarning, match="6 series found; reading the largest stack, 4 "
+                      "single-position series 10, 11, 12, 13 'sax' \\(4 positions x 3 images"
+                      ".*left out: series 5 '4ch' \\(3 images at 1 position\\(s\\)\\); "
+                      "series 6 '2ch'"):
+        vol = read_dicom(root)
+    assert vol.data.shape == (3, 4, 6, 7)
+    assert vol.meta["series_numbers"] == [10, 11, 12, 13]
+    np.testing.assert_allclose(vol.data[0, :, 0, 0], [10, 11, 12, 13])   # ordered along z
+    assert vol.spacing[0] == pytest.approx(8.0)
+    assert _digest(root) == before
+    # asked for, a long-axis series alone; never a stack when stack_series=False
+    assert read_dicom(root, series="4ch").data.shape == (3, 1, 6, 7)
+    with pytest.warns(UserWarning, match="reading the largest stack, series 5 '4ch'"):
+        assert read_dicom(root, stack_series=False).data.shape == (3, 1, 6, 7)
+
+
+def test_a_repeated_slice_keeps_the_later_series_with_a_warning(tmp_path):
+    root = tmp_path / "study"
+    for k in range(3):
+        _one_slice_series(root / f"sax_{k}", 10 + k, 8.0 * k)
+    _one_slice_series(root / "sax_1_repeat", 20, 8.0)  # the middle slice acquired again
+    with pytest.warns(UserWarning, match="series 11 lie at the slice position of a later "
+                      "series of the stack and are left out"):
+        vol = read_dicom(root)
+    np.testing.assert_allclose(vol.data[0, :, 0, 0], [10, 20, 12])
+    assert vol.meta["series_numbers"] == [10, 12, 20]
+
+
+def test_a_multi_slice_stack_beats_single_long_axis_series(tmp_path):
+    affine = np.diag([1.0, 1.0, 8.0, 1.0])
+    write_dicom_series(Volume(np.ones((3, 5, 6, 7), np.float32), affine, None,
+                              40.0 * np.arange(3)), tmp_path / "study" / "sax", modality="MR")
+    _one_slice_series(tmp_path / "study" / "la", 5, 0.0, long_axis=True, phases=30)
+    with pytest.warns(UserWarning, match="2 series found; reading the largest stack, "
+                      "series 1 'heartspline': 15 files"):
+        assert read_dicom(tmp_path / "study").data.shape == (3, 5, 6, 7)
 
 
 def test_label_mapping_errors():
@@ -331,3 +395,17 @@ def test_sunnybrook_contours_without_their_images_say_what_is_missing(tmp_path: 
     with pytest.raises(ReaderError, match=r"1 Sunnybrook contour file\(s\) but no DICOM image"
                                           r".*images/ and contours/"):
         read(folder)
+
+
+def test_an_error_after_the_reader_warned_carries_the_warning(tmp_path):
+    """ef on a folder of long-axis cines: the series chosen is part of why it fails."""
+    from heartspline.errors import HeartsplineError
+    from heartspline.study.options import FitOptions
+    from heartspline.study.run import read_study
+
+    root = tmp_path / "study"
+    _one_slice_series(root / "la_4ch", 5, 0.0, long_axis=True, description="4ch")
+    _one_slice_series(root / "la_2ch", 6, 8.0, long_axis=True, description="2ch")
+    with pytest.raises(HeartsplineError, match="\\(while reading: .*2 series found; reading "
+                       "the largest stack, series 5 '4ch'"):
+        read_study(root, FitOptions(), lambda _: None)

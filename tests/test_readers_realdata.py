@@ -162,6 +162,35 @@ def test_bivme_list_series_summarises_six_single_position_series():
     assert one.data.shape == (25, 1, 208, 256)
 
 
+def test_bivme_exported_with_long_axis_views_reads_the_same_short_axis_stack(bivme, tmp_path):
+    """A whole study export: the six short-axis series beside 4- and 2-chamber cines."""
+    import shutil
+
+    import pydicom
+    from pydicom.uid import generate_uid
+
+    study = tmp_path / "study"
+    shutil.copytree(BIVME / "dicoms", study)
+    for name, series, number in (("cine_4ch", "Se1", 2001), ("cine_2ch", "Se2", 3001)):
+        uid = generate_uid()
+        (study / name).mkdir()
+        for k, f in enumerate(sorted((BIVME / "dicoms" / series).glob("*.dcm"))):
+            ds = pydicom.dcmread(f)
+            row, col = np.asarray(ds.ImageOrientationPatient[:3], float), \
+                np.asarray(ds.ImageOrientationPatient[3:], float)
+            ds.ImageOrientationPatient = [*row, *np.cross(row, col)]  # through the SA normal
+            ds.SeriesInstanceUID, ds.SeriesNumber, ds.SeriesDescription = uid, number, name
+            ds.SOPInstanceUID = generate_uid()
+            ds.save_as(study / name / f"{k:03d}.dcm")
+    with pytest.warns(UserWarning, match="8 series found; reading the largest stack, 6 "
+                      "single-position series 7001, .*left out: series 2001 'cine_4ch'"):
+        vol = read_dicom(study)
+    ref = bivme["volume"]
+    assert vol.meta["series_numbers"] == ref.meta["series_numbers"]
+    np.testing.assert_array_equal(vol.data, ref.data)
+    np.testing.assert_allclose(vol.affine, ref.affine)
+
+
 def test_bivme_guide_points_lie_on_the_stack_slice_planes(bivme):
     vol, gp = bivme["volume"], bivme["gp"]
     assert isinstance(gp, GuidePoints) and gp.time_frame == 0

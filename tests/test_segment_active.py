@@ -120,6 +120,17 @@ def test_epicardium_against_the_analytic_areas(phantom, segmented) -> None:  # t
         assert np.all(np.abs(np.asarray(ratio[:-1]) - 1) < 0.05), ratio  # slice 0 basal
 
 
+def test_a_blank_slice_at_the_end_of_the_stack_changes_nothing(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
+    """Padding slices of zeros (too uniform for three Otsu classes) hold no candidate."""
+    data = np.concatenate([phantom.volume.data, np.zeros_like(phantom.volume.data[:, :1])],
+                          axis=1)                     # one more slice, beyond the apex
+    vol = Volume(data, phantom.volume.affine, None, phantom.volume.trigger_times_ms,
+                 dict(phantom.volume.meta))
+    blank = segment_cine(vol).report["phases"]
+    for t, p in segmented.report["phases"].items():
+        assert blank[t]["volume_discs_ml"] == pytest.approx(p["volume_discs_ml"], rel=0.02)
+
+
 def test_a_cine_without_a_heart_is_refused() -> None:
     rng = np.random.default_rng(1)
     noise = rng.normal(100, 20, (12, 8, 64, 64)).astype(np.float32)

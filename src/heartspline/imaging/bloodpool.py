@@ -114,6 +114,15 @@ def first_harmonic(data: np.ndarray) -> np.ndarray:
     return np.asarray(np.hypot(re, im) * np.float32(2.0 / n))
 
 
+def _bright_threshold(values: FloatArray) -> FloatArray:
+    """Three-class Otsu thresholds of one slice's values; +inf (nothing bright) for a
+    slice too uniform for three classes (a blank slice at the end of a stack)."""
+    try:
+        return threshold_multiotsu(values, classes=3, nbins=128)
+    except ValueError:
+        return np.full(2, np.inf)
+
+
 def find_candidates(image: np.ndarray, harmonic: np.ndarray, box: tuple[int, int, int, int],
                     spacing: tuple[float, float]) -> tuple[Candidates, np.ndarray]:
     """Bright components of each (phase, slice) image inside a box, with their features.
@@ -145,8 +154,7 @@ def find_candidates(image: np.ndarray, harmonic: np.ndarray, box: tuple[int, int
     rows, cols = np.ogrid[0:h, 0:w]
     half = min(h * dy, w * dx) / 2.0
     disc = ((rows - (h - 1) / 2) * dy) ** 2 + ((cols - (w - 1) / 2) * dx) ** 2 <= half ** 2
-    thr = np.array([threshold_multiotsu(smooth[::2, z][:, disc], classes=3, nbins=128)
-                    for z in range(nz)])
+    thr = np.array([_bright_threshold(smooth[::2, z][:, disc]) for z in range(nz)])
     bright = (smooth > thr[None, :, 1, None, None]) & disc
     plane = np.zeros((3, 3, 3), dtype=bool)
     plane[1] = ndimage.generate_binary_structure(2, 1)

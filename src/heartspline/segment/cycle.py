@@ -328,9 +328,12 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
     t_loc = time.perf_counter() - t0
     slices = _beating(np.asarray(loc.slices)[::-1], np.asarray(loc.radii))  # apex first
     if len(slices) < MIN_SLICES:
+        n_z = cine.data.shape[1]
+        held = (f"the series holds {n_z} slice(s): give the short-axis stack"
+                if n_z < MIN_SLICES else "check that the series is the short-axis stack")
         raise InputError(f"the LV was found on {len(slices)} short-axis slice(s) only "
                          f"(slices {slices.tolist()}); expected a stack of at least "
-                         f"{MIN_SLICES} covering the ventricle from base to apex")
+                         f"{MIN_SLICES} covering the ventricle from base to apex; {held}")
     centres = _axis_centres(cine, slices, np.asarray(loc.axis_point),
                             np.asarray(loc.axis_direction))
     heights = (centres - centres[0]) @ np.asarray(loc.axis_direction)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from heartspline._atomic import write_json
-from heartspline.errors import InputError
+from heartspline.errors import HeartsplineError, InputError
 from heartspline.fitting import fit, fit_points
 from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
@@ -211,12 +211,21 @@ def read_study(src: Path, options: FitOptions, progress: Progress) -> tuple[Any,
     """Read one input; return what was read and the warnings the reader gave.
 
     An intensity image that the active surface segments comes back as its automatic
-    contours (:func:`~heartspline.study.segmentation.segment_if_asked`).
+    contours (:func:`~heartspline.study.segmentation.segment_if_asked`). An error raised
+    after the reader warned (which series it read, files it skipped) carries those
+    warnings in its message.
     """
     progress(f"reading {src}")
     with pywarnings.catch_warnings(record=True) as caught:
         pywarnings.simplefilter("always")
-        data = segment_if_asked(read_input(src, options), options, progress)
+        try:
+            data = segment_if_asked(read_input(src, options), options, progress)
+        except HeartsplineError as exc:  # what the reader chose can be why it failed
+            if caught:
+                exc.args = (f"{exc} (while reading: "
+                            + "; ".join(" ".join(str(w.message).split()) for w in caught)
+                            + ")", *exc.args[1:])
+            raise
     return data, [" ".join(str(w.message).split()) for w in caught]
 
 

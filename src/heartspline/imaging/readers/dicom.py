@@ -275,29 +275,99 @@ def _choose(groups: dict[str, list[_Header]], series: str | int | None,
         return groups[hits[0]], hits
     if len(groups) == 1:
         return next(iter(groups.values())), list(groups)
-    stackable = _stackable(groups, infos)
-    if stack_series or (stack_series is None and stackable):
-        if not stackable:
-            raise ReaderError(
-                f"{root}: stack_series=True needs series of one slice position each with the "
-                f"same orientation, image size and number of images; found: {listing}")
-        uids = sorted(groups, key=lambda u: float(groups[u][0].ipp @ np.cross(
-            groups[u][0].iop[:3], groups[u][0].iop[3:])))
-        return [h for u in uids for h in groups[u]], uids
-    uid = max(infos, key=lambda u: infos[u].n_files)
-    warnings.warn(f"{root}: {len(groups)} series found; reading the largest, "
-                  f"{infos[uid]}; pass series= to choose another. Series present: {listing}",
-                  stacklevel=3)
-    return groups[uid], [uid]
+    stacks = [s for s in _single_position_stacks(groups, infos) if len(s.uids) >= 2]
+    if stack_series and not stacks:
+        raise ReaderError(
+            f"{root}: stack_series=True needs at least two series of one slice position each "
+            f"with the same orientation, image size and number of images; found: {listing}")
+    candidates = [] if stack_series is False else stacks
+    if not stack_series:
+        candidates = candidates + [
+            _Stack([uid], [], i.n_positions, i.n_files // i.n_positions)
+            for uid, i in sorted(infos.items(), key=lambda kv: kv[1].number or 0)]
+    best = max(candidates, key=lambda s: (s.n_positions, s.n_phases))
+    read = set(best.uids) | set(best.repeated)
+    if read != set(groups):
+        left = "; ".join(_brief(infos[u]) for u in sorted(set(groups) - read,
+                                                            key=lambda u: infos[u].number or 0))
+        warnings.warn(f"{root}: {len(groups)} series found; reading the largest stack, "
+                      f"{_describe(best, infos)}; left out: {left}. Pass series= to read one "
+                      "series alone", stacklevel=3)
+    if best.repeated:
+        warnings.warn(f"{root}: series {', '.join(str(infos[u].number) for u in best.repeated)} "
+                      "lie at the slice position of a later series of the stack and are left "
+                      "out (a repeated acquisition); pass series= to read one alone",
+                      stacklevel=3)
+    ordered = sorted(best.uids, key=lambda u: _along(groups[u][0], groups[best.uids[0]][0]))
+    return [h for u in ordered for h in groups[u]], ordered
 
 
-def _stackable(groups: dict[str, list[_Header]], infos: dict[str, SeriesInfo]) -> bool:
-    first = next(iter(groups.values()))[0]
-    return (all(i.n_positions == 1 for i in infos.values())
-            and len({i.n_files for i in infos.values()}) == 1
-            and len({(i.rows, i.cols) for i in infos.values()}) == 1
-            and all(np.allclose(hs[0].iop, first.iop, atol=_ORIENT_TOL)
-                    for hs in groups.values()))
+@dataclass(frozen=True)
+class _Stack:
+    """Series read together: ``uids`` one per slice position (or one multi-position
+    series), ``repeated`` those left out for a later series at their position."""
+
+    uids: list[str]
+    repeated: list[str]
+    n_positions: int
+    n_phases: int
+
+
+def _along(h: _Header, ref: _Header) -> float:
+    """Position of ``h`` along the slice normal of ``ref`` (mm)."""
+    return float(h.ipp @ np.cross(ref.iop[:3], ref.iop[3:]))
+
+
+def _single_position_stacks(groups: dict[str, list[_Header]],
+                            infos: dict[str, SeriesInfo]) -> list[_Stack]:
+    """Single-position series that stack: parallel, with one image size and image count.
+
+    Series are taken in SeriesNumber order; where two lie at one position (within
+    :data:`_POSITION_TOL_MM`) the later one is kept, as a repeat replaces a failed
+    acquisition.
+    """
+    sets: list[list[str]] = []
+    for uid in sorted(groups, key=lambda u: (infos[u].number is None, infos[u].number or 0, u)):
+        i, h = infos[uid], groups[uid][0]
+        if i.n_positions != 1:
+            continue
+        for s in sets:
+            r, ref = infos[s[0]], groups[s[0]][0]
+            if ((r.n_files, r.rows, r.cols) == (i.n_files, i.rows, i.cols)
+                    and np.allclose(h.iop, ref.iop, atol=_ORIENT_TOL)):
+                s.append(uid)
+                break
+        else:
+            sets.append([uid])
+    stacks = []
+    for s in sets:
+        ref = groups[s[0]][0]
+        kept: dict[float, str] = {}
+        repeated: list[str] = []
+        for uid in s:
+            pos = _along(groups[uid][0], ref)
+            same = [p for p in kept if abs(p - pos) <= _POSITION_TOL_MM]
+            for p in same:
+                repeated.append(kept.pop(p))
+            kept[pos] = uid
+        stacks.append(_Stack(list(kept.values()), repeated, len(kept), infos[s[0]].n_files))
+    return stacks
+
+
+def _brief(info: SeriesInfo) -> str:
+    return (f"series {info.number} '{info.description}' ({info.n_files} images at "
+            f"{info.n_positions} position(s))")
+
+
+def _describe(stack: _Stack, infos: dict[str, SeriesInfo]) -> str:
+    """The stack read, for the warning that names what was left out."""
+    if len(stack.uids) == 1:
+        return str(infos[stack.uids[0]])
+    first = infos[stack.uids[0]]
+    numbers = sorted(infos[u].number for u in stack.uids if infos[u].number is not None)
+    return (f"{len(stack.uids)} single-position series {', '.join(map(str, numbers))} "
+            f"'{first.description}' ({stack.n_positions} positions x {stack.n_phases} "
+            f"images, {first.rows}x{first.cols})")
 
 
 def _grid(hs: list[_Header], root: Path) -> tuple[list[list[_Header]], FloatArray]:
@@ -391,12 +461,17 @@ def read_dicom(path: str | Path, *, series: str | int | None = None,
         A folder searched recursively, or one DICOM file.
     series : str or int, optional
         Which series to read when there are several: its SeriesInstanceUID, SeriesNumber
-        or SeriesDescription. By default the largest (with a warning), unless ``stack_series``
-        applies.
+        or SeriesDescription. By default the largest stack, with a warning that lists the
+        series left out: the series, or set of single-position series (``stack_series``),
+        with the most slice positions, then the most images per position. In a whole
+        cardiac MR study (localisers, long-axis cines, a short-axis stack) that is the
+        short-axis stack.
     stack_series : bool, optional
-        Assemble several single-position series (one short-axis slice each, e.g. biv-me
-        exports) into one stack. ``None`` (default) does so automatically when every series
-        has one slice position, the same orientation, image size and number of images.
+        Assemble single-position series (one short-axis slice each, e.g. biv-me and
+        Kaggle exports) into one stack: parallel series with the same image size and
+        number of images, one per position (of two at one position the later SeriesNumber,
+        a repeated acquisition, with a warning). ``None`` (default) does so when they form
+        the largest stack; ``True`` always (the largest such set); ``False`` never.
 
     Returns
     -------
