@@ -129,6 +129,40 @@ def _rings(radius: float, heights: np.ndarray) -> ContourStack:
     return ContourStack(pts, np.repeat(np.arange(len(heights)), 40), label="endo")
 
 
+def test_a_flat_cavity_is_warned_about_against_a_naive_principal_spread():
+    from heartspline.study.metrics import MIN_LV_ROUNDNESS, roundness
+
+    tall, flat = _rings(20.0, np.arange(6) * 10.0), _rings(20.0, np.arange(6) * 1.0)
+    # rings of radius r: in-plane spread r / sqrt(2); 6 heights h k: spread h sqrt(35 / 12)
+    assert roundness(tall.points) == pytest.approx(1.0, abs=1e-9)
+    assert roundness(flat.points) == pytest.approx(np.sqrt(35 / 12) / (20 / np.sqrt(2)),
+                                                   rel=1e-9)
+    assert roundness(flat.points) < MIN_LV_ROUNDNESS
+    assert not [w for w in plausibility({}, {}, {"endo": tall}) if "flat" in w]
+    assert [w for w in plausibility({}, {}, {"endo": flat}) if "surface is flat" in w]
+
+
+def test_a_label_map_whose_slice_spacing_was_lost_is_warned_about(tmp_path):
+    """Sunnybrook's ED map written with 3 mm between its 10 mm slices: 56 ml, not 196."""
+    from heartspline.imaging.volume import Volume
+    from heartspline.imaging.writers import write_nifti
+    from heartspline.io import read
+    from heartspline.io.rasterize import contours_to_labelmap
+
+    ed = contours_to_labelmap(read(SB), 18, "acdc")
+    volumes = []
+    for step, flat in ((10.0, False), (3.0, True)):
+        affine = ed.affine.copy()
+        affine[:3, 2] *= step / np.linalg.norm(affine[:3, 2])
+        path = write_nifti(Volume(np.asarray(ed.data).astype(np.int16), affine,
+                                  meta=dict(ed.meta)), tmp_path / f"ed_{step:g}.nii.gz")
+        res = run_fit(path, tmp_path / f"out_{step:g}", FitOptions(figures=False))
+        assert any("the endo surface is flat" in w for w in res.warnings) is flat
+        volumes.append(res.metrics["surfaces"]["endo"]["volume_ml"])
+    assert volumes[0] == pytest.approx(196.2, rel=0.01)
+    assert 0.25 < volumes[1] / volumes[0] < 0.35        # the wrong number the warning flags
+
+
 def test_ed_and_es_masses_that_disagree_are_warned_about():
     # within the bound, or either mass missing: nothing
     assert mass_consistency(120.0, 120.0 * (1 + MASS_AGREEMENT) - 1e-9) == []

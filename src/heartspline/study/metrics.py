@@ -28,8 +28,9 @@ from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
-__all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "PLAUSIBLE", "SURFACE_ML", "body_indices",
-           "extent_consistency", "mass_consistency", "plausibility", "slice_layout", "summary",
+__all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "MIN_LV_ROUNDNESS", "PLAUSIBLE",
+           "SURFACE_ML", "body_indices", "extent_consistency", "mass_consistency",
+           "plausibility", "roundness", "roundness_warnings", "slice_layout", "summary",
            "surface_metrics", "unit_warnings", "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
@@ -53,6 +54,12 @@ MASS_AGREEMENT = 0.20
 #: Short-axis slices further apart than this (mm) leave the base and the apex poorly
 #: placed: the standard cine protocol (SCMR 2020: 6-8 mm slices with 2-4 mm gaps) is 10 mm.
 COARSE_SPACING_MM = 12.0
+#: A left ventricle's cavity is round in section and longer than wide: of its surface
+#: points' three principal spreads (standard deviations), the smallest over the middle
+#: one (:func:`roundness`) is 0.83-0.99 on the shared real cases (cine MRI segmented,
+#: expert contours, guide points, CT; ED and ES). Below this the cavity is flat: a
+#: slice spacing or pixel size lost from the header, or contours covering a part of it.
+MIN_LV_ROUNDNESS = 0.55
 
 
 # -- one surface -------------------------------------------------------------------------
@@ -316,7 +323,7 @@ def plausibility(metrics: Mapping[str, Any], models: Mapping[str, ModelBase],
         out += _coverage_warnings(name, st, metrics.get("surfaces", {}).get(name, {}))
     cavity = stacks.get("endo")
     if cavity is not None:
-        out += _spacing_warnings("endo", cavity)
+        out += _spacing_warnings("endo", cavity) + roundness_warnings("endo", cavity)
     unitless = metrics.get("input", {}).get("kind") in ("points", "contours")
     for name, m in metrics.get("surfaces", {}).items():
         out += unit_warnings(name, m.get("volume_ml"), unitless)
@@ -448,6 +455,55 @@ def mass_consistency(ed_g: float | None, es_g: float | None) -> list[str]:
             f"({100 * change:+.0f} %; heart muscle is nearly incompressible, so they should "
             f"agree within {100 * MASS_AGREEMENT:.0f} %): probably {likely}, or an "
             "epicardium is off; check the ES contours (es/ figures) before using ESV and EF"]
+
+
+def roundness(points: FloatArray) -> float:
+    """Smallest over middle principal spread of a point set (1: round or elongated, 0: flat).
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 3)
+        Surface points, mm (the unit cancels).
+
+    Returns
+    -------
+    float
+        The ratio of the two smaller square roots of the eigenvalues of the points'
+        covariance; 1.0 for fewer than 4 points.
+    """
+    p = np.asarray(points, dtype=float)
+    if len(p) < 4:
+        return 1.0
+    c = p - p.mean(axis=0)
+    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(c.T @ c / len(p)), 0.0))
+    return float(spread[0] / spread[1]) if spread[1] > 0 else 1.0
+
+
+def roundness_warnings(name: str, stack: Any) -> list[str]:
+    """A flat cavity (:func:`roundness` below :data:`MIN_LV_ROUNDNESS`): a lost spacing.
+
+    Parameters
+    ----------
+    name : str
+        The surface, for the message.
+    stack : ContourStack or ndarray
+        Its contours or points.
+
+    Returns
+    -------
+    list of str
+        Empty, or one warning.
+    """
+    points = stack.points if isinstance(stack, ContourStack) else np.asarray(stack)
+    ratio = roundness(points)
+    if ratio >= MIN_LV_ROUNDNESS:
+        return []
+    return [f"the {name} surface is flat (its points spread {ratio:.2f} times as far across "
+            "its thinnest direction as across the next; a left ventricle is round in section, "
+            "0.83-0.99 on real cases): the slice spacing or pixel size of the input is "
+            "probably wrong (a header that lost it: NIfTI pixdim, DICOM PixelSpacing or "
+            "ImagePositionPatient), or the contours cover a part of the ventricle; every "
+            "volume scales with the spacing"]
 
 
 def _coverage_warnings(name: str, stack: Any, surface: Mapping[str, Any]) -> list[str]:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from heartspline._atomic import write_json
-from heartspline.errors import HeartsplineError, InputError
+from heartspline.errors import FitError, HeartsplineError, InputError
 from heartspline.fitting import fit, fit_points
 from heartspline.geometry import ContourStack
 from heartspline.imaging import Volume
@@ -68,7 +68,9 @@ def fit_stacks(stacks: Stacks, options: FitOptions, progress: Progress = quiet,
                ) -> tuple[dict[str, ModelBase], dict[str, dict[str, Any]]]:
     """Fit one model per structure and measure it (:func:`~.metrics.surface_metrics`).
 
-    A control net too large for the points is reduced, with a note in ``notes``.
+    A control net too large for the points is reduced, with a note in ``notes``. A
+    cavity that cannot be fitted and is flat says so in its error
+    (:func:`~.metrics.roundness_warnings`: a lost slice spacing folds the surface).
     """
     models: dict[str, ModelBase] = {}
     per: dict[str, dict[str, Any]] = {}
@@ -82,10 +84,16 @@ def fit_stacks(stacks: Stacks, options: FitOptions, progress: Progress = quiet,
             notes.append(f"the {name} surface has {len(points)} points, too few for a "
                          f"{options.n_ctrl[0]} x {options.n_ctrl[1]} control net; fitted with "
                          f"{net[0]} x {net[1]}")
-        if isinstance(stack, ContourStack):
-            model = fit(stack, options.model, options.degree, net, **kw)
-        else:
-            model = fit_points(stack, options.model, options.degree, net, **kw)
+        try:
+            if isinstance(stack, ContourStack):
+                model = fit(stack, options.model, options.degree, net, **kw)
+            else:
+                model = fit_points(stack, options.model, options.degree, net, **kw)
+        except FitError as exc:  # a flattened stack (a lost spacing) folds: say so
+            hint = M.roundness_warnings("endo", stacks["endo"]) if "endo" in stacks else []
+            if hint:
+                exc.args = (f"{exc}; {hint[0]}", *exc.args[1:])
+            raise
         models[name] = model
         progress(f"measuring the {name} surface")
         per[name] = M.surface_metrics(model, stack, options.convention)
