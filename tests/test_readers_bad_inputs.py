@@ -287,7 +287,7 @@ def test_several_series_read_the_largest_with_a_warning_or_the_one_asked(tmp_pat
         assert read_dicom(tmp_path / "in").shape == (4, 6, 7)
     assert read_dicom(tmp_path / "in", series="SMALL").shape == (2, 6, 7)
     assert read_dicom(tmp_path / "in", series="heartspline").shape == (4, 6, 7)
-    with pytest.raises(ReaderError, match="stack_series=True needs at least two series of one slice"):
+    with pytest.raises(ReaderError, match="stack_series=True needs at least two series of one"):
         read_dicom(tmp_path / "in", stack_series=True)
 
 
@@ -351,7 +351,7 @@ def test_a_multi_slice_stack_beats_single_long_axis_series(tmp_path):
                               40.0 * np.arange(3)), tmp_path / "study" / "sax", modality="MR")
     _one_slice_series(tmp_path / "study" / "la", 5, 0.0, long_axis=True, phases=30)
     with pytest.warns(UserWarning, match="2 series found; reading the largest stack, "
-                      "series 1 'heartspline': 15 files"):
+                      "series 1 'heartspline': 15 images"):
         assert read_dicom(tmp_path / "study").data.shape == (3, 5, 6, 7)
 
 
@@ -406,6 +406,6 @@ def test_an_error_after_the_reader_warned_carries_the_warning(tmp_path):
     root = tmp_path / "study"
     _one_slice_series(root / "la_4ch", 5, 0.0, long_axis=True, description="4ch")
     _one_slice_series(root / "la_2ch", 6, 8.0, long_axis=True, description="2ch")
-    with pytest.raises(HeartsplineError, match="\\(while reading: .*2 series found; reading "
-                       "the largest stack, series 5 '4ch'"):
+    with pytest.raises(HeartsplineError, match=r"\(while reading: .*2 series found; reading "
+                       r"the largest stack, series 5 '4ch'"):
         read_study(root, FitOptions(), lambda _: None)

@@ -115,8 +115,11 @@ def first_harmonic(data: np.ndarray) -> np.ndarray:
 
 
 def _bright_threshold(values: FloatArray) -> FloatArray:
-    """Three-class Otsu thresholds of one slice's values; +inf (nothing bright) for a
-    slice too uniform for three classes (a blank slice at the end of a stack)."""
+    """Three-class Otsu thresholds of one slice's values.
+
+    +inf (nothing bright) for a slice too uniform for three classes (a blank slice at
+    the end of a stack).
+    """
     try:
         return threshold_multiotsu(values, classes=3, nbins=128)
     except ValueError:

@@ -1,4 +1,8 @@
-"""DICOM series: a folder of single-frame images -> one 3-D or 4-D (cine) Volume.
+"""DICOM series: a folder of images -> one 3-D or 4-D (cine) Volume.
+
+Classic single-frame images and enhanced multi-frame ones (Enhanced MR / CT, as recent
+scanners export: one file holding every slice and phase, each frame described by its
+functional groups) are read alike: every frame becomes one image of its series.
 
 Slices are ordered by ImagePositionPatient projected on the slice normal (the cross
 product of the two ImageOrientationPatient rows), never by SliceLocation, which some
@@ -59,7 +63,7 @@ class SeriesInfo:
     description : str
         SeriesDescription ('' when absent).
     n_files : int
-        Images in the series.
+        Images in the series (each frame of a multi-frame file counts as one).
     rows, cols : int
         Image size in pixels.
     n_positions : int
@@ -78,7 +82,7 @@ class SeriesInfo:
     modality: str
 
     def __str__(self) -> str:
-        return (f"series {self.number} '{self.description}': {self.n_files} files, "
+        return (f"series {self.number} '{self.description}': {self.n_files} images, "
                 f"{self.rows}x{self.cols}, {self.n_positions} positions, {self.modality} "
                 f"(uid {self.uid})")
 
@@ -99,6 +103,8 @@ class _Header:
     trigger_time: float | None
     instance: int
     patient: str
+    rescale: tuple[float, float] = (1.0, 0.0)   # slope, intercept
+    frame: int | None = None                   # index in an enhanced multi-frame file
 
 
 def sniff(path: str | Path) -> bool:
@@ -152,7 +158,7 @@ def _optional(path: Path, ds: Any, tag: str, lo: float = -np.inf) -> float | Non
     return _tag(path, ds, tag, lo=lo)[0]
 
 
-def _header(path: Path, ds: Any) -> _Header:
+def _header(path: Path, ds: Any, frame: int | None = None) -> _Header:
     missing = [t for t in ("SeriesInstanceUID", "ImagePositionPatient",
                            "ImageOrientationPatient", "PixelSpacing", "Rows", "Columns")
                if t not in ds]
@@ -183,7 +189,72 @@ def _header(path: Path, ds: Any) -> _Header:
         thickness=_optional(path, ds, "SliceThickness", lo=0.0),
         trigger_time=_optional(path, ds, "TriggerTime"),
         instance=int(ds.get("InstanceNumber") or 0),
-        patient=str(ds.get("PatientID", "") or ds.get("PatientName", "") or ""))
+        patient=str(ds.get("PatientID", "") or ds.get("PatientName", "") or ""),
+        rescale=_rescale(path, ds), frame=frame)
+
+
+def _rescale(path: Path, ds: Any) -> tuple[float, float]:
+    """RescaleSlope and RescaleIntercept (0 or absent slope: the stored values are the values)."""
+    slope = _optional(path, ds, "RescaleSlope")
+    intercept = _optional(path, ds, "RescaleIntercept")
+    return (1.0 if not slope else slope), (intercept or 0.0)
+
+
+#: SOP classes that hold no image to read, with what to give instead.
+_NOT_IMAGES = {
+    "SEG": "a DICOM SEG segmentation: give its label map as NIfTI instead (3D Slicer: "
+           "export the segmentation to a label map file)",
+    "RTSTRUCT": "an RT structure set (contours): export them as a NIfTI label map instead",
+}
+
+
+def _frames(ds: Any) -> list[Any]:
+    """One flat dataset per frame of an enhanced multi-frame image (PS3.3 C.7.6.16).
+
+    Each frame's attributes are the file's top level with the shared, then the frame's
+    own, functional groups lifted out of their macros (PlanePosition, PlaneOrientation,
+    PixelMeasures, PixelValueTransformation...); the frame's NominalCardiacTriggerDelayTime
+    is its TriggerTime and its frame number its InstanceNumber.
+    """
+    from pydicom.dataset import Dataset
+
+    skip = {"PerFrameFunctionalGroupsSequence", "SharedFunctionalGroupsSequence", "PixelData"}
+    top = Dataset()
+    for elem in ds:
+        if elem.keyword not in skip and elem.VR != "SQ":
+            top.add(elem)
+    shared = ds.get("SharedFunctionalGroupsSequence") or [Dataset()]
+    out = []
+    for k, frame in enumerate(ds.PerFrameFunctionalGroupsSequence):
+        flat = Dataset()
+        flat.update(top)
+        for group in (shared[0], frame):
+            for macro in group:
+                if macro.VR == "SQ" and len(macro.value):
+                    for elem in macro.value[0]:
+                        if elem.VR != "SQ":
+                            flat[elem.tag] = elem
+        if "NominalCardiacTriggerDelayTime" in flat:
+            flat.TriggerTime = flat.NominalCardiacTriggerDelayTime
+        flat.InstanceNumber = k + 1
+        out.append(flat)
+    return out
+
+
+def _file_headers(path: Path, ds: Any) -> list[_Header]:
+    """The images of one file: itself, or each frame of an enhanced multi-frame image.
+
+    A file with the classic plane attributes at its top level is one image, whatever
+    else it holds (Sunnybrook's classic MR images carry a one-item per-frame group).
+    """
+    kind = str(ds.get("Modality", ""))
+    if kind in _NOT_IMAGES:
+        raise ReaderError(_NOT_IMAGES[kind])
+    classic = all(t in ds for t in ("ImagePositionPatient", "ImageOrientationPatient",
+                                    "PixelSpacing"))
+    if classic or "PerFrameFunctionalGroupsSequence" not in ds:  # classic files may hold
+        return [_header(path, ds)]                                # a stray one-item group
+    return [_header(path, flat, k) for k, flat in enumerate(_frames(ds))]
 
 
 def _scan(root: Path) -> dict[str, list[_Header]]:
@@ -197,14 +268,15 @@ def _scan(root: Path) -> dict[str, list[_Header]]:
             continue
         try:
             with _quiet_vr():
-                h = _header(f, pydicom.dcmread(str(f), stop_before_pixels=True))
+                hs = _file_headers(f, pydicom.dcmread(str(f), stop_before_pixels=True))
         except _FieldError:
             raise  # an image of the series with a value that cannot be used
         except (pydicom.errors.InvalidDicomError, ReaderError, ValueError, KeyError,
                 OSError, EOFError, TypeError) as exc:
             skipped.append(f"{f.name} ({exc})")
             continue
-        groups.setdefault(h.uid, []).append(h)
+        for h in hs:
+            groups.setdefault(h.uid, []).append(h)
     if not groups:
         raise ReaderError(
             f"{root}: no readable DICOM image found among {len(files)} file(s) "
@@ -304,8 +376,11 @@ def _choose(groups: dict[str, list[_Header]], series: str | int | None,
 
 @dataclass(frozen=True)
 class _Stack:
-    """Series read together: ``uids`` one per slice position (or one multi-position
-    series), ``repeated`` those left out for a later series at their position."""
+    """Series read together.
+
+    ``uids`` one per slice position (or one multi-position series); ``repeated`` those
+    left out for a later series at their position.
+    """
 
     uids: list[str]
     repeated: list[str]
@@ -364,7 +439,7 @@ def _describe(stack: _Stack, infos: dict[str, SeriesInfo]) -> str:
     if len(stack.uids) == 1:
         return str(infos[stack.uids[0]])
     first = infos[stack.uids[0]]
-    numbers = sorted(infos[u].number for u in stack.uids if infos[u].number is not None)
+    numbers = sorted(n for u in stack.uids if (n := infos[u].number) is not None)
     return (f"{len(stack.uids)} single-position series {', '.join(map(str, numbers))} "
             f"'{first.description}' ({stack.n_positions} positions x {stack.n_phases} "
             f"images, {first.rows}x{first.cols})")
@@ -432,22 +507,28 @@ def _grid(hs: list[_Header], root: Path) -> tuple[list[list[_Header]], FloatArra
     return [[p[t] for p in positions] for t in range(n_t)], affine
 
 
-def _pixels(h: _Header) -> np.ndarray:
-    with _quiet_vr():
-        ds = _pydicom().dcmread(str(h.path))
-    try:
-        raw = ds.pixel_array
-    except (NotImplementedError, RuntimeError) as exc:
-        raise DependencyError(
-            f"{h.path.name}: cannot decode its pixel data (transfer syntax "
-            f"{ds.file_meta.get('TransferSyntaxUID', '?')}): {exc}; install the decoder "
-            "pydicom names (pylibjpeg, gdcm)") from exc
+def _pixels(h: _Header, cache: dict[Path, np.ndarray]) -> np.ndarray:
+    """The image of ``h`` in its unit; a multi-frame file is decoded once, into ``cache``."""
+    raw = cache.get(h.path)
+    if raw is None:
+        with _quiet_vr():
+            ds = _pydicom().dcmread(str(h.path))
+        try:
+            raw = ds.pixel_array
+        except (NotImplementedError, RuntimeError) as exc:
+            raise DependencyError(
+                f"{h.path.name}: cannot decode its pixel data (transfer syntax "
+                f"{ds.file_meta.get('TransferSyntaxUID', '?')}): {exc}; install the decoder "
+                "pydicom names (pylibjpeg, gdcm)") from exc
+        if h.frame is not None:
+            cache[h.path] = raw                 # its other frames follow
+    if h.frame is not None and raw.ndim == 3:
+        if h.frame >= len(raw):
+            raise ReaderError(f"pixel data holds {len(raw)} frames, expected frame {h.frame + 1}")
+        raw = raw[h.frame]
     if raw.shape != (h.rows, h.cols):
         raise ReaderError(f"pixel data has shape {raw.shape}, expected ({h.rows}, {h.cols})")
-    slope = _optional(h.path, ds, "RescaleSlope")
-    intercept = _optional(h.path, ds, "RescaleIntercept")
-    slope = 1.0 if not slope else slope  # 0 or absent: stored values are the values
-    intercept = intercept or 0.0
+    slope, intercept = h.rescale
     return (raw.astype(np.float32) * np.float32(slope) + np.float32(intercept))
 
 
@@ -504,11 +585,12 @@ def read_dicom(path: str | Path, *, series: str | int | None = None,
                      "slice(s) x Rows x Columns)", copies=2)
         bad: list[tuple[_Header, str]] = []
         slices: list[list[np.ndarray]] = []
+        frames: dict[Path, np.ndarray] = {}
         for row in grid:
             out = []
             for h in row:
                 try:
-                    out.append(_pixels(h))
+                    out.append(_pixels(h, frames))
                 except _FieldError:
                     raise
                 except (ReaderError, ValueError, AttributeError, EOFError, OSError) as exc:
