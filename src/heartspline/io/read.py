@@ -49,6 +49,7 @@ FORMATS: dict[str, InputFormat] = {
     "dicom": _vol("dicom"),
     "labelmap": _vol("labelmap"),
     "nifti": _vol("nifti"),
+    "nrrd": _vol("nrrd"),
     "bitmap": _vol("bitmap"),
     "contour_csv": InputFormat(read_contour_csv, sniff_contour_csv, "ContourStack"),
     "mesh": InputFormat(read_mesh, sniff_mesh, "ndarray (N, 3)"),
@@ -60,15 +61,15 @@ def sniff(path: str | Path, labels: bool = False) -> str | None:
     """Name of the format :func:`read` would use for ``path``, or ``None``.
 
     With ``labels`` true (a label mapping was given) any volume format becomes
-    ``"labelmap"``; without, an unscaled integer NIfTI with few distinct values
+    ``"labelmap"``; without, an unscaled integer NIfTI or NRRD with few distinct values
     (:func:`heartspline.imaging.readers.labelmap.sniff`) is a label map whose labels are
-    identified from the anatomy, and any other NIfTI is an image.
+    identified from the anatomy, and any other NIfTI or NRRD is an image.
     """
     for name, fmt in FORMATS.items():
         if name == "labelmap":
             continue
         if fmt.sniff(path):
-            if fmt.returns == "Volume" and (labels or (name == "nifti"
+            if fmt.returns == "Volume" and (labels or (name in ("nifti", "nrrd")
                                                        and labelmap_sniff(path))):
                 return "labelmap"
             return name

@@ -31,7 +31,7 @@ _MAX_DROPPED_RAYS = 0.15  # phantoms: 0 % of rays without an edge; C-shapes, cut
 
 
 #: The formats whose reader takes a label mapping (a volume read as a label map).
-_LABEL_FORMATS = ("labelmap", "nifti", "dicom", "bitmap")
+_LABEL_FORMATS = ("labelmap", "nifti", "nrrd", "dicom", "bitmap")
 
 
 def read_input(path: str | Path, options: FitOptions) -> Any:

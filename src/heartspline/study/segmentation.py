@@ -53,10 +53,10 @@ CT_NEGATIVE_SHARE = 0.01
 def is_mri(vol: Volume) -> bool:
     """Whether an intensity image is MRI (in any number of phases).
 
-    DICOM says so in its Modality tag. NIfTI carries no modality but keeps the scanner's
+    DICOM says so in its Modality tag. NIfTI (and NRRD) carry no modality but keep the scanner's
     units: a cardiac CT holds air, lung or fat well below zero (the phantoms their fat or
     air background), while an MRI magnitude image holds no negative values (resampling
-    leaves a slight undershoot at most), so a NIfTI image is MRI when at most
+    leaves a slight undershoot at most), so such an image is MRI when at most
     :data:`CT_NEGATIVE_SHARE` of its voxels (every second one along each axis of the first
     phase) lie below -5 % of its bright level (the 99th percentile). A CT cropped to the
     contrast-filled heart alone, or stored without its rescale intercept, would pass for
@@ -75,7 +75,7 @@ def is_mri(vol: Volume) -> bool:
     modality = str(vol.meta.get("modality", "")).upper()
     if modality:
         return modality == "MR"
-    if vol.meta.get("reader") != "nifti":
+    if vol.meta.get("reader") not in ("nifti", "nrrd"):
         return False
     data = np.asarray(vol.data)
     first = (data[0] if data.ndim == 4 else data)[::2, ::2, ::2]

@@ -13,11 +13,12 @@ from pathlib import Path
 from typing import Any
 
 from heartspline.errors import ReaderError
-from heartspline.imaging.readers import bitmap, dicom, labelmap, nifti
+from heartspline.imaging.readers import bitmap, dicom, labelmap, nifti, nrrd
 from heartspline.imaging.readers.bitmap import read_bitmap
 from heartspline.imaging.readers.dicom import SeriesInfo, list_series, read_dicom
 from heartspline.imaging.readers.labelmap import PRESETS, parse_labels, read_labelmap
 from heartspline.imaging.readers.nifti import read_nifti
+from heartspline.imaging.readers.nrrd import read_nrrd
 from heartspline.imaging.volume import Volume
 
 __all__ = [
@@ -31,6 +32,7 @@ __all__ = [
     "read_dicom",
     "read_labelmap",
     "read_nifti",
+    "read_nrrd",
     "read_volume",
     "sniff_volume",
 ]
@@ -49,6 +51,8 @@ READERS: dict[str, VolumeFormat] = {
     "dicom": VolumeFormat(read_dicom, dicom.sniff,
                           "DICOM file or folder (recursive), one series or a stack of them"),
     "nifti": VolumeFormat(read_nifti, nifti.sniff, "NIfTI-1/2 .nii or .nii.gz, 3-D or 4-D"),
+    "nrrd": VolumeFormat(read_nrrd, nrrd.sniff, "NRRD .nrrd/.nhdr (3D Slicer volumes and "
+                         ".seg.nrrd segmentations), 3-D or 4-D"),
     "labelmap": VolumeFormat(read_labelmap, labelmap.sniff,
                              "integer label map: a NIfTI of few integer values, or any "
                              "volume with labels="),
@@ -61,15 +65,15 @@ def sniff_volume(path: str | Path, labels: bool = False) -> str | None:
     """Name of the first volume format whose sniffer accepts ``path``, or ``None``.
 
     ``"labelmap"`` when ``labels`` is true (a mapping was given) for any volume format,
-    and for an unscaled integer NIfTI with few distinct values
+    and for an unscaled integer NIfTI or NRRD with few distinct values
     (:func:`~heartspline.imaging.readers.labelmap.sniff`) without one; other integer
-    NIfTI files (CT in HU) are images.
+    NIfTI and NRRD files (CT in HU) are images.
     """
     for name, fmt in READERS.items():
         if name == "labelmap":
             continue
         if fmt.sniff(path):
-            if labels or (name == "nifti" and labelmap.sniff(path)):
+            if labels or (name in ("nifti", "nrrd") and labelmap.sniff(path)):
                 return "labelmap"
             return name
     return None

@@ -21,13 +21,16 @@ from heartspline.imaging.readers.dicom import read_dicom
 from heartspline.imaging.readers.dicom import sniff as sniff_dicom
 from heartspline.imaging.readers.nifti import is_integer_nifti, read_nifti
 from heartspline.imaging.readers.nifti import sniff as sniff_nifti
+from heartspline.imaging.readers.nrrd import is_integer_nrrd, read_nrrd
+from heartspline.imaging.readers.nrrd import sniff as sniff_nrrd
 from heartspline.imaging.volume import Volume
 
 __all__ = ["PRESETS", "few_values", "parse_labels", "read_labelmap", "sniff"]
 
 #: The volume formats a label map can come in, in the order of ``readers.READERS``.
 _INNER: tuple[tuple[Callable[[str | Path], bool], Callable[..., Volume]], ...] = (
-    (sniff_dicom, read_dicom), (sniff_nifti, read_nifti), (sniff_bitmap, read_bitmap))
+    (sniff_dicom, read_dicom), (sniff_nifti, read_nifti), (sniff_nrrd, read_nrrd),
+    (sniff_bitmap, read_bitmap))
 
 
 
@@ -48,16 +51,18 @@ def few_values(data: np.ndarray, limit: int = MAX_LABEL_VALUES) -> bool:
 
 
 def sniff(path: str | Path) -> bool:
-    """Tell whether ``path`` is a label map: an unscaled integer NIfTI of few values.
+    """Tell whether ``path`` is a label map: an unscaled integer NIfTI or NRRD of few values.
 
     Few: at most :data:`~heartspline.imaging.labels.MAX_LABEL_VALUES` distinct values,
     0 included, none negative (an integer CT in HU has hundreds). A file that cannot be
     read is not a label map here; the NIfTI reader then says what is wrong with it.
     """
     try:
-        if not is_integer_nifti(path):
-            return False
-        return few_values(read_nifti(path).data)
+        if is_integer_nifti(path):
+            return few_values(read_nifti(path).data)
+        if is_integer_nrrd(path):
+            return few_values(read_nrrd(path).data)
+        return False
     except Exception:  # a damaged file: the NIfTI reader reports it
         return False
 
