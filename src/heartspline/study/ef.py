@@ -166,19 +166,31 @@ def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Pat
     last. The folder is locked for the run and its files appear together when all are
     written (:func:`~heartspline.study.folder.output_run`).
     """
+    from heartspline.io.read import sniff
+    from heartspline.study.layouts import find_layout
+
     options = validate(options or FitOptions())
     sources = [Path(ed_input)] + ([] if es_input is None else [Path(es_input)])
-    with output_run(out_dir, sources, "ef") as stage:
-        return _ef_into(sources, es_input is not None, stage, options, progress)
+    notes: list[str] = []
+    layout = (find_layout(sources[0]) if es_input is None and sources[0].is_dir()
+              and sniff(sources[0]) is None else None)
+    if layout is not None:  # a dataset folder (ACDC, UK Biobank, M&Ms): its label maps
+        sources = layout.maps
+        notes.append(f"{ed_input}: read {' and '.join(m.name for m in sources)} "
+                     f"({layout.rule})")
+    with output_run(out_dir, list(dict.fromkeys([Path(ed_input), *sources])), "ef") as stage:
+        return _ef_into(sources, len(sources) == 2, stage, options, progress, notes)
 
 
 def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
-             progress: Progress) -> dict[str, Any]:
-    """Measure the clinical set and write every file of an ``ef`` run into ``out``."""
+             progress: Progress, notes: list[str]) -> dict[str, Any]:
+    """Measure the clinical set and write every file of an ``ef`` run into ``out``.
+
+    ``notes`` (how the inputs were chosen) open the run's warnings.
+    """
     from heartspline.analysis.clinical import cardiac_output_l_per_min, volume_curve_summary
     from heartspline.study.present import write_ef_views
 
-    notes: list[str] = []
     if two:
         analysed = {}
         for label, src in zip(("ED", "ES"), sources, strict=True):
