@@ -345,6 +345,17 @@ def test_a_repeated_slice_keeps_the_later_series_with_a_warning(tmp_path):
     assert vol.meta["series_numbers"] == [10, 12, 20]
 
 
+def test_a_parallel_slice_with_another_phase_count_is_named_as_missing(tmp_path):
+    root = tmp_path / "study"
+    for k in range(4):
+        _one_slice_series(root / f"sax_{k}", 10 + k, 8.0 * k)
+    _one_slice_series(root / "sax_4", 14, 32.0, phases=6)   # the apex, acquired at 6 phases
+    _one_slice_series(root / "la", 5, 0.0, long_axis=True)
+    with pytest.warns(UserWarning, match="Series 14 lie parallel to the stack but hold another "
+                      "number of images than its 3: if they are slices of the ventricle"):
+        assert read_dicom(root).data.shape == (3, 4, 6, 7)
+
+
 def test_a_multi_slice_stack_beats_single_long_axis_series(tmp_path):
     affine = np.diag([1.0, 1.0, 8.0, 1.0])
     write_dicom_series(Volume(np.ones((3, 5, 6, 7), np.float32), affine, None,

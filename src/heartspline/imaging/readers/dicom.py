@@ -360,11 +360,18 @@ def _choose(groups: dict[str, list[_Header]], series: str | int | None,
     best = max(candidates, key=lambda s: (s.n_positions, s.n_phases))
     read = set(best.uids) | set(best.repeated)
     if read != set(groups):
-        left = "; ".join(_brief(infos[u]) for u in sorted(set(groups) - read,
-                                                            key=lambda u: infos[u].number or 0))
+        left = sorted(set(groups) - read, key=lambda u: infos[u].number or 0)
+        ref = groups[best.uids[0]][0]
+        slices = [u for u in left if infos[u].n_positions == 1 and len(best.uids) > 1
+                  and np.allclose(groups[u][0].iop, ref.iop, atol=_ORIENT_TOL)]
+        missing = (f" Series {', '.join(str(infos[u].number) for u in slices)} lie parallel to "
+                   f"the stack but hold another number of images than its {best.n_phases}: "
+                   "if they are slices of the ventricle, the volumes leave them out; give a "
+                   "stack whose slices have one number of phases" if slices else "")
         warnings.warn(f"{root}: {len(groups)} series found; reading the largest stack, "
-                      f"{_describe(best, infos)}; left out: {left}. Pass series= to read one "
-                      "series alone", stacklevel=3)
+                      f"{_describe(best, infos)}; left out: "
+                      f"{'; '.join(_brief(infos[u]) for u in left)}.{missing} Pass series= to "
+                      "read one series alone", stacklevel=3)
     if best.repeated:
         warnings.warn(f"{root}: series {', '.join(str(infos[u].number) for u in best.repeated)} "
                       "lie at the slice position of a later series of the stack and are left "
