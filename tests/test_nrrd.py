@@ -80,6 +80,76 @@ def test_a_header_without_patient_geometry_is_refused(tmp_path: Path, header: di
         read_nrrd(path)
 
 
+def _hand_written(path: Path, fields: str, data: bytes) -> Path:
+    path.write_bytes(b"NRRD0004\n" + fields.encode() + b"\n" + data)
+    return path
+
+
+def test_a_hand_written_header_maps_voxels_to_world_as_the_format_says(tmp_path: Path) -> None:
+    """NRRD: the first axis runs fastest; space directions give each axis's world step."""
+    fields = ("type: uint8\ndimension: 3\nspace: left-posterior-superior\nsizes: 4 3 2\n"
+              "space directions: (0,2,0) (1,0,0) (0,0,3)\nkinds: domain domain domain\n"
+              "endian: little\nencoding: raw\nspace origin: (10,20,30)\n")
+    vol = read_nrrd(_hand_written(tmp_path / "a.nrrd", fields, bytes(range(24))))
+    assert vol.data.shape == (2, 3, 4) and vol.meta["world_frame"] == "LPS"
+    i, j, k = 3, 1, 1                                   # byte i + 4 j + 12 k
+    assert vol.data[k, j, i] == i + 4 * j + 12 * k
+    world = vol.affine @ [i, j, k, 1.0]
+    np.testing.assert_allclose(world[:3], [10 + 1 * j, 20 + 2 * i, 30 + 3 * k])
+
+
+def test_spacings_without_a_space_give_an_image_frame(tmp_path: Path) -> None:
+    fields = ("type: short\ndimension: 3\nsizes: 2 2 2\nspacings: 0.5 0.5 4\n"
+              "endian: little\nencoding: raw\n")
+    vol = read_nrrd(_hand_written(tmp_path / "a.nrrd", fields, np.arange(8, dtype="<i2")
+                                  .tobytes()))
+    assert vol.meta["world_frame"] == "image"       # no patient frame: no LPS/RAS flip
+    np.testing.assert_allclose(np.diag(vol.affine), [0.5, 0.5, 4.0, 1.0])
+
+
+@pytest.mark.parametrize("fields, message", [
+    ("type: uint8\ndimension: 4\nsizes: 3 2 2 2\nkinds: RGB-color domain domain domain\n"
+     "space: left-posterior-superior\nspace directions: none (1,0,0) (0,1,0) (0,0,1)\n"
+     "encoding: raw\n", "fourth axis is of kind 'rgb-color'"),
+    ("type: uint8\nsizes: 2 2 2\nencoding: raw\n", "header lacks dimension"),
+])
+def test_components_and_damaged_headers_are_refused(tmp_path: Path, fields: str,
+                                                    message: str) -> None:
+    with pytest.raises(ReaderError, match=message):
+        read_nrrd(_hand_written(tmp_path / "a.nrrd", fields, bytes(24)))
+
+
+def test_a_detached_header_and_time_last_phases(tmp_path: Path) -> None:
+    data = np.arange(2 * 3 * 4 * 5, dtype="<f4").reshape(5, 4, 3, 2)  # C order: t, z, y, x
+    (tmp_path / "cine.raw").write_bytes(np.ascontiguousarray(data.transpose(1, 2, 3, 0))
+                                        .tobytes())             # file order x, y, z, t
+    (tmp_path / "cine.nhdr").write_text(
+        "NRRD0004\ntype: float\ndimension: 4\nsizes: 5 2 3 4\n"
+        "space: right-anterior-superior\n"
+        "space directions: none (1,0,0) (0,1,0) (0,0,8)\nkinds: time domain domain domain\n"
+        "endian: little\nencoding: raw\ndata file: cine.raw\n")
+    vol = read_nrrd(tmp_path / "cine.nhdr")
+    assert vol.data.shape == (5, 4, 3, 2) and vol.meta["world_frame"] == "RAS"
+    np.testing.assert_array_equal(vol.data, data)
+
+
+def test_overlapping_layers_keep_the_inner_structure(tmp_path: Path) -> None:
+    """A filled epicardium (layer 0) around the cavity (layer 1): the cavity survives."""
+    epi = np.zeros((4, 8, 8), np.uint8)
+    epi[1:3, 1:7, 1:7] = 1
+    cavity = np.zeros_like(epi)
+    cavity[1:3, 3:5, 3:5] = 1
+    keys = {"Segment0_Name": "LV epicardium", "Segment0_LabelValue": "1", "Segment0_Layer": "0",
+            "Segment1_Name": "LV cavity", "Segment1_LabelValue": "1", "Segment1_Layer": "1"}
+    path = _write(tmp_path / "s.seg.nrrd", np.stack([epi, cavity]), np.eye(4), extra=keys,
+                  list_axis=True)
+    with pytest.warns(UserWarning, match="overlap in 8 voxels; each such voxel is given to the "
+                      "smaller segment"):
+        vol = read_nrrd(path)
+    assert vol.meta["segments"] == {1: "LV epicardium", 2: "LV cavity"}
+    assert np.count_nonzero(vol.data == 2) == 8 and np.count_nonzero(vol.data == 1) == 64
+
+
 def test_a_truncated_file_is_refused(tmp_path: Path) -> None:
     path = _write(tmp_path / "a.nrrd", np.random.default_rng(2).normal(size=(8, 9, 10)),
                   np.eye(4))

@@ -337,10 +337,14 @@ def test_a_repeated_slice_keeps_the_later_series_with_a_warning(tmp_path):
     root = tmp_path / "study"
     for k in range(3):
         _one_slice_series(root / f"sax_{k}", 10 + k, 8.0 * k)
-    _one_slice_series(root / "sax_1_repeat", 20, 8.0)  # the middle slice acquired again
-    with pytest.warns(UserWarning, match="series 11 lie at the slice position of a later "
-                      "series of the stack and are left out"):
+    _one_slice_series(root / "sax_1_repeat", 20, 8.5)  # the middle slice again, replanned
+    with pytest.warns(UserWarning) as said:
         vol = read_dicom(root)
+    text = [str(w.message) for w in said]
+    assert any("series 11 lie at the slice position of a later series of the stack (within "
+               "a quarter of the slice thickness) and are left out" in t for t in text)
+    assert any("lie off an even grid by up to 0.50 mm (slice 1); they are placed on the "
+               "grid" in t for t in text)                 # 8.5 against the 0 .. 16 grid
     np.testing.assert_allclose(vol.data[0, :, 0, 0], [10, 20, 12])
     assert vol.meta["series_numbers"] == [10, 12, 20]
 
@@ -354,6 +358,17 @@ def test_a_parallel_slice_with_another_phase_count_is_named_as_missing(tmp_path)
     with pytest.warns(UserWarning, match="Series 14 lie parallel to the stack but hold another "
                       "number of images than its 3: if they are slices of the ventricle"):
         assert read_dicom(root).data.shape == (3, 4, 6, 7)
+
+
+def test_the_short_axis_cine_beats_a_single_phase_stack_of_more_slices(tmp_path):
+    """An axial HASTE localiser (30 slices, one phase) beside a 6-slice cine."""
+    for k in range(6):
+        _one_slice_series(tmp_path / "study" / f"sax_{k}", 10 + k, 8.0 * k)
+    write_dicom_series(Volume(np.ones((30, 6, 7), np.float32), np.diag([1.0, 1.0, 5.0, 1.0])),
+                       tmp_path / "study" / "haste", modality="MR",
+                       series_description="haste ax")
+    with pytest.warns(UserWarning, match="reading the largest stack, 6 single-position series"):
+        assert read_dicom(tmp_path / "study").data.shape == (3, 6, 6, 7)
 
 
 def test_a_multi_slice_stack_beats_single_long_axis_series(tmp_path):

@@ -91,9 +91,9 @@ def fit_stacks(stacks: Stacks, options: FitOptions, progress: Progress = quiet,
                 model = fit_points(stack, options.model, options.degree, net, **kw)
         except FitError as exc:  # a flattened stack (a lost spacing) folds: say so
             hint = M.roundness_warnings("endo", stacks["endo"]) if "endo" in stacks else []
-            if hint:
-                exc.args = (f"{exc}; {hint[0]}", *exc.args[1:])
-            raise
+            if not hint:
+                raise
+            raise type(exc)(f"{exc}; {hint[0]}") from exc
         models[name] = model
         progress(f"measuring the {name} surface")
         per[name] = M.surface_metrics(model, stack, options.convention)
@@ -229,12 +229,17 @@ def read_study(src: Path, options: FitOptions, progress: Progress) -> tuple[Any,
         try:
             data = segment_if_asked(read_input(src, options), options, progress)
         except HeartsplineError as exc:  # what the reader chose can be why it failed
-            if caught:
-                exc.args = (f"{exc} (while reading: "
-                            + "; ".join(" ".join(str(w.message).split()) for w in caught)
-                            + ")", *exc.args[1:])
-            raise
+            said = _said(caught)
+            if not said:
+                raise
+            raise type(exc)(f"{exc} (while reading: {'; '.join(said)})") from exc
     return data, [" ".join(str(w.message).split()) for w in caught]
+
+
+def _said(caught: list[pywarnings.WarningMessage]) -> list[str]:
+    """The readers' own warnings (UserWarning: not a library's deprecation), once each."""
+    return list(dict.fromkeys(" ".join(str(w.message).split()) for w in caught
+                              if issubclass(w.category, UserWarning)))
 
 
 def _fit_into(src: Path, stage: Path, options: FitOptions,

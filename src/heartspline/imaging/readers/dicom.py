@@ -43,6 +43,13 @@ _MAX_SNIFF_FILES = 16
 _UNIT_TOL = 1e-2  # ImageOrientationPatient rows: unit length and orthogonal within this
 
 
+class _MissingTags(ReaderError):
+    """An image without the tags a volume needs (the file is skipped with this reason)."""
+
+    def __str__(self) -> str:
+        return f"lacks {self.args[0]}"
+
+
 class _FieldError(ReaderError):
     """A DICOM image whose tag holds a value that cannot be used: the study is refused.
 
@@ -105,6 +112,7 @@ class _Header:
     patient: str
     rescale: tuple[float, float] = (1.0, 0.0)   # slope, intercept
     frame: int | None = None                   # index in an enhanced multi-frame file
+    temporal: int | None = None                # its TemporalPositionIndex (phase order)
 
 
 def sniff(path: str | Path) -> bool:
@@ -163,7 +171,7 @@ def _header(path: Path, ds: Any, frame: int | None = None) -> _Header:
                            "ImageOrientationPatient", "PixelSpacing", "Rows", "Columns")
                if t not in ds]
     if missing:
-        raise ReaderError(f"lacks {', '.join(missing)}")
+        raise _MissingTags(", ".join(missing))
     ipp = _tag(path, ds, "ImagePositionPatient", 3, -MAX_COORDINATE_MM, MAX_COORDINATE_MM)
     iop = np.asarray(_tag(path, ds, "ImageOrientationPatient", 6, -1.0 - _UNIT_TOL,
                           1.0 + _UNIT_TOL))
@@ -190,7 +198,9 @@ def _header(path: Path, ds: Any, frame: int | None = None) -> _Header:
         trigger_time=_optional(path, ds, "TriggerTime"),
         instance=int(ds.get("InstanceNumber") or 0),
         patient=str(ds.get("PatientID", "") or ds.get("PatientName", "") or ""),
-        rescale=_rescale(path, ds), frame=frame)
+        rescale=_rescale(path, ds), frame=frame,
+        temporal=None if frame is None or ds.get("TemporalPositionIndex") in (None, "")
+        else int(ds.TemporalPositionIndex))
 
 
 def _rescale(path: Path, ds: Any) -> tuple[float, float]:
@@ -202,9 +212,10 @@ def _rescale(path: Path, ds: Any) -> tuple[float, float]:
 
 #: SOP classes that hold no image to read, with what to give instead.
 _NOT_IMAGES = {
-    "SEG": "a DICOM SEG segmentation: give its label map as NIfTI instead (3D Slicer: "
-           "export the segmentation to a label map file)",
-    "RTSTRUCT": "an RT structure set (contours): export them as a NIfTI label map instead",
+    "SEG": "a DICOM SEG segmentation: give it as a label map instead (3D Slicer saves it "
+           "as .seg.nrrd, or exports a NIfTI label map)",
+    "RTSTRUCT": "an RT structure set (contours): give them as a label map instead (3D "
+                "Slicer's .seg.nrrd, or a NIfTI label map)",
 }
 
 
@@ -214,7 +225,8 @@ def _frames(ds: Any) -> list[Any]:
     Each frame's attributes are the file's top level with the shared, then the frame's
     own, functional groups lifted out of their macros (PlanePosition, PlaneOrientation,
     PixelMeasures, PixelValueTransformation...); the frame's NominalCardiacTriggerDelayTime
-    is its TriggerTime and its frame number its InstanceNumber.
+    is its TriggerTime and its frame number its InstanceNumber (its FrameContent's
+    TemporalPositionIndex orders the phases where no trigger time is given).
     """
     from pydicom.dataset import Dataset
 
@@ -254,7 +266,18 @@ def _file_headers(path: Path, ds: Any) -> list[_Header]:
                                     "PixelSpacing"))
     if classic or "PerFrameFunctionalGroupsSequence" not in ds:  # classic files may hold
         return [_header(path, ds)]                                # a stray one-item group
-    return [_header(path, flat, k) for k, flat in enumerate(_frames(ds))]
+    n_items = len(ds.PerFrameFunctionalGroupsSequence)
+    n_frames = int(ds.get("NumberOfFrames") or n_items)
+    if n_frames != n_items:
+        raise ReaderError(f"an enhanced multi-frame image of {n_frames} frames (NumberOfFrames) "
+                          f"describes {n_items} in its PerFrameFunctionalGroupsSequence; "
+                          "expected one item per frame: the file is damaged or truncated")
+    try:
+        return [_header(path, flat, k) for k, flat in enumerate(_frames(ds))]
+    except _MissingTags as exc:
+        raise ReaderError(f"its frames lack {exc.args[0]} (expected in the shared or per-frame "
+                          "functional groups: PlanePositionSequence, PlaneOrientationSequence, "
+                          "PixelMeasuresSequence)") from None
 
 
 def _scan(root: Path) -> dict[str, list[_Header]]:
@@ -357,7 +380,8 @@ def _choose(groups: dict[str, list[_Header]], series: str | int | None,
         candidates = candidates + [
             _Stack([uid], [], i.n_positions, i.n_files // i.n_positions)
             for uid, i in sorted(infos.items(), key=lambda kv: kv[1].number or 0)]
-    best = max(candidates, key=lambda s: (s.n_positions, s.n_phases))
+    best = max(candidates, key=lambda s: (s.n_positions > 1 and s.n_phases > 1, s.n_positions,
+                                          s.n_phases))
     read = set(best.uids) | set(best.repeated)
     if read != set(groups):
         left = sorted(set(groups) - read, key=lambda u: infos[u].number or 0)
@@ -367,15 +391,16 @@ def _choose(groups: dict[str, list[_Header]], series: str | int | None,
         missing = (f" Series {', '.join(str(infos[u].number) for u in slices)} lie parallel to "
                    f"the stack but hold another number of images than its {best.n_phases}: "
                    "if they are slices of the ventricle, the volumes leave them out; give a "
-                   "stack whose slices have one number of phases" if slices else "")
+                   "stack whose slices have one number of phases." if slices else "")
         warnings.warn(f"{root}: {len(groups)} series found; reading the largest stack, "
                       f"{_describe(best, infos)}; left out: "
                       f"{'; '.join(_brief(infos[u]) for u in left)}.{missing} Pass series= to "
                       "read one series alone", stacklevel=3)
     if best.repeated:
         warnings.warn(f"{root}: series {', '.join(str(infos[u].number) for u in best.repeated)} "
-                      "lie at the slice position of a later series of the stack and are left "
-                      "out (a repeated acquisition); pass series= to read one alone",
+                      "lie at the slice position of a later series of the stack (within a "
+                      "quarter of the slice thickness) and are left out (a repeated "
+                      "acquisition); pass series= to read one alone",
                       stacklevel=3)
     ordered = sorted(best.uids, key=lambda u: _along(groups[u][0], groups[best.uids[0]][0]))
     return [h for u in ordered for h in groups[u]], ordered
@@ -404,9 +429,9 @@ def _single_position_stacks(groups: dict[str, list[_Header]],
                             infos: dict[str, SeriesInfo]) -> list[_Stack]:
     """Single-position series that stack: parallel, with one image size and image count.
 
-    Series are taken in SeriesNumber order; where two lie at one position (within
-    :data:`_POSITION_TOL_MM`) the later one is kept, as a repeat replaces a failed
-    acquisition.
+    Series are taken in SeriesNumber order; where two lie at one position (within a
+    quarter of the slice thickness, 1 mm without one: a repeat may be replanned a little)
+    the later one is kept, as a repeat replaces a failed acquisition.
     """
     sets: list[list[str]] = []
     for uid in sorted(groups, key=lambda u: (infos[u].number is None, infos[u].number or 0, u)):
@@ -424,11 +449,12 @@ def _single_position_stacks(groups: dict[str, list[_Header]],
     stacks = []
     for s in sets:
         ref = groups[s[0]][0]
+        tol = max(_POSITION_TOL_MM, 0.25 * ref.thickness if ref.thickness else 1.0)
         kept: dict[float, str] = {}
         repeated: list[str] = []
         for uid in s:
             pos = _along(groups[uid][0], ref)
-            same = [p for p in kept if abs(p - pos) <= _POSITION_TOL_MM]
+            same = [p for p in kept if abs(p - pos) <= tol]
             for p in same:
                 repeated.append(kept.pop(p))
             kept[pos] = uid
@@ -452,8 +478,18 @@ def _describe(stack: _Stack, infos: dict[str, SeriesInfo]) -> str:
             f"images, {first.rows}x{first.cols})")
 
 
-def _grid(hs: list[_Header], root: Path) -> tuple[list[list[_Header]], FloatArray]:
-    """Arrange headers as [phase][slice]; return them and the affine."""
+#: Slices assembled from separate series (one per position) may sit off an even grid by
+#: this share of the step (a repeat replanned a little); they are placed on the grid.
+_STACKED_STEP_RTOL = 0.1
+
+
+def _grid(hs: list[_Header], root: Path, stacked: bool = False
+          ) -> tuple[list[list[_Header]], FloatArray]:
+    """Arrange headers as [phase][slice]; return them and the affine.
+
+    ``stacked``: the slices come from separate single-position series, and may lie off
+    an even grid by :data:`_STACKED_STEP_RTOL` of the step (with a warning).
+    """
     ref = hs[0]
     for h in hs:
         if (h.rows, h.cols) != (ref.rows, ref.cols):
@@ -488,17 +524,22 @@ def _grid(hs: list[_Header], root: Path) -> tuple[list[list[_Header]], FloatArra
         if all(h.trigger_time is not None for h in p) and \
                 len({h.trigger_time for h in p}) == len(p):
             p.sort(key=lambda h: (h.trigger_time, h.instance))
-        else:
-            p.sort(key=lambda h: h.instance)
+        else:  # an enhanced file's frames by their temporal index, if it gives one
+            p.sort(key=lambda h: (h.temporal or 0, h.instance))
     centres = np.asarray([np.mean([h.ipp for h in p], axis=0) for p in positions])
     m = len(positions)
     dy, dx = ref.pixel_spacing  # DICOM: (row spacing, column spacing)
     if m > 1:
+        rtol = _STACKED_STEP_RTOL if stacked else 1e-3
         check_even_steps(centres @ normal, f"{root}: ImagePositionPatient along the slice "
-                         "normal", rtol=1e-3, atol_mm=_POSITION_TOL_MM)
+                         "normal", rtol=rtol, atol_mm=_POSITION_TOL_MM)
         step = (centres[-1] - centres[0]) / (m - 1)
         off = np.linalg.norm(centres - (centres[0] + np.outer(np.arange(m), step)), axis=1)
-        if off.max() > 0.5:
+        if stacked and off.max() > 0.05:
+            warnings.warn(f"{root}: the slices of the stacked series lie off an even grid by "
+                          f"up to {off.max():.2f} mm (slice {int(off.argmax())}); they are "
+                          "placed on the grid of the first and last slice", stacklevel=3)
+        if off.max() > max(0.5, rtol * float(np.linalg.norm(step))):
             raise ReaderError(f"{root}: slice positions do not lie on a line (slice "
                               f"{int(off.argmax())} is {off.max():.2f} mm off); cannot build "
                               "one affine for this stack")
@@ -550,10 +591,11 @@ def read_dicom(path: str | Path, *, series: str | int | None = None,
     series : str or int, optional
         Which series to read when there are several: its SeriesInstanceUID, SeriesNumber
         or SeriesDescription. By default the largest stack, with a warning that lists the
-        series left out: the series, or set of single-position series (``stack_series``),
-        with the most slice positions, then the most images per position. In a whole
-        cardiac MR study (localisers, long-axis cines, a short-axis stack) that is the
-        short-axis stack.
+        series left out: of the series, or sets of single-position series
+        (``stack_series``), a cine of several slices first, then the most slice
+        positions, then the most images per position. In a whole cardiac MR study
+        (localisers, long-axis cines, single-phase stacks such as LGE or an axial HASTE,
+        the short-axis cine) that is the short-axis cine.
     stack_series : bool, optional
         Assemble single-position series (one short-axis slice each, e.g. biv-me and
         Kaggle exports) into one stack: parallel series with the same image size and
@@ -585,7 +627,7 @@ def read_dicom(path: str | Path, *, series: str | int | None = None,
     groups = _scan(root)
     hs, uids = _choose(groups, series, stack_series, root)
     while True:
-        grid, affine = _grid(hs, root)
+        grid, affine = _grid(hs, root, stacked=len(uids) > 1)
         # the slices and their stacked copy, from the headers, before any pixel is read
         check_budget((len(grid), len(grid[0]), hs[0].rows, hs[0].cols), np.float32,
                      f"{root}: DICOM series ({len(grid)} phase(s) x {len(grid[0])} "

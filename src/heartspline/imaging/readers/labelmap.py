@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -55,16 +56,19 @@ def sniff(path: str | Path) -> bool:
 
     Few: at most :data:`~heartspline.imaging.labels.MAX_LABEL_VALUES` distinct values,
     0 included, none negative (an integer CT in HU has hundreds). A file that cannot be
-    read is not a label map here; the NIfTI reader then says what is wrong with it.
+    read is not a label map here; its reader then says what is wrong with it, and what
+    the reader warns of it says when it reads the file.
     """
-    try:
-        if is_integer_nifti(path):
-            return few_values(read_nifti(path).data)
-        if is_integer_nrrd(path):
-            return few_values(read_nrrd(path).data)
-        return False
-    except Exception:  # a damaged file: the NIfTI reader reports it
-        return False
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            if is_integer_nifti(path):
+                return few_values(read_nifti(path).data)
+            if is_integer_nrrd(path):
+                return few_values(read_nrrd(path).data)
+            return False
+        except Exception:  # a damaged file: its reader reports it
+            return False
 
 
 def parse_labels(labels: str | Mapping[str, int]) -> dict[str, int]:
@@ -117,7 +121,7 @@ def read_labelmap(source: str | Path | Volume,
     Parameters
     ----------
     source : str, Path or Volume
-        A file or folder any volume reader accepts (NIfTI, DICOM, bitmaps), or a Volume.
+        A file or folder any volume reader accepts (NIfTI, NRRD, DICOM, bitmaps), or a Volume.
     labels : str or mapping, optional
         Preset (``"acdc"``: rv=1, myo=2, endo=3; ``"ukbb"``: endo=1, myo=2, rv=3), a string
         ``"endo=3,myo=2"`` or a dict. ``None``: identified from the anatomy
@@ -150,7 +154,7 @@ def read_labelmap(source: str | Path | Volume,
         reader = next((read for sniffer, read in _INNER if sniffer(source)), None)
         if reader is None:
             raise ReaderError(f"{source}: not a volume format heartspline knows; a label map "
-                              "must be a NIfTI, DICOM or bitmap volume")
+                              "must be a NIfTI, NRRD, DICOM or bitmap volume")
         vol = reader(source, **opts)
     data = np.asarray(vol.data)
     name = vol.meta.get("source", "volume")

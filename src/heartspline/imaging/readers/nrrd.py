@@ -28,6 +28,8 @@ __all__ = ["is_integer_nrrd", "read_nrrd", "sniff"]
 _SPACES = {"left-posterior-superior": "LPS", "lps": "LPS",
            "right-anterior-superior": "RAS", "ras": "RAS"}
 _SEGMENT_KEY = re.compile(r"Segment(\d+)_(Name|LabelValue|Layer)$")
+#: Kinds of a fourth axis that are phases (a cine) or a segmentation's layers.
+_PHASE_KINDS = {"list", "time", "none", "???", "domain", "space"}
 
 
 def sniff(path: str | Path) -> bool:
@@ -49,10 +51,15 @@ def _header(p: Path) -> dict[str, Any]:
     if not p.is_file():
         raise ReaderError(f"{p}: no such file; expected a .nrrd or .nhdr file")
     try:
-        return dict(pynrrd.read_header(str(p)))
+        header = dict(pynrrd.read_header(str(p)))
     except (pynrrd.NRRDError, ValueError, OSError, UnicodeDecodeError) as exc:
         raise ReaderError(f"{p}: cannot be read as NRRD ({exc}); expected a header of "
                           "'field: value' lines after the NRRD000n magic") from exc
+    missing = [k for k in ("type", "dimension", "sizes") if k not in header]
+    if missing:
+        raise ReaderError(f"{p}: the NRRD header lacks {', '.join(missing)}; expected the "
+                          "required fields type, dimension and sizes (the file is damaged)")
+    return header
 
 
 #: NRRD ``type`` names (teem's table) and their numpy dtypes.
@@ -77,7 +84,7 @@ def _dtype(p: Path, header: dict[str, Any]) -> np.dtype:
     kind = _TYPES.get(str(header.get("type", "")).strip().lower())
     if kind is None:
         raise ReaderError(f"{p}: NRRD type {header.get('type')!r} is not a numeric voxel "
-                          f"type; expected one of {sorted(set(_TYPES))}")
+                          "type; expected an integer (int8 ... uint64) or float/double type")
     return np.dtype(kind)
 
 
@@ -92,8 +99,11 @@ def is_integer_nrrd(path: str | Path) -> bool:
         return False
 
 
-def _axes(p: Path, header: dict[str, Any]) -> tuple[list[int], list[int], FloatArray]:
-    """The spatial and other NRRD axes (file order) and the world vector of each spatial one."""
+def _axes(p: Path, header: dict[str, Any]) -> tuple[list[int], FloatArray]:
+    """The non-spatial NRRD axis (file order; none or one) and each spatial axis's world step.
+
+    The spatial axes' vectors are rows, in file order: (3, 3) mm.
+    """
     n = int(header["dimension"])
     dirs = header.get("space directions")
     if dirs is None:
@@ -111,10 +121,17 @@ def _axes(p: Path, header: dict[str, Any]) -> tuple[list[int], list[int], FloatA
         vectors = np.asarray([rows[i] for i in spatial]) if spatial else np.zeros((0, 3))
     others = [i for i in range(n) if i not in spatial]
     if len(spatial) != 3 or vectors.shape != (3, 3) or len(others) > 1:
-        raise ReaderError(f"{p}: NRRD image of sizes {list(header['sizes'])} with {len(spatial)} "
-                          "spatial axes; expected 3 spatial axes (and at most one more: "
-                          "phases or segmentation layers)")
-    return spatial, others, vectors
+        raise ReaderError(f"{p}: NRRD image of sizes {np.asarray(header['sizes']).tolist()} "
+                          f"with {len(spatial)} spatial axes; expected 3 spatial axes (and at "
+                          "most one more: phases or segmentation layers)")
+    kinds = list(header.get("kinds") or [])
+    kind = str(kinds[others[0]]).lower() if others and len(kinds) == n else "list"
+    if kind not in _PHASE_KINDS:
+        raise ReaderError(f"{p}: the NRRD's fourth axis is of kind '{kind}' (values per voxel, "
+                          f"such as colour or vector components); expected phases or layers "
+                          f"(kind {', '.join(sorted(_PHASE_KINDS))}): save one component as "
+                          "a 3-D volume")
+    return others, vectors
 
 
 def _segments(header: dict[str, Any]) -> dict[int, dict[str, str]]:
@@ -129,32 +146,44 @@ def _segments(header: dict[str, Any]) -> dict[int, dict[str, str]]:
 
 def _merge_layers(p: Path, layers: np.ndarray, segments: dict[int, dict[str, str]]
                   ) -> tuple[np.ndarray, dict[int, str]]:
-    """One label map from a segmentation's layers (L, z, y, x); values renumbered if shared."""
+    """One label map from a segmentation's layers (L, z, y, x).
+
+    Values are kept unless two layers reuse one (then segments are numbered 1, 2... in
+    their order). Where segments overlap (Slicer keeps overlapping segments in separate
+    layers: a filled epicardium around the cavity), the smaller one is painted last, so
+    a structure drawn inside another survives.
+    """
     items = []
     for i, seg in sorted(segments.items()):
         try:
             items.append((int(seg.get("Layer", "0")), int(seg["LabelValue"]), seg.get("Name", "")))
         except (KeyError, ValueError) as exc:
-            raise ReaderError(f"{p}: segment {i} has no integer LabelValue/Layer ({exc}); "
-                              "expected 3D Slicer's Segment<i>_LabelValue and _Layer") from exc
+            raise ReaderError(f"{p}: segment {i} has no integer LabelValue or Layer ({exc}); "
+                              "expected 3D Slicer's Segment<i>_LabelValue and _Layer fields; "
+                              "resave the segmentation from 3D Slicer") from exc
+    for layer, _, name in items:
+        if not 0 <= layer < len(layers):
+            raise ReaderError(f"{p}: segment '{name}' lies in layer {layer}, but the file "
+                              f"holds {len(layers)} layer(s); expected a layer index below "
+                              "that; resave the segmentation from 3D Slicer")
     values = [v for _, v, _ in items]
     renumber = len(set(values)) != len(values)
+    masks = [layers[layer] == value for layer, value, _ in items]
     out = np.zeros(layers.shape[1:], dtype=np.int16 if renumber or max(values) > 255
                    else np.uint8)
     names: dict[int, str] = {}
+    covered = np.zeros(out.shape, dtype=bool)
     overlap = 0
-    for k, (layer, value, name) in enumerate(items, start=1):
-        if not 0 <= layer < len(layers):
-            raise ReaderError(f"{p}: segment '{name}' lies in layer {layer} of {len(layers)}")
-        mask = layers[layer] == value
-        new = k if renumber else value
-        overlap += int(np.count_nonzero(mask & (out != 0)))
-        out[mask] = new
-        names[new] = name
+    for k in sorted(range(len(items)), key=lambda k: -int(np.count_nonzero(masks[k]))):
+        value = k + 1 if renumber else items[k][1]
+        overlap += int(np.count_nonzero(masks[k] & covered))
+        covered |= masks[k]
+        out[masks[k]] = value
+        names[value] = items[k][2]
     if overlap:
-        warnings.warn(f"{p}: segments overlap in {overlap} voxels; each is given to the later "
-                      "segment", stacklevel=3)
-    return out, names
+        warnings.warn(f"{p}: segments overlap in {overlap} voxels; each such voxel is given "
+                      "to the smaller segment (a structure drawn inside another)", stacklevel=3)
+    return out, dict(sorted(names.items()))
 
 
 def read_nrrd(path: str | Path) -> Volume:
@@ -171,9 +200,10 @@ def read_nrrd(path: str | Path) -> Volume:
         ``data`` (z, y, x) or (t, z, y, x): the NRRD's (x, y, z[, t]) axes reversed, with a
         fourth, non-spatial axis (phases) first. Integer voxels keep their dtype (label
         maps), others become float32. ``affine`` maps (column, row, slice) to the header's
-        space in mm (``meta["world_frame"]`` ``"LPS"`` or ``"RAS"``). A segmentation's
-        layers are merged into one label map (values renumbered 1, 2... only where
-        layers reuse a value) and ``meta["segments"]`` names each value.
+        space in mm (``meta["world_frame"]`` ``"LPS"`` or ``"RAS"``; ``"image"`` where
+        the header names no space). A segmentation's layers are merged into one label
+        map (values renumbered 1, 2... only where layers reuse a value; the smaller of
+        two overlapping segments painted last) and ``meta["segments"]`` names each value.
 
     Raises
     ------
@@ -185,9 +215,9 @@ def read_nrrd(path: str | Path) -> Volume:
     """
     p = Path(path)
     header = _header(p)
-    spatial, others, vectors = _axes(p, header)
-    space = str(header.get("space", "left-posterior-superior")).lower()
-    if space not in _SPACES:
+    others, vectors = _axes(p, header)
+    space = str(header.get("space", "")).lower()
+    if space and space not in _SPACES:
         raise ReaderError(f"{p}: NRRD space {header.get('space')!r}; expected "
                           "left-posterior-superior or right-anterior-superior (a patient "
                           "frame); resave the volume from 3D Slicer")
@@ -205,8 +235,6 @@ def read_nrrd(path: str | Path) -> Volume:
     data = np.asarray(raw)
     if others:
         data = np.moveaxis(data, n - 1 - others[0], 0)       # (t, z, y, x)
-    if spatial != sorted(spatial):
-        raise ReaderError(f"{p}: NRRD spatial axes {spatial} are not in file order")
     if not integer:
         data = data.astype(np.float32)
         if not np.all(np.isfinite(data)):
@@ -215,7 +243,8 @@ def read_nrrd(path: str | Path) -> Volume:
     affine = np.eye(4)
     affine[:3, :3] = vectors.T                               # column i: axis i's world step
     affine[:3, 3] = np.asarray(header.get("space origin", np.zeros(3)), dtype=float)
-    meta: dict[str, Any] = {"source": str(p), "reader": "nrrd", "world_frame": _SPACES[space]}
+    meta: dict[str, Any] = {"source": str(p), "reader": "nrrd",
+                            "world_frame": _SPACES.get(space, "image")}
     segments = _segments(header)
     if segments and integer:
         layers = data if data.ndim == 4 else data[None]
