@@ -48,6 +48,14 @@ def test_uk_biobank_short_axis_maps_beside_long_axis_ones(tmp_path: Path) -> Non
                                                                    "seg_sa_ES.nii.gz"]
 
 
+def test_a_long_axis_pair_never_stands_for_a_short_axis_cine(tmp_path: Path) -> None:
+    for name in ("seg_la_2ch_ED", "seg_la_2ch_ES"):
+        _map(tmp_path / f"{name}.nii.gz")
+    _map(tmp_path / "seg_sa.nii.gz", phases=3)
+    layout = find_layout(tmp_path)
+    assert layout is not None and [m.name for m in layout.maps] == ["seg_sa.nii.gz"]
+
+
 def test_mms_cine_label_map_beside_its_image(tmp_path: Path) -> None:
     _image(tmp_path / "A0S9V9_sa.nii.gz")
     _map(tmp_path / "A0S9V9_sa_gt.nii.gz", phases=3)
@@ -55,8 +63,13 @@ def test_mms_cine_label_map_beside_its_image(tmp_path: Path) -> None:
     assert layout is not None and [m.name for m in layout.maps] == ["A0S9V9_sa_gt.nii.gz"]
 
 
-@pytest.mark.parametrize("names", [["a.nii.gz", "b.nii.gz"],          # nothing says ED/ES
-                                   ["x_ED.nii.gz", "y_ED.nii.gz", "z_ES.nii.gz"]])
+@pytest.mark.parametrize("names", [
+    ["a.nii.gz", "b.nii.gz"],                                    # nothing says ED/ES
+    ["x_ED.nii.gz", "y_ED.nii.gz", "z_ES.nii.gz"],
+    ["seg_sa_ED.nii.gz", "seg_la_4ch_ED.nii.gz", "seg_la_4ch_ES.nii.gz"],  # SA ES lost
+    ["patientA_ED.nii.gz", "patientB_ES.nii.gz"],                # two patients
+    ["gt_ED.nii.gz", "pred_ES.nii.gz"],                          # two sources
+    ["seg_sa_ED.nii.gz", "seg_sa_ES.nii.gz", "seg4_sa_ED.nii.gz", "seg4_sa_ES.nii.gz"]])
 def test_no_layout_where_the_names_do_not_tell(tmp_path: Path, names: list[str]) -> None:
     for n in names:
         _map(tmp_path / n)

@@ -317,7 +317,7 @@ def test_a_whole_mr_study_reads_its_short_axis_stack_and_says_what_it_left_out(t
     _one_slice_series(root / "la_4ch", 5, 0.0, long_axis=True, description="4ch")
     _one_slice_series(root / "la_2ch", 6, 8.0, long_axis=True, description="2ch")
     before = _digest(root)
-    with pytest.warns(UserWarning, match="6 series found; reading the largest stack, 4 "
+    with pytest.warns(UserWarning, match="6 series found; reading the cine stack, 4 "
                       "single-position series 10, 11, 12, 13 'sax' \\(4 positions x 3 images"
                       ".*left out: series 5 '4ch' \\(3 images at 1 position\\(s\\)\\); "
                       "series 6 '2ch'"):
@@ -353,11 +353,15 @@ def test_a_parallel_slice_with_another_phase_count_is_named_as_missing(tmp_path)
     root = tmp_path / "study"
     for k in range(4):
         _one_slice_series(root / f"sax_{k}", 10 + k, 8.0 * k)
+        _one_slice_series(root / f"lge_{k}", 30 + k, 8.0 * k + 1.0, phases=1)  # one phase
     _one_slice_series(root / "sax_4", 14, 32.0, phases=6)   # the apex, acquired at 6 phases
     _one_slice_series(root / "la", 5, 0.0, long_axis=True)
-    with pytest.warns(UserWarning, match="Series 14 lie parallel to the stack but hold another "
-                      "number of images than its 3: if they are slices of the ventricle"):
+    with pytest.warns(UserWarning) as said:
         assert read_dicom(root).data.shape == (3, 4, 6, 7)
+    (text,) = [str(w.message) for w in said]
+    assert ("Series 14 lie in the stack's planes, within its extent and not at one of its "
+            "slices, but hold another number of images than its 3: the volumes leave them "
+            "out") in text                             # not the LGE slices, not the 4-chamber
 
 
 def test_the_short_axis_cine_beats_a_single_phase_stack_of_more_slices(tmp_path):
@@ -367,8 +371,38 @@ def test_the_short_axis_cine_beats_a_single_phase_stack_of_more_slices(tmp_path)
     write_dicom_series(Volume(np.ones((30, 6, 7), np.float32), np.diag([1.0, 1.0, 5.0, 1.0])),
                        tmp_path / "study" / "haste", modality="MR",
                        series_description="haste ax")
-    with pytest.warns(UserWarning, match="reading the largest stack, 6 single-position series"):
+    with pytest.warns(UserWarning, match="reading the cine stack, 6 single-position series"):
         assert read_dicom(tmp_path / "study").data.shape == (3, 6, 6, 7)
+
+
+def test_a_three_plane_localiser_is_no_cine(tmp_path):
+    """Nine localiser images (3 axial, 3 coronal, 3 sagittal) in one series beside LGE."""
+    import pydicom
+
+    loc = write_dicom_series(Volume(np.ones((9, 6, 7), np.float32),
+                                    np.diag([1.0, 1.0, 5.0, 1.0])), tmp_path / "study" / "loc",
+                             modality="MR", series_description="localiser")
+    planes = ([1, 0, 0, 0, 1, 0], [1, 0, 0, 0, 0, 1], [0, 1, 0, 0, 0, 1])
+    for k, f in enumerate(sorted(loc.glob("*.dcm"))):
+        ds = pydicom.dcmread(f)
+        ds.ImageOrientationPatient = planes[k // 3]
+        ds.ImagePositionPatient = [0.0, 0.0, 5.0 * (k % 3)]
+        ds.save_as(f)
+    write_dicom_series(Volume(np.ones((12, 6, 7), np.float32), np.diag([1.0, 1.0, 8.0, 1.0])),
+                       tmp_path / "study" / "lge", modality="MR", series_description="lge")
+    with pytest.warns(UserWarning, match="reading the largest stack, series 1 'lge'"):
+        assert read_dicom(tmp_path / "study").data.shape == (12, 6, 7)
+
+
+def test_a_repeat_replanned_by_a_sixth_of_the_thickness_is_placed_on_the_grid(tmp_path):
+    root = tmp_path / "study"
+    for k in range(4):
+        _one_slice_series(root / f"sax_{k}", 10 + k, 8.0 * k)
+    _one_slice_series(root / "sax_2_repeat", 20, 17.5)     # 1.5 mm off; 8 mm thick
+    with pytest.warns(UserWarning, match="off an even grid by up to 1.50 mm"):
+        vol = read_dicom(root)
+    np.testing.assert_allclose(vol.data[0, :, 0, 0], [10, 11, 20, 13])
+    assert vol.spacing[0] == pytest.approx(8.0)
 
 
 def test_a_multi_slice_stack_beats_single_long_axis_series(tmp_path):
@@ -376,7 +410,7 @@ def test_a_multi_slice_stack_beats_single_long_axis_series(tmp_path):
     write_dicom_series(Volume(np.ones((3, 5, 6, 7), np.float32), affine, None,
                               40.0 * np.arange(3)), tmp_path / "study" / "sax", modality="MR")
     _one_slice_series(tmp_path / "study" / "la", 5, 0.0, long_axis=True, phases=30)
-    with pytest.warns(UserWarning, match="2 series found; reading the largest stack, "
+    with pytest.warns(UserWarning, match="2 series found; reading the cine stack, "
                       "series 1 'heartspline': 15 images"):
         assert read_dicom(tmp_path / "study").data.shape == (3, 5, 6, 7)
 

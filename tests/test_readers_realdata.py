@@ -182,7 +182,7 @@ def test_bivme_exported_with_long_axis_views_reads_the_same_short_axis_stack(biv
             ds.SeriesInstanceUID, ds.SeriesNumber, ds.SeriesDescription = uid, number, name
             ds.SOPInstanceUID = generate_uid()
             ds.save_as(study / name / f"{k:03d}.dcm")
-    with pytest.warns(UserWarning, match="8 series found; reading the largest stack, 6 "
+    with pytest.warns(UserWarning, match="8 series found; reading the cine stack, 6 "
                       "single-position series 7001, .*left out: series 2001 'cine_4ch'"):
         vol = read_dicom(study)
     ref = bivme["volume"]

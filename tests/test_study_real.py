@@ -142,6 +142,7 @@ def test_a_flat_cavity_is_warned_about_against_a_naive_principal_spread():
     assert [w for w in plausibility({}, {}, {"endo": flat}) if "surface is flat" in w]
 
 
+@needs_sb
 def test_a_label_map_whose_slice_spacing_was_lost_is_warned_about(tmp_path):
     """Sunnybrook's ED map written with 3 mm between its 10 mm slices: 56 ml, not 196."""
     from heartspline.imaging.volume import Volume

@@ -160,7 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("ef", help="ejection fraction from ED and ES (or one cine input)",
                        description="Fit the blood pool at end-diastole and end-systole and "
                                    "report EDV, ESV, stroke volume and EF (eq. 8). With one "
-                                   "cine INPUT every phase is fitted.")
+                                   "cine INPUT every phase is fitted; one patient folder of "
+                                   "ACDC, UK Biobank or M&Ms is measured by its ED and ES "
+                                   "(or cine) label maps.")
     p.add_argument("ed_input", type=Path, metavar="ED_INPUT")
     p.add_argument("es_input", type=Path, nargs="?", default=None, metavar="ES_INPUT")
     _add_common(p)

@@ -7,9 +7,10 @@ tried in order (a folder none applies to stays an error that lists what it holds
 1. **ACDC** (``patientNNN/``): ``Info.cfg`` gives the ``ED`` and ``ES`` frame numbers and
    the maps are ``*_frameEE_gt.nii.gz`` and ``*_frameSS_gt.nii.gz``.
 2. **Named ED and ES** (UK Biobank's ``seg_sa_ED.nii.gz`` / ``seg_sa_ES.nii.gz``, and
-   most exports): one label map whose name holds the token ``ED`` and one with ``ES``
-   (tokens are separated by ``_``, ``-`` or ``.``); where several do (UK Biobank's
-   long-axis maps beside the short-axis ones), those with the token ``sa``.
+   most exports): two label maps whose names differ only in the token ``ED`` against
+   ``ES`` (tokens are separated by ``_``, ``-``, ``.`` or spaces); of several such pairs
+   (UK Biobank's long-axis maps beside the short-axis ones) the one with the token
+   ``sa``, and none when a short-axis map has no partner.
 3. **One cine label map** (M&Ms' ``*_sa_gt.nii.gz``, UK Biobank's ``seg_sa.nii.gz``): the
    folder's only 4-D label map; its labelled phases are its cine.
 
@@ -23,10 +24,13 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from heartspline.errors import HeartsplineError
+
 __all__ = ["DatasetLayout", "find_layout"]
 
 _LOOKED_AT = 200
-_TOKEN = re.compile(r"[_\-.]+")
+_TOKEN = re.compile(r"[_\-.\s]+")
+_SPLIT = re.compile(r"([_\-.\s]+)")
 
 
 @dataclass(frozen=True)
@@ -39,26 +43,46 @@ class DatasetLayout:
         ``[ED, ES]``, or ``[cine map]``.
     rule : str
         How they were chosen, for the run's notes.
+    labels : str or None
+        The dataset's label preset (``"acdc"``), checked against the anatomy; None: the
+        labels are identified from the anatomy.
     """
 
     maps: list[Path]
     rule: str
+    labels: str | None = None
 
 
-def _tokens(path: Path) -> set[str]:
+def _stem(path: Path) -> str:
     name = path.name
     for suffix in (".nii.gz", ".seg.nrrd", ".nii", ".nrrd", ".nhdr"):
         if name.lower().endswith(suffix):
-            name = name[: -len(suffix)]
-            break
-    return {t.lower() for t in _TOKEN.split(name) if t}
+            return name[: -len(suffix)]
+    return name
+
+
+def _tokens(path: Path) -> set[str]:
+    return {t.lower() for t in _TOKEN.split(_stem(path)) if t}
+
+
+def _partner_key(path: Path, phase: str) -> str | None:
+    """The name with its one ``phase`` token (``ed`` or ``es``) blanked, else None."""
+    parts = _SPLIT.split(_stem(path))
+    hits = [i for i, t in enumerate(parts) if t.lower() == phase]
+    if len(hits) != 1:
+        return None
+    parts[hits[0]] = "\0"
+    return "".join(parts).lower()
 
 
 def _label_maps(folder: Path) -> list[Path]:
     from heartspline.io.read import sniff
 
+    entries = sorted(folder.iterdir())
+    if len(entries) > _LOOKED_AT:  # a listing cut short could make a pick look unique
+        return []
     out = []
-    for entry in sorted(folder.iterdir())[:_LOOKED_AT]:
+    for entry in entries:
         try:
             if entry.is_file() and sniff(entry) == "labelmap":
                 out.append(entry)
@@ -80,19 +104,19 @@ def _acdc(folder: Path) -> DatasetLayout | None:
     if not all(len(f) == 1 for f in found):
         return None
     return DatasetLayout([found[0][0], found[1][0]],
-                         f"ACDC layout: Info.cfg gives ED frame {ed} and ES frame {es}")
+                         f"ACDC layout: Info.cfg gives ED frame {ed} and ES frame {es}", "acdc")
 
 
 def _named(maps: list[Path]) -> DatasetLayout | None:
-    picks = []
-    for phase in ("ed", "es"):
-        hits = [m for m in maps if phase in _tokens(m)]
-        if len(hits) > 1:
-            hits = [m for m in hits if "sa" in _tokens(m)]
-        if len(hits) != 1:
-            return None
-        picks.append(hits[0])
-    return DatasetLayout(picks, "the label maps named ED and ES")
+    ed = {k: m for m in maps if (k := _partner_key(m, "ed")) is not None}
+    es = {k: m for m in maps if (k := _partner_key(m, "es")) is not None}
+    pairs = [(ed[k], es[k]) for k in sorted(ed.keys() & es.keys())]
+    short_axis = [m for m in maps if "sa" in _tokens(m)]
+    if short_axis:  # never a long-axis pair while a short-axis map is there
+        pairs = [p for p in pairs if "sa" in _tokens(p[0])]
+    if len(pairs) != 1:
+        return None
+    return DatasetLayout(list(pairs[0]), "the label maps named ED and ES")
 
 
 def _n_phases(path: Path) -> int:
@@ -108,7 +132,7 @@ def _cine_map(maps: list[Path]) -> DatasetLayout | None:
         try:
             if _n_phases(m) > 1:
                 cines.append(m)
-        except Exception:  # a map that cannot be read is not this folder's cine
+        except (HeartsplineError, OSError, ValueError):  # unreadable: not this folder's cine
             continue
     if len(cines) != 1:
         return None

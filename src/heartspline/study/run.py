@@ -233,7 +233,7 @@ def read_study(src: Path, options: FitOptions, progress: Progress) -> tuple[Any,
             if not said:
                 raise
             raise type(exc)(f"{exc} (while reading: {'; '.join(said)})") from exc
-    return data, [" ".join(str(w.message).split()) for w in caught]
+    return data, _said(caught)
 
 
 def _said(caught: list[pywarnings.WarningMessage]) -> list[str]:

@@ -378,21 +378,21 @@ def _choose(groups: dict[str, list[_Header]], series: str | int | None,
     candidates = [] if stack_series is False else stacks
     if not stack_series:
         candidates = candidates + [
-            _Stack([uid], [], i.n_positions, i.n_files // i.n_positions)
+            _Stack([uid], [], i.n_positions, i.n_files // i.n_positions,
+                   i.n_positions > 1 and i.n_files > i.n_positions and _one_cine(groups[uid]))
             for uid, i in sorted(infos.items(), key=lambda kv: kv[1].number or 0)]
-    best = max(candidates, key=lambda s: (s.n_positions > 1 and s.n_phases > 1, s.n_positions,
-                                          s.n_phases))
+    best = max(candidates, key=lambda s: (s.cine, s.n_positions, s.n_phases))
     read = set(best.uids) | set(best.repeated)
     if read != set(groups):
         left = sorted(set(groups) - read, key=lambda u: infos[u].number or 0)
-        ref = groups[best.uids[0]][0]
-        slices = [u for u in left if infos[u].n_positions == 1 and len(best.uids) > 1
-                  and np.allclose(groups[u][0].iop, ref.iop, atol=_ORIENT_TOL)]
-        missing = (f" Series {', '.join(str(infos[u].number) for u in slices)} lie parallel to "
-                   f"the stack but hold another number of images than its {best.n_phases}: "
-                   "if they are slices of the ventricle, the volumes leave them out; give a "
-                   "stack whose slices have one number of phases." if slices else "")
-        warnings.warn(f"{root}: {len(groups)} series found; reading the largest stack, "
+        slices = _missing_slices(best, left, stacks, groups, infos)
+        missing = (f" Series {', '.join(str(infos[u].number) for u in slices)} lie in the "
+                   "stack's planes, within its extent and not at one of its slices, but hold "
+                   f"another number of images than its {best.n_phases}: the volumes leave "
+                   "them out; give a stack whose slices have one number of phases."
+                   if slices else "")
+        warnings.warn(f"{root}: {len(groups)} series found; reading the "
+                      f"{'cine' if best.cine else 'largest'} stack, "
                       f"{_describe(best, infos)}; left out: "
                       f"{'; '.join(_brief(infos[u]) for u in left)}.{missing} Pass series= to "
                       "read one series alone", stacklevel=3)
@@ -411,13 +411,62 @@ class _Stack:
     """Series read together.
 
     ``uids`` one per slice position (or one multi-position series); ``repeated`` those
-    left out for a later series at their position.
+    left out for a later series at their position; ``cine`` several slices of several
+    phases each (a short-axis cine), chosen before any single-phase stack.
     """
 
     uids: list[str]
     repeated: list[str]
     n_positions: int
     n_phases: int
+    cine: bool
+
+
+def _one_cine(hs: list[_Header]) -> bool:
+    """A multi-position series of parallel images, as many at every position.
+
+    Not a three-plane localiser, whose images at one "position" lie in other planes.
+    """
+    ref = hs[0]
+    if not all(np.allclose(h.iop, ref.iop, atol=_ORIENT_TOL) for h in hs):
+        return False
+    pos = np.sort(_positions_of(hs, ref))
+    breaks = np.flatnonzero(np.diff(pos) > _POSITION_TOL_MM) + 1
+    return len(set(np.diff(np.r_[0, breaks, len(pos)]).tolist())) == 1
+
+
+def _positions_of(hs: list[_Header], ref: _Header) -> FloatArray:
+    """Every image's position along the slice normal of ``ref`` (mm)."""
+    normal = np.cross(ref.iop[:3], ref.iop[3:])
+    return np.asarray([h.ipp @ normal for h in hs])
+
+
+def _missing_slices(best: _Stack, left: list[str], stacks: list[_Stack],
+                    groups: dict[str, list[_Header]], infos: dict[str, SeriesInfo]
+                    ) -> list[str]:
+    """Single-position cine series left out that would be slices of the stack read.
+
+    Parallel to it, of several images, part of no stack of their own, within its extent
+    (one step beyond either end included) and at none of its positions: a slice acquired
+    with another number of phases.
+    """
+    ref = groups[best.uids[0]][0]
+    have = np.unique(np.concatenate([_positions_of(groups[u], ref) for u in best.uids]))
+    if len(have) < 2:
+        return []
+    step = float(np.median(np.diff(have)))
+    stacked = {u for s in stacks for u in s.uids}
+    out = []
+    for u in left:
+        h = groups[u][0]
+        if (infos[u].n_positions != 1 or infos[u].n_files < 2 or u in stacked
+                or not np.allclose(h.iop, ref.iop, atol=_ORIENT_TOL)):
+            continue
+        pos = _along(h, ref)
+        if (have[0] - 1.5 * step <= pos <= have[-1] + 1.5 * step
+                and np.min(np.abs(have - pos)) > 0.25 * step):
+            out.append(u)
+    return out
 
 
 def _along(h: _Header, ref: _Header) -> float:
@@ -458,7 +507,9 @@ def _single_position_stacks(groups: dict[str, list[_Header]],
             for p in same:
                 repeated.append(kept.pop(p))
             kept[pos] = uid
-        stacks.append(_Stack(list(kept.values()), repeated, len(kept), infos[s[0]].n_files))
+        n = infos[s[0]].n_files
+        stacks.append(_Stack(list(kept.values()), repeated, len(kept), n,
+                             len(kept) > 1 and n > 1))
     return stacks
 
 
@@ -479,8 +530,11 @@ def _describe(stack: _Stack, infos: dict[str, SeriesInfo]) -> str:
 
 
 #: Slices assembled from separate series (one per position) may sit off an even grid by
-#: this share of the step (a repeat replanned a little); they are placed on the grid.
+#: this share of the step, or a quarter of the slice thickness where that is more (as far
+#: as a repeat may be replanned); they are placed on the grid, with a warning beyond
+#: :data:`_OFF_GRID_WARN_MM`.
 _STACKED_STEP_RTOL = 0.1
+_OFF_GRID_WARN_MM = 0.05
 
 
 def _grid(hs: list[_Header], root: Path, stacked: bool = False
@@ -488,7 +542,8 @@ def _grid(hs: list[_Header], root: Path, stacked: bool = False
     """Arrange headers as [phase][slice]; return them and the affine.
 
     ``stacked``: the slices come from separate single-position series, and may lie off
-    an even grid by :data:`_STACKED_STEP_RTOL` of the step (with a warning).
+    an even grid by :data:`_STACKED_STEP_RTOL` of the step or a quarter of the slice
+    thickness (with a warning).
     """
     ref = hs[0]
     for h in hs:
@@ -530,12 +585,15 @@ def _grid(hs: list[_Header], root: Path, stacked: bool = False
     m = len(positions)
     dy, dx = ref.pixel_spacing  # DICOM: (row spacing, column spacing)
     if m > 1:
-        rtol = _STACKED_STEP_RTOL if stacked else 1e-3
+        rtol = 1e-3
+        if stacked:  # as far off as a repeat may be replanned (a quarter of the thickness)
+            median = float(np.median(np.abs(np.diff(centres @ normal))))
+            rtol = max(_STACKED_STEP_RTOL, 0.25 * (ref.thickness or 0.0) / max(median, 1e-9))
         check_even_steps(centres @ normal, f"{root}: ImagePositionPatient along the slice "
                          "normal", rtol=rtol, atol_mm=_POSITION_TOL_MM)
         step = (centres[-1] - centres[0]) / (m - 1)
         off = np.linalg.norm(centres - (centres[0] + np.outer(np.arange(m), step)), axis=1)
-        if stacked and off.max() > 0.05:
+        if stacked and off.max() > _OFF_GRID_WARN_MM:
             warnings.warn(f"{root}: the slices of the stacked series lie off an even grid by "
                           f"up to {off.max():.2f} mm (slice {int(off.argmax())}); they are "
                           "placed on the grid of the first and last slice", stacklevel=3)
