@@ -102,3 +102,18 @@ def test_ef_of_an_acdc_patient_folder_gives_its_two_maps_figures(tmp_path: Path)
     assert m["lv_mass_g"] == pytest.approx(119.1, abs=0.1)
     assert "read patient101_frame19_gt.nii.gz and patient101_frame08_gt.nii.gz (ACDC" in \
         m["warnings"][0]
+
+
+def test_a_label_map_saved_as_float_is_still_a_label_map(tmp_path: Path) -> None:
+    """Some ACDC exports store the labels as float32; intensities stay images."""
+    from heartspline.io.read import sniff
+
+    labels = np.zeros((4, 8, 8), np.float32)
+    labels[1:3, 2:6, 2:6], labels[1:3, 3:5, 3:5] = 2.0, 3.0
+    affine = np.diag([1.5, 1.5, 8.0, 1.0])
+    assert sniff(write_nifti(Volume(labels, affine), tmp_path / "gt.nii.gz")) == "labelmap"
+    rng = np.random.default_rng(5)
+    whole = np.rint(rng.uniform(0, 800, (4, 8, 8))).astype(np.float32)   # an MR in float
+    assert sniff(write_nifti(Volume(whole, affine), tmp_path / "mr.nii.gz")) == "nifti"
+    halves = labels + 0.5 * (labels > 0)                                  # not whole
+    assert sniff(write_nifti(Volume(halves, affine), tmp_path / "pv.nii.gz")) == "nifti"

@@ -20,7 +20,7 @@ from heartspline.imaging.readers.bitmap import read_bitmap
 from heartspline.imaging.readers.bitmap import sniff as sniff_bitmap
 from heartspline.imaging.readers.dicom import read_dicom
 from heartspline.imaging.readers.dicom import sniff as sniff_dicom
-from heartspline.imaging.readers.nifti import is_integer_nifti, read_nifti
+from heartspline.imaging.readers.nifti import is_float_3d_nifti, is_integer_nifti, read_nifti
 from heartspline.imaging.readers.nifti import sniff as sniff_nifti
 from heartspline.imaging.readers.nrrd import is_integer_nrrd, read_nrrd
 from heartspline.imaging.readers.nrrd import sniff as sniff_nrrd
@@ -51,11 +51,22 @@ def few_values(data: np.ndarray, limit: int = MAX_LABEL_VALUES) -> bool:
     return True
 
 
+def _few_whole_values(data: np.ndarray) -> bool:
+    """:func:`few_values` for floats that are all whole numbers (a label map saved as float)."""
+    flat = np.asarray(data).reshape(-1)
+    for sample in (flat[::97], flat):
+        if not np.array_equal(sample, np.rint(sample)):
+            return False
+    return few_values(flat.astype(np.int64))
+
+
 def sniff(path: str | Path) -> bool:
-    """Tell whether ``path`` is a label map: an unscaled integer NIfTI or NRRD of few values.
+    """Tell whether ``path`` is a label map: an integer NIfTI or NRRD of few values.
 
     Few: at most :data:`~heartspline.imaging.labels.MAX_LABEL_VALUES` distinct values,
-    0 included, none negative (an integer CT in HU has hundreds). A file that cannot be
+    0 included, none negative (an integer CT in HU has hundreds). A 3-D float NIfTI
+    whose values are all such whole numbers is a label map saved as float (some ACDC
+    exports); an intensity image fails on the first sample. A file that cannot be
     read is not a label map here; its reader then says what is wrong with it, and what
     the reader warns of it says when it reads the file.
     """
@@ -66,6 +77,8 @@ def sniff(path: str | Path) -> bool:
                 return few_values(read_nifti(path).data)
             if is_integer_nrrd(path):
                 return few_values(read_nrrd(path).data)
+            if is_float_3d_nifti(path):
+                return _few_whole_values(read_nifti(path).data)
             return False
         except Exception:  # a damaged file: its reader reports it
             return False
