@@ -52,12 +52,17 @@ def few_values(data: np.ndarray, limit: int = MAX_LABEL_VALUES) -> bool:
 
 
 def _few_whole_values(data: np.ndarray) -> bool:
-    """:func:`few_values` for floats that are all whole numbers (a label map saved as float)."""
+    """:func:`few_values` for floats that are all whole numbers (a label map saved as float).
+
+    A background of 0 and at least one label are needed too: a constant float image is
+    an (empty) image, not a label map.
+    """
     flat = np.asarray(data).reshape(-1)
     for sample in (flat[::97], flat):
         if not np.array_equal(sample, np.rint(sample)):
             return False
-    return few_values(flat.astype(np.int64))
+    whole = flat.astype(np.int64)
+    return few_values(whole) and whole.min() == 0 and whole.max() > 0
 
 
 def sniff(path: str | Path) -> bool:
