@@ -142,6 +142,20 @@ def test_a_flat_cavity_is_warned_about_against_a_naive_principal_spread():
     assert [w for w in plausibility({}, {}, {"endo": flat}) if "surface is flat" in w]
 
 
+def test_a_label_cut_by_the_field_of_view_is_warned_about():
+    from heartspline.imaging.volume import Volume
+    from heartspline.study.inputs import label_edge_warnings
+
+    data = np.zeros((5, 12, 12), np.uint8)
+    data[:, 3:9, 3:9] = 2                    # in every slice, the end ones too: no edge
+    data[1:3, 5:7, 0:4] = 1                  # reaches column 0 on two slices
+    vol = Volume(data, np.diag([1.5, 1.5, 8.0, 1.0]), labels={"endo": 1, "myo": 2})
+    (line,) = label_edge_warnings(vol)
+    assert line.startswith("the endo label (value 1) reaches the edge of the image on 2 of 2 "
+                           "slice(s): the field of view cuts it")
+    assert label_edge_warnings(vol, slice_axis=2) != []   # across columns, every slice
+
+
 @needs_sb
 def test_a_label_map_whose_slice_spacing_was_lost_is_warned_about(tmp_path):
     """Sunnybrook's ED map written with 3 mm between its 10 mm slices: 56 ml, not 196."""

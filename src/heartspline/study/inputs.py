@@ -23,7 +23,8 @@ from heartspline.study.options import FitOptions
 from heartspline.study.progress import Progress, quiet
 
 __all__ = ["CT_STABLE_HEART", "CT_STABLE_LV", "Stacks", "cardiac_phase", "cine_phases",
-           "ct_stability_warnings", "read_input", "stacks_from_input", "trigger_time"]
+           "ct_stability_warnings", "label_edge_warnings", "read_input", "stacks_from_input",
+           "trigger_time"]
 
 Stacks = dict[str, ContourStack | FloatArray]
 _MIN_SLICES = 3  # an image thinner than this in any direction holds no 3-D surface
@@ -264,6 +265,8 @@ def _volume_stacks(vol: Volume, options: FitOptions, progress: Progress
         if ident:
             geometry["kind"] = "label map"
             geometry["labels"] = ident
+        for line in label_edge_warnings(vol, int((ident or {}).get("slice_axis", 0))):
+            warnings.warn(line, stacklevel=2)
         return stacks, geometry
     from heartspline.study.segmentation import looks_like_chest_ct
 
@@ -376,6 +379,38 @@ def _label_stacks(vol: Volume, options: FitOptions) -> Stacks:
         return {options.target: found[options.target]}
     raise InputError(f"--target {options.target} is not in this label map, which holds "
                      f"{sorted(found)}; leave --target out (auto) or name a structure it has")
+
+
+def label_edge_warnings(vol: Volume, slice_axis: int = 0) -> list[str]:
+    """Structures of a 3-D label map that reach the image's edge within its slices.
+
+    A structure cut by the field of view has a volume that is a lower bound (a crop too
+    tight, or a label that is background). The two end slices of the stack are not an
+    edge: a short-axis stack may end inside the ventricle.
+
+    Parameters
+    ----------
+    vol : Volume
+        A 3-D label map (``labels`` set).
+    slice_axis : int
+        The array axis across the slices (0 for (z, y, x)).
+
+    Returns
+    -------
+    list of str
+        One warning per structure that reaches the edge.
+    """
+    out = []
+    for name, value in sorted((vol.labels or {}).items()):
+        mask = np.moveaxis(np.asarray(vol.data) == value, slice_axis, 0)
+        edge = (mask[:, 0, :] | mask[:, -1, :]).any(axis=1) | \
+            (mask[:, :, 0] | mask[:, :, -1]).any(axis=1)
+        if edge.any():
+            out.append(f"the {name} label (value {value}) reaches the edge of the image on "
+                       f"{int(edge.sum())} of {int(mask.any(axis=(1, 2)).sum())} slice(s): "
+                       "the field of view cuts it, so its volume is a lower bound; check "
+                       "that the map is not cropped and that the label is not background")
+    return out
 
 
 def _check_rays(stack: ContourStack, kind: str) -> None:
