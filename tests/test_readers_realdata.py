@@ -162,6 +162,55 @@ def test_bivme_list_series_summarises_six_single_position_series():
     assert one.data.shape == (25, 1, 208, 256)
 
 
+def _challenge_layout(tmp_path: Path, prefix: str = "0004") -> Path:
+    """The case as the MICCAI 2009 challenge ships it: cine files IM-SSSS-NNNN.dcm with a
+    series prefix of their own beside a localiser IM-0001-*, contours under
+    contours-manual/IRCCI-expert/ still naming IM-0001-NNNN."""
+    import shutil
+
+    import pydicom
+    from pydicom.uid import generate_uid
+
+    case = tmp_path / "SC-HF-I-01"
+    shutil.copytree(SB / "contours", case / "contours-manual" / "IRCCI-expert")
+    (case / "images").mkdir()
+    files = sorted((SB / "images").glob("*.dcm"))
+    for f in files:
+        shutil.copy(f, case / "images" / f.name.replace("IM-0001-", f"IM-{prefix}-"))
+    uid = generate_uid()
+    for k, f in enumerate(files[:3]):
+        ds = pydicom.dcmread(f)
+        ds.SeriesInstanceUID, ds.SeriesNumber, ds.SOPInstanceUID = uid, 1, generate_uid()
+        ds.ImageOrientationPatient = [1, 0, 0, 0, 0, 1] if k else [1, 0, 0, 0, 1, 0]
+        ds.save_as(case / "images" / f"IM-0001-{k + 1:04d}.dcm")
+    return case
+
+
+def test_sunnybrook_in_the_challenge_layout_reads_the_same_contours(sunnybrook, tmp_path):
+    case, _, _ = sunnybrook
+    with pytest.warns(UserWarning):                    # the localiser is left out, by name
+        other = read(_challenge_layout(tmp_path))
+    assert other.contours.keys() == case.contours.keys()
+    for key, slices in case.contours.items():
+        for (z, pts), (z2, pts2) in zip(slices, other.contours[key], strict=True):
+            assert z == z2
+            np.testing.assert_allclose(pts2, pts)
+
+
+def test_sunnybrook_with_two_series_holding_every_number_is_refused(tmp_path):
+    _need(SB)
+    import shutil
+
+    from heartspline.errors import ReaderError
+
+    case = _challenge_layout(tmp_path)
+    for f in sorted((case / "images").glob("IM-0004-*.dcm")):
+        shutil.copy(f, f.with_name(f.name.replace("IM-0004-", "IM-0005-")))
+    with pytest.raises(ReaderError, match="IM-0004-\\* and IM-0005-\\* both hold every "
+                       "contoured image number"):
+        read(case)
+
+
 def test_bivme_exported_with_long_axis_views_reads_the_same_short_axis_stack(bivme, tmp_path):
     """A whole study export: the six short-axis series beside 4- and 2-chamber cines."""
     import shutil

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import re
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -176,6 +177,56 @@ def _check_one_case(files: list[Path], root: Path) -> None:
                           "them in a batch manifest)")
 
 
+_SB_IMAGE = re.compile(r"^IM-(?P<series>\d+)-(?P<number>\d+)$", re.IGNORECASE)
+
+
+def _contour_image(path: Path) -> str:
+    """The image a Sunnybrook contour file belongs to: ``IM-0001-NNNN``."""
+    m = _SB_NAME.match(path.name)
+    assert m is not None  # only files _sunnybrook_files matched come here
+    return m["image"]
+
+
+def _image_number(stem: str) -> int | None:
+    """The image number NNNN of a Sunnybrook name ``IM-SSSS-NNNN``, else None."""
+    m = _SB_IMAGE.match(stem)
+    return None if m is None else int(m["number"])
+
+
+def _contoured_series(images: Path, numbers: set[int]) -> str | None:
+    """The SeriesInstanceUID of the ``IM-SSSS-*`` files that hold every contoured number.
+
+    Sunnybrook's contours name their image ``IM-0001-NNNN`` whatever the series prefix
+    ``SSSS`` of the cine's files (``IM-0004-NNNN.dcm`` in most challenge cases, beside
+    other series); the series is the one whose files hold every number, of several the
+    one with the most files (two as large are refused). None (read as any DICOM folder)
+    where the files have one prefix or none holds every number.
+    """
+    import pydicom
+
+    by_prefix: dict[str, dict[int, Path]] = {}
+    for f in images.rglob("*.dcm"):
+        m = _SB_IMAGE.match(f.stem)
+        if m and f.is_file():
+            by_prefix.setdefault(m["series"], {})[int(m["number"])] = f
+    held = sorted(((p, f) for p, f in by_prefix.items() if numbers <= f.keys()),
+                  key=lambda pf: -len(pf[1]))
+    if len(by_prefix) < 2 or not held:
+        return None
+    if len(held) > 1 and len(held[0][1]) == len(held[1][1]):
+        raise ReaderError(f"{images}: the series IM-{held[0][0]}-* and IM-{held[1][0]}-* both "
+                          "hold every contoured image number; expected one cine series: "
+                          "give the case's cine files alone beside its contours")
+    files = held[0][1]
+    try:
+        with warnings.catch_warnings():  # anonymised UIDs break pydicom's VR rule
+            warnings.simplefilter("ignore")
+            ds = pydicom.dcmread(next(iter(files.values())), stop_before_pixels=True)
+            return str(ds.SeriesInstanceUID)
+    except (pydicom.errors.InvalidDicomError, AttributeError, OSError):
+        return None
+
+
 def read_sunnybrook(root: str | Path) -> SunnybrookCase:
     """Read a Sunnybrook case: the cine DICOM folder and its expert contour files.
 
@@ -185,7 +236,10 @@ def read_sunnybrook(root: str | Path) -> SunnybrookCase:
         Folder holding the images (in ``images/`` or anywhere below) and the contour
         files ``IM-0001-NNNN-icontour-manual.txt`` (endocardium) and
         ``...-ocontour-manual.txt`` (epicardium): one "x y" pair per line in pixel
-        coordinates (x = column, y = row) of image ``IM-0001-NNNN``.
+        coordinates (x = column, y = row) of image number NNNN. The challenge's cases
+        name their cine files ``IM-SSSS-NNNN.dcm`` with a series prefix of their own,
+        beside other series: the cine read is the series whose files hold every
+        contoured number (:func:`_contoured_series`).
 
     Returns
     -------
@@ -205,8 +259,9 @@ def read_sunnybrook(root: str | Path) -> SunnybrookCase:
                           "*-ocontour-manual.txt) found")
     _check_one_case(files, root)
     images_dir = root / "images" if (root / "images").is_dir() else root
+    numbers = {n for f in files if (n := _image_number(_contour_image(f))) is not None}
     try:
-        volume = read_dicom(images_dir)
+        volume = read_dicom(images_dir, series=_contoured_series(images_dir, numbers))
     except ReaderError as exc:
         if not sniff_dicom(images_dir):  # contours only: no DICOM file at all
             raise ReaderError(f"{root}: holds {len(files)} Sunnybrook contour file(s) but no "
@@ -219,17 +274,21 @@ def read_sunnybrook(root: str | Path) -> SunnybrookCase:
     where: dict[str, tuple[int, int]] = {}
     for t, row in enumerate(volume.meta["files"]):
         for z, name in enumerate(row):
-            where[Path(name).stem] = (t, z)
+            number = _image_number(Path(name).stem)
+            where[Path(name).stem if number is None else str(number)] = (t, z)
     images: dict[int, tuple[int, int]] = {}
     contours: dict[tuple[int, str], list[tuple[int, FloatArray]]] = {}
     for f in files:
         m = _SB_NAME.match(f.name)
         assert m is not None  # _sunnybrook_files matched it
-        image = m["image"]
-        if image not in where:
-            raise ReaderError(f"{f}: its image {image}.dcm is not in {images_dir}; the contour "
-                              "cannot be placed")
-        t, z = where[image]
+        image = _contour_image(f)
+        number = _image_number(image)
+        key = image if number is None else str(number)
+        if key not in where:
+            raise ReaderError(f"{f}: its image {image}.dcm (number {key}) is not in the cine "
+                              f"series read from {images_dir}; the contour cannot be placed; "
+                              "give the case's cine images beside its contours")
+        t, z = where[key]
         num = re.search(r"(\d+)$", image)
         if num:
             images[int(num.group(1))] = (t, z)
