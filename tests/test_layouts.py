@@ -117,3 +117,23 @@ def test_a_label_map_saved_as_float_is_still_a_label_map(tmp_path: Path) -> None
     assert sniff(write_nifti(Volume(whole, affine), tmp_path / "mr.nii.gz")) == "nifti"
     halves = labels + 0.5 * (labels > 0)                                  # not whole
     assert sniff(write_nifti(Volume(halves, affine), tmp_path / "pv.nii.gz")) == "nifti"
+
+
+def test_uk_biobank_image_folder_reads_its_short_axis_cine(tmp_path: Path) -> None:
+    """sa.nii.gz beside 4-D long-axis cines, no label map: the short-axis cine, segmented."""
+    from heartspline.phantom.cine import cine_lv_phantom
+    from heartspline.study import FitOptions, run_ef
+
+    vol = cine_lv_phantom(n_phases=8).volume
+    folder = tmp_path / "1000001"
+    folder.mkdir()
+    write_nifti(vol, folder / "sa.nii.gz")
+    for name in ("la_2ch", "la_4ch"):                 # one slice x 8 phases each
+        write_nifti(Volume(vol.data[:, 4:5], vol.affine, None, vol.trigger_times_ms,
+                           dict(vol.meta)), folder / f"{name}.nii.gz")
+    layout = find_layout(folder)
+    assert layout is not None and layout.image and [m.name for m in layout.maps] == ["sa.nii.gz"]
+    a = run_ef(folder, None, tmp_path / "a", FitOptions(figures=False))
+    b = run_ef(folder / "sa.nii.gz", None, tmp_path / "b", FitOptions(figures=False))
+    assert (a["edv_ml"], a["esv_ml"]) == (b["edv_ml"], b["esv_ml"])
+    assert "read sa.nii.gz (the folder's short-axis cine image" in a["warnings"][0]

@@ -176,8 +176,9 @@ def run_ef(ed_input: str | Path, es_input: str | Path | None, out_dir: str | Pat
               and sniff(sources[0]) is None else None)
     if layout is not None:  # a dataset folder (ACDC, UK Biobank, M&Ms): its label maps
         sources = layout.maps
-        options = replace(options, format="labelmap",
-                          labels=options.labels or layout.labels)
+        if not layout.image:
+            options = replace(options, format="labelmap",
+                              labels=options.labels or layout.labels)
         notes.append(f"{ed_input}: read {' and '.join(m.name for m in sources)} "
                      f"({layout.rule})")
     with output_run(out_dir, list(dict.fromkeys([Path(ed_input), *sources])), "ef") as stage:

@@ -13,8 +13,12 @@ tried in order (a folder none applies to stays an error that lists what it holds
    ``sa``, and none when a short-axis map has no partner.
 3. **One cine label map** (M&Ms' ``*_sa_gt.nii.gz``, UK Biobank's ``seg_sa.nii.gz``): the
    folder's only 4-D label map; its labelled phases are its cine.
+4. **One short-axis cine image**, where the folder holds no label map (UK Biobank's
+   ``sa.nii.gz`` beside its 4-D long-axis ``la_2ch`` / ``la_4ch``, ACDC's test cases'
+   ``*_4d.nii.gz``): the folder's only 4-D image, or of several the only one with the
+   token ``sa``; it is segmented from the images alone.
 
-Intensity images beside the maps (``*_4d.nii.gz``, ``sa.nii.gz``) are left out: the
+Intensity images beside label maps (``*_4d.nii.gz``, ``sa.nii.gz``) are left out: the
 experts' (or the dataset's) labels are what such a folder is measured by.
 """
 
@@ -23,6 +27,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from heartspline.errors import HeartsplineError
 
@@ -46,11 +51,14 @@ class DatasetLayout:
     labels : str or None
         The dataset's label preset (``"acdc"``), checked against the anatomy; None: the
         labels are identified from the anatomy.
+    image : bool
+        ``maps`` is one cine image to segment, not label maps.
     """
 
     maps: list[Path]
     rule: str
     labels: str | None = None
+    image: bool = False
 
 
 def _stem(path: Path) -> str:
@@ -75,19 +83,21 @@ def _partner_key(path: Path, phase: str) -> str | None:
     return "".join(parts).lower()
 
 
-def _label_maps(folder: Path) -> list[Path]:
+def _sniffed(folder: Path) -> dict[Path, str]:
+    """Every file of the folder that a volume reader takes, with its format."""
     from heartspline.io.read import sniff
 
     entries = sorted(folder.iterdir())
     if len(entries) > _LOOKED_AT:  # a listing cut short could make a pick look unique
-        return []
-    out = []
+        return {}
+    out = {}
     for entry in entries:
         try:
-            if entry.is_file() and sniff(entry) == "labelmap":
-                out.append(entry)
+            fmt = sniff(entry) if entry.is_file() else None
         except OSError:
             continue
+        if fmt in ("labelmap", "nifti", "nrrd"):
+            out[entry] = fmt
     return out
 
 
@@ -120,27 +130,50 @@ def _named(maps: list[Path]) -> DatasetLayout | None:
 
 
 def _n_phases(path: Path) -> int:
-    from heartspline.imaging.readers import nifti, nrrd
+    """Phases of a NIfTI (from its header alone) or NRRD volume."""
+    from heartspline.imaging.readers import nrrd
 
-    read = nrrd.read_nrrd if nrrd.sniff(path) else nifti.read_nifti
-    return read(path).n_phases
+    if nrrd.sniff(path):
+        return nrrd.read_nrrd(path).n_phases
+    import nibabel
+
+    image: Any = nibabel.load(str(path))            # the header only: no voxel is read
+    shape = [int(n) for n in image.shape]
+    return shape[3] if len(shape) >= 4 else 1
+
+
+def _cines(paths: list[Path]) -> list[Path]:
+    out = []
+    for m in paths:
+        try:
+            if _n_phases(m) > 1:
+                out.append(m)
+        except (HeartsplineError, OSError, ValueError):  # unreadable: not this folder's cine
+            continue
+    return out
 
 
 def _cine_map(maps: list[Path]) -> DatasetLayout | None:
-    cines = []
-    for m in maps:
-        try:
-            if _n_phases(m) > 1:
-                cines.append(m)
-        except (HeartsplineError, OSError, ValueError):  # unreadable: not this folder's cine
-            continue
+    cines = _cines(maps)
     if len(cines) != 1:
         return None
     return DatasetLayout(cines, "the folder's only cine (4-D) label map")
 
 
+def _cine_image(images: list[Path]) -> DatasetLayout | None:
+    cines = _cines(images)
+    if len(cines) > 1:
+        cines = [c for c in cines if "sa" in _tokens(c)]
+    if len(cines) != 1:
+        return None
+    return DatasetLayout(cines, "the folder's short-axis cine image, no label map beside it",
+                         image=True)
+
+
 def find_layout(folder: str | Path) -> DatasetLayout | None:
-    """The ED/ES label maps of a dataset folder (module docstring), or None.
+    """The ED/ES label maps (or the cine image) of a dataset folder, or None.
+
+    The rules are those of the module docstring.
 
     Parameters
     ----------
@@ -158,5 +191,8 @@ def find_layout(folder: str | Path) -> DatasetLayout | None:
     acdc = _acdc(p)
     if acdc is not None:
         return acdc
-    maps = _label_maps(p)
-    return _named(maps) or _cine_map(maps)
+    found = _sniffed(p)
+    maps = [f for f, fmt in found.items() if fmt == "labelmap"]
+    if maps:
+        return _named(maps) or _cine_map(maps)
+    return _cine_image(list(found))
