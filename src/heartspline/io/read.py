@@ -50,6 +50,7 @@ FORMATS: dict[str, InputFormat] = {
     "labelmap": _vol("labelmap"),
     "nifti": _vol("nifti"),
     "nrrd": _vol("nrrd"),
+    "nifti_slices": _vol("nifti_slices"),
     "bitmap": _vol("bitmap"),
     "contour_csv": InputFormat(read_contour_csv, sniff_contour_csv, "ContourStack"),
     "mesh": InputFormat(read_mesh, sniff_mesh, "ndarray (N, 3)"),

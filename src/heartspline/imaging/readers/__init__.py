@@ -13,11 +13,12 @@ from pathlib import Path
 from typing import Any
 
 from heartspline.errors import ReaderError
-from heartspline.imaging.readers import bitmap, dicom, labelmap, nifti, nrrd
+from heartspline.imaging.readers import bitmap, dicom, labelmap, nifti, nifti_slices, nrrd
 from heartspline.imaging.readers.bitmap import read_bitmap
 from heartspline.imaging.readers.dicom import SeriesInfo, list_series, read_dicom
 from heartspline.imaging.readers.labelmap import PRESETS, parse_labels, read_labelmap
 from heartspline.imaging.readers.nifti import read_nifti
+from heartspline.imaging.readers.nifti_slices import read_nifti_slices
 from heartspline.imaging.readers.nrrd import read_nrrd
 from heartspline.imaging.volume import Volume
 
@@ -32,6 +33,7 @@ __all__ = [
     "read_dicom",
     "read_labelmap",
     "read_nifti",
+    "read_nifti_slices",
     "read_nrrd",
     "read_volume",
     "sniff_volume",
@@ -53,6 +55,9 @@ READERS: dict[str, VolumeFormat] = {
     "nifti": VolumeFormat(read_nifti, nifti.sniff, "NIfTI-1/2 .nii or .nii.gz, 3-D or 4-D"),
     "nrrd": VolumeFormat(read_nrrd, nrrd.sniff, "NRRD .nrrd/.nhdr (3D Slicer volumes and "
                          ".seg.nrrd segmentations), 3-D or 4-D"),
+    "nifti_slices": VolumeFormat(read_nifti_slices, nifti_slices.sniff,
+                                 "folder of one-slice NIfTI files (dcm2niix of per-slice "
+                                 "series), stacked"),
     "labelmap": VolumeFormat(read_labelmap, labelmap.sniff,
                              "integer label map: a NIfTI of few integer values, or any "
                              "volume with labels="),
