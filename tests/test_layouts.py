@@ -137,3 +137,23 @@ def test_uk_biobank_image_folder_reads_its_short_axis_cine(tmp_path: Path) -> No
     b = run_ef(folder / "sa.nii.gz", None, tmp_path / "b", FitOptions(figures=False))
     assert (a["edv_ml"], a["esv_ml"]) == (b["edv_ml"], b["esv_ml"])
     assert "read sa.nii.gz (the folder's short-axis cine image" in a["warnings"][0]
+
+
+def test_the_cine_image_rule_needs_its_name_and_survives_odd_files(tmp_path: Path) -> None:
+    import shutil
+
+    from heartspline.phantom.cine import cine_lv_phantom
+
+    vol = cine_lv_phantom(n_phases=4).volume
+    perfusion = tmp_path / "perf"
+    perfusion.mkdir()
+    write_nifti(vol, perfusion / "perfusion_dynamics.nii.gz")     # 4-D, but not named a cine
+    assert find_layout(perfusion) is None
+    ukbb = tmp_path / "ukbb"
+    ukbb.mkdir()
+    write_nifti(vol, ukbb / "sa.nii.gz")
+    shutil.copy(ukbb / "sa.nii.gz", ukbb / "la_4ch.bak")           # NIfTI by content only
+    for name in ("seg_la_4ch_ED", "seg_la_4ch_ES"):                # long-axis maps only
+        _map(ukbb / f"{name}.nii.gz")
+    layout = find_layout(ukbb)
+    assert layout is not None and layout.image and [m.name for m in layout.maps] == ["sa.nii.gz"]

@@ -206,8 +206,8 @@ def test_sunnybrook_with_two_series_holding_every_number_is_refused(tmp_path):
     case = _challenge_layout(tmp_path)
     for f in sorted((case / "images").glob("IM-0004-*.dcm")):
         shutil.copy(f, f.with_name(f.name.replace("IM-0004-", "IM-0005-")))
-    with pytest.raises(ReaderError, match="IM-0004-\\* and IM-0005-\\* both hold every "
-                       "contoured image number"):
+    with pytest.raises(ReaderError, match="2 series hold every contoured image number "
+                       "\\(IM-0004-\\*, IM-0005-\\*\\)"):
         read(case)
 
 

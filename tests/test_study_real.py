@@ -154,6 +154,8 @@ def test_a_label_cut_by_the_field_of_view_is_warned_about():
     assert line.startswith("the endo label (value 1) reaches the edge of the image on 2 of 2 "
                            "slice(s): the field of view cuts it")
     assert label_edge_warnings(vol, slice_axis=2) != []   # across columns, every slice
+    iso = Volume(data, np.diag([1.5, 1.5, 1.5, 1.0]), labels={"endo": 1, "myo": 2})
+    assert [w.split(" label")[0] for w in label_edge_warnings(iso)] == ["the endo", "the myo"]
 
 
 @needs_sb

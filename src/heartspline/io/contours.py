@@ -198,25 +198,25 @@ def _contoured_series(images: Path, numbers: set[int]) -> str | None:
 
     Sunnybrook's contours name their image ``IM-0001-NNNN`` whatever the series prefix
     ``SSSS`` of the cine's files (``IM-0004-NNNN.dcm`` in most challenge cases, beside
-    other series); the series is the one whose files hold every number, of several the
-    one with the most files (two as large are refused). None (read as any DICOM folder)
-    where the files have one prefix or none holds every number.
+    other series); the series is the one whose files (in one folder) hold every number,
+    and two that do are refused, never guessed. None (read as any DICOM folder) where
+    the files have one prefix or none holds every number.
     """
     import pydicom
 
-    by_prefix: dict[str, dict[int, Path]] = {}
-    for f in images.rglob("*.dcm"):
-        m = _SB_IMAGE.match(f.stem)
+    by_prefix: dict[tuple[Path, str], dict[int, Path]] = {}   # (folder, prefix) -> files
+    for f in images.rglob("*"):
+        m = _SB_IMAGE.match(f.stem) if f.suffix.lower() == ".dcm" else None
         if m and f.is_file():
-            by_prefix.setdefault(m["series"], {})[int(m["number"])] = f
-    held = sorted(((p, f) for p, f in by_prefix.items() if numbers <= f.keys()),
-                  key=lambda pf: -len(pf[1]))
+            by_prefix.setdefault((f.parent, m["series"]), {})[int(m["number"])] = f
+    held = sorted((key, f) for key, f in by_prefix.items() if numbers <= f.keys())
     if len(by_prefix) < 2 or not held:
         return None
-    if len(held) > 1 and len(held[0][1]) == len(held[1][1]):
-        raise ReaderError(f"{images}: the series IM-{held[0][0]}-* and IM-{held[1][0]}-* both "
-                          "hold every contoured image number; expected one cine series: "
-                          "give the case's cine files alone beside its contours")
+    if len(held) > 1:
+        names = ", ".join(f"{(k[0] / f'IM-{k[1]}-*').relative_to(images)}" for k, _ in held)
+        raise ReaderError(f"{images}: {len(held)} series hold every contoured image number "
+                          f"({names}); expected one cine series the contours belong to: give "
+                          "the case's cine files alone beside its contours")
     files = held[0][1]
     try:
         with warnings.catch_warnings():  # anonymised UIDs break pydicom's VR rule

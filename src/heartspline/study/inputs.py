@@ -385,8 +385,9 @@ def label_edge_warnings(vol: Volume, slice_axis: int = 0) -> list[str]:
     """Structures of a 3-D label map that reach the image's edge within its slices.
 
     A structure cut by the field of view has a volume that is a lower bound (a crop too
-    tight, or a label that is background). The two end slices of the stack are not an
-    edge: a short-axis stack may end inside the ventricle.
+    tight, or a label that is background). In a sparse map (a short-axis stack,
+    :func:`~heartspline.imaging.labels.is_sparse`) its two end slices are not an edge:
+    the stack may end inside the ventricle; in an isotropic one every face is.
 
     Parameters
     ----------
@@ -400,11 +401,16 @@ def label_edge_warnings(vol: Volume, slice_axis: int = 0) -> list[str]:
     list of str
         One warning per structure that reaches the edge.
     """
+    from heartspline.imaging.labels import is_sparse
+
     out = []
+    ends = not is_sparse(vol)
     for name, value in sorted((vol.labels or {}).items()):
         mask = np.moveaxis(np.asarray(vol.data) == value, slice_axis, 0)
         edge = (mask[:, 0, :] | mask[:, -1, :]).any(axis=1) | \
             (mask[:, :, 0] | mask[:, :, -1]).any(axis=1)
+        if ends:
+            edge[[0, -1]] |= mask[[0, -1]].any(axis=(1, 2))
         if edge.any():
             out.append(f"the {name} label (value {value}) reaches the edge of the image on "
                        f"{int(edge.sum())} of {int(mask.any(axis=(1, 2)).sum())} slice(s): "

@@ -8,15 +8,16 @@ tried in order (a folder none applies to stays an error that lists what it holds
    the maps are ``*_frameEE_gt.nii.gz`` and ``*_frameSS_gt.nii.gz``.
 2. **Named ED and ES** (UK Biobank's ``seg_sa_ED.nii.gz`` / ``seg_sa_ES.nii.gz``, and
    most exports): two label maps whose names differ only in the token ``ED`` against
-   ``ES`` (tokens are separated by ``_``, ``-``, ``.`` or spaces); of several such pairs
-   (UK Biobank's long-axis maps beside the short-axis ones) the one with the token
-   ``sa``, and none when a short-axis map has no partner.
+   ``ES`` (tokens are separated by ``_``, ``-``, ``.`` or spaces), never long-axis ones
+   (token ``la``: one slice each); of several such pairs the one with the token ``sa``,
+   and none when a short-axis map has no partner.
 3. **One cine label map** (M&Ms' ``*_sa_gt.nii.gz``, UK Biobank's ``seg_sa.nii.gz``): the
    folder's only 4-D label map; its labelled phases are its cine.
-4. **One short-axis cine image**, where the folder holds no label map (UK Biobank's
-   ``sa.nii.gz`` beside its 4-D long-axis ``la_2ch`` / ``la_4ch``, ACDC's test cases'
-   ``*_4d.nii.gz``): the folder's only 4-D image, or of several the only one with the
-   token ``sa``; it is segmented from the images alone.
+4. **One short-axis cine image**, where the folder holds no short-axis label map (UK
+   Biobank's ``sa.nii.gz`` beside its 4-D long-axis ``la_2ch`` / ``la_4ch``, ACDC's test
+   cases' ``*_4d.nii.gz``): the folder's only 4-D image named with the token ``sa`` or
+   ``4d`` (a perfusion series or a long-axis cine is none); it is segmented from the
+   images alone.
 
 Intensity images beside label maps (``*_4d.nii.gz``, ``sa.nii.gz``) are left out: the
 experts' (or the dataset's) labels are what such a folder is measured by.
@@ -27,7 +28,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from heartspline.errors import HeartsplineError
 
@@ -120,7 +120,8 @@ def _acdc(folder: Path) -> DatasetLayout | None:
 def _named(maps: list[Path]) -> DatasetLayout | None:
     ed = {k: m for m in maps if (k := _partner_key(m, "ed")) is not None}
     es = {k: m for m in maps if (k := _partner_key(m, "es")) is not None}
-    pairs = [(ed[k], es[k]) for k in sorted(ed.keys() & es.keys())]
+    pairs = [(ed[k], es[k]) for k in sorted(ed.keys() & es.keys())
+             if "la" not in _tokens(ed[k])]          # a long-axis map holds one slice
     short_axis = [m for m in maps if "sa" in _tokens(m)]
     if short_axis:  # never a long-axis pair while a short-axis map is there
         pairs = [p for p in pairs if "sa" in _tokens(p[0])]
@@ -130,15 +131,12 @@ def _named(maps: list[Path]) -> DatasetLayout | None:
 
 
 def _n_phases(path: Path) -> int:
-    """Phases of a NIfTI (from its header alone) or NRRD volume."""
-    from heartspline.imaging.readers import nrrd
+    """Phases of a NIfTI or NRRD volume, from its header alone."""
+    from heartspline.imaging.readers import nifti, nrrd
 
     if nrrd.sniff(path):
-        return nrrd.read_nrrd(path).n_phases
-    import nibabel
-
-    image: Any = nibabel.load(str(path))            # the header only: no voxel is read
-    shape = [int(n) for n in image.shape]
+        return nrrd.n_phases(path)
+    shape = nifti.header_shape(path)
     return shape[3] if len(shape) >= 4 else 1
 
 
@@ -161,9 +159,7 @@ def _cine_map(maps: list[Path]) -> DatasetLayout | None:
 
 
 def _cine_image(images: list[Path]) -> DatasetLayout | None:
-    cines = _cines(images)
-    if len(cines) > 1:
-        cines = [c for c in cines if "sa" in _tokens(c)]
+    cines = [c for c in _cines(images) if _tokens(c) & {"sa", "4d"}]  # not a perfusion or LA
     if len(cines) != 1:
         return None
     return DatasetLayout(cines, "the folder's short-axis cine image, no label map beside it",
@@ -193,6 +189,7 @@ def find_layout(folder: str | Path) -> DatasetLayout | None:
         return acdc
     found = _sniffed(p)
     maps = [f for f, fmt in found.items() if fmt == "labelmap"]
-    if maps:
-        return _named(maps) or _cine_map(maps)
-    return _cine_image(list(found))
+    by_maps = (_named(maps) or _cine_map(maps)) if maps else None
+    if by_maps is not None or any("sa" in _tokens(m) for m in maps):
+        return by_maps
+    return _cine_image([f for f, fmt in found.items() if fmt != "labelmap"])

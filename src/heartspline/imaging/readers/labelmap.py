@@ -20,7 +20,12 @@ from heartspline.imaging.readers.bitmap import read_bitmap
 from heartspline.imaging.readers.bitmap import sniff as sniff_bitmap
 from heartspline.imaging.readers.dicom import read_dicom
 from heartspline.imaging.readers.dicom import sniff as sniff_dicom
-from heartspline.imaging.readers.nifti import is_float_3d_nifti, is_integer_nifti, read_nifti
+from heartspline.imaging.readers.nifti import (
+    is_float_3d_nifti,
+    is_integer_nifti,
+    middle_plane,
+    read_nifti,
+)
 from heartspline.imaging.readers.nifti import sniff as sniff_nifti
 from heartspline.imaging.readers.nrrd import is_integer_nrrd, read_nrrd
 from heartspline.imaging.readers.nrrd import sniff as sniff_nrrd
@@ -51,18 +56,24 @@ def few_values(data: np.ndarray, limit: int = MAX_LABEL_VALUES) -> bool:
     return True
 
 
-def _few_whole_values(data: np.ndarray) -> bool:
-    """:func:`few_values` for floats that are all whole numbers (a label map saved as float).
+#: The largest value of a label map saved as float: the datasets number their structures
+#: 0-4 (ACDC, M&Ms, UK Biobank); a noise-free phantom's grey levels (100, 300...) exceed it.
+_MAX_FLOAT_LABEL = 2 * MAX_LABEL_VALUES
 
-    A background of 0 and at least one label are needed too: a constant float image is
-    an (empty) image, not a label map.
+
+def _few_whole_values(data: np.ndarray) -> bool:
+    """:func:`few_values` for floats that are small whole numbers (a label map saved as float).
+
+    A background of 0 and at least one label up to :data:`_MAX_FLOAT_LABEL` are needed
+    too: a constant float image is an (empty) image, a piecewise-constant phantom of
+    grey levels an image, not a label map.
     """
     flat = np.asarray(data).reshape(-1)
-    for sample in (flat[::97], flat):
-        if not np.array_equal(sample, np.rint(sample)):
-            return False
-    whole = flat.astype(np.int64)
-    return few_values(whole) and whole.min() == 0 and whole.max() > 0
+    if flat.size == 0 or not np.array_equal(flat, np.rint(flat)):
+        return False
+    if flat.min() != 0 or not 0 < flat.max() <= _MAX_FLOAT_LABEL:
+        return False
+    return few_values(flat.astype(np.int64))
 
 
 def sniff(path: str | Path) -> bool:
@@ -70,8 +81,8 @@ def sniff(path: str | Path) -> bool:
 
     Few: at most :data:`~heartspline.imaging.labels.MAX_LABEL_VALUES` distinct values,
     0 included, none negative (an integer CT in HU has hundreds). A 3-D float NIfTI
-    whose values are all such whole numbers is a label map saved as float (some ACDC
-    exports); an intensity image fails on the first sample. A file that cannot be
+    whose values are all such small whole numbers is a label map saved as float (some
+    ACDC exports); an intensity image fails on its middle plane. A file that cannot be
     read is not a label map here; its reader then says what is wrong with it, and what
     the reader warns of it says when it reads the file.
     """
@@ -82,7 +93,11 @@ def sniff(path: str | Path) -> bool:
                 return few_values(read_nifti(path).data)
             if is_integer_nrrd(path):
                 return few_values(read_nrrd(path).data)
-            if is_float_3d_nifti(path):
+            if is_float_3d_nifti(path):  # a middle plane first: an image fails there
+                plane = middle_plane(path)
+                if not np.array_equal(plane, np.rint(plane)) or plane.max(initial=0) > \
+                        _MAX_FLOAT_LABEL or plane.min(initial=0) < 0:
+                    return False
                 return _few_whole_values(read_nifti(path).data)
             return False
         except Exception:  # a damaged file: its reader reports it

@@ -16,7 +16,8 @@ from heartspline.imaging.budget import check_budget
 from heartspline.imaging.readers._common import check_spacing, head_bytes
 from heartspline.imaging.volume import Volume
 
-__all__ = ["is_float_3d_nifti", "is_integer_nifti", "read_nifti", "sniff"]
+__all__ = ["header_shape", "is_float_3d_nifti", "is_integer_nifti", "middle_plane", "read_nifti",
+           "sniff"]
 
 _TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3}
 _HEADER_BYTES = 348  # NIfTI-1; the data start at vox_offset >= 352
@@ -122,19 +123,39 @@ def is_integer_nifti(path: str | Path) -> bool:
                 and slope in (None, 1.0) and inter in (None, 0.0))
 
 
+def header_shape(path: str | Path) -> tuple[int, ...]:
+    """The image's shape (x, y, z[, t]) from its header alone, trailing singletons dropped.
+
+    Raises
+    ------
+    ReaderError
+        Not a readable NIfTI file.
+    """
+    shape = [int(s) for s in _load(Path(path)).shape]
+    while len(shape) > 3 and shape[-1] == 1:
+        shape.pop()
+    return tuple(shape)
+
+
 def is_float_3d_nifti(path: str | Path) -> bool:
     """Tell whether a NIfTI file is one 3-D volume of floats (or scaled integers).
 
     A label map saved as float (some ACDC exports) is one; the header alone is read.
     """
     p = Path(path)
-    if not sniff(p):
-        return False
-    img = _load(p)
-    shape = [int(s) for s in img.shape]
-    while len(shape) > 3 and shape[-1] == 1:
-        shape.pop()
-    return len(shape) == 3 and not is_integer_nifti(p)
+    return sniff(p) and len(header_shape(p)) == 3 and not is_integer_nifti(p)
+
+
+def middle_plane(path: str | Path) -> np.ndarray:
+    """The middle plane along the file's third axis (x, y), scaled: a cheap sample.
+
+    Raises
+    ------
+    ReaderError
+        Not a readable NIfTI file.
+    """
+    img = _load(Path(path))
+    return np.asarray(img.dataobj[:, :, int(img.shape[2]) // 2], dtype=np.float64)
 
 
 def read_nifti(path: str | Path) -> Volume:

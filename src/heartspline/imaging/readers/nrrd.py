@@ -23,7 +23,7 @@ from heartspline.imaging.budget import check_budget
 from heartspline.imaging.readers._common import check_spacing, head_bytes
 from heartspline.imaging.volume import Volume
 
-__all__ = ["is_integer_nrrd", "read_nrrd", "sniff"]
+__all__ = ["is_integer_nrrd", "n_phases", "read_nrrd", "sniff"]
 
 _SPACES = {"left-posterior-superior": "LPS", "lps": "LPS",
            "right-anterior-superior": "RAS", "ras": "RAS"}
@@ -132,6 +132,20 @@ def _axes(p: Path, header: dict[str, Any]) -> tuple[list[int], FloatArray]:
                           f"(kind {', '.join(sorted(_PHASE_KINDS))}): save one component as "
                           "a 3-D volume")
     return others, vectors
+
+
+def n_phases(path: str | Path) -> int:
+    """The phases of an NRRD file (its fourth axis, or 1), from its header alone.
+
+    Raises
+    ------
+    ReaderError
+        Not NRRD, or a header that :func:`read_nrrd` refuses.
+    """
+    p = Path(path)
+    header = _header(p)
+    others, _ = _axes(p, header)
+    return int(np.asarray(header["sizes"])[others[0]]) if others else 1
 
 
 def _segments(header: dict[str, Any]) -> dict[int, dict[str, str]]:
