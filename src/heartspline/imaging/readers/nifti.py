@@ -16,8 +16,8 @@ from heartspline.imaging.budget import check_budget
 from heartspline.imaging.readers._common import check_spacing, head_bytes
 from heartspline.imaging.volume import Volume
 
-__all__ = ["header_shape", "is_float_3d_nifti", "is_integer_nifti", "middle_plane", "read_nifti",
-           "sniff"]
+__all__ = ["header_shape", "is_float_3d_nifti", "is_integer_nifti", "middle_plane",
+           "open_image", "read_nifti", "sniff"]
 
 _TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3}
 _HEADER_BYTES = 348  # NIfTI-1; the data start at vox_offset >= 352
@@ -121,6 +121,17 @@ def is_integer_nifti(path: str | Path) -> bool:
     slope, inter = hdr.get_slope_inter()
     return bool(np.issubdtype(hdr.get_data_dtype(), np.integer)
                 and slope in (None, 1.0) and inter in (None, 0.0))
+
+
+def open_image(path: str | Path) -> Any:
+    """The nibabel image of a NIfTI file, whatever its name; no voxel is read yet.
+
+    Raises
+    ------
+    ReaderError
+        Not a readable NIfTI file.
+    """
+    return _load(Path(path))
 
 
 def header_shape(path: str | Path) -> tuple[int, ...]:

@@ -17,7 +17,7 @@ import numpy as np
 
 from heartspline.errors import ReaderError
 from heartspline.imaging.readers._common import check_even_steps, plain_files
-from heartspline.imaging.readers.nifti import read_nifti
+from heartspline.imaging.readers.nifti import open_image, read_nifti
 from heartspline.imaging.readers.nifti import sniff as sniff_nifti
 from heartspline.imaging.volume import Volume
 
@@ -29,16 +29,14 @@ _ORIENT_TOL = 1e-3  # unit normals this close are one stack's
 
 def _headers(folder: Path) -> list[tuple[Path, Any]] | None:
     """(file, nibabel image) of every NIfTI file of the folder, or None beyond the limit."""
-    import nibabel
-
     files = [f for f in plain_files(folder, recursive=False) if sniff_nifti(f)]
     if not 2 <= len(files) <= _MAX_FILES:
         return None
     out = []
     for f in files:
         try:
-            out.append((f, nibabel.load(str(f))))     # the header only
-        except Exception:  # a damaged file is not this folder's stack; its reader says why
+            out.append((f, open_image(f)))            # the header only
+        except ReaderError:  # a damaged file is not this folder's stack; its reader says why
             return None
     return out
 
