@@ -196,6 +196,18 @@ def test_fit_command_on_the_real_cta_finds_the_heart_unaided(tmp_path: Path) -> 
     assert main(["ef", str(src), str(src), "--out", str(tmp_path / "ef"), "--no-figures",
                  "-q"]) == 3
     assert not (tmp_path / "ef").exists()
+    # nor from an ECG-gated CT of several phases (it gave EDV 57.8 ml with exit 0)
+    from heartspline.imaging.readers import read_nifti
+    from heartspline.imaging.volume import Volume
+    from heartspline.imaging.writers import write_nifti
+
+    ct = read_nifti(src)
+    gated = write_nifti(Volume(np.stack([ct.data] * 3), ct.affine, None,
+                               np.array([0.0, 300.0, 600.0]), dict(ct.meta)),
+                        tmp_path / "gated.nii.gz")
+    assert main(["ef", str(gated), "--out", str(tmp_path / "ef4d"), "--no-figures",
+                 "-q"]) == 3
+    assert not (tmp_path / "ef4d").exists()
     # the chain stands near a jump on this scan (1.75 mm of blur: 791 ml, LV 23 ml): said
     assert any("hinges on the image's blur" in w and "LV blood pool" in w
                for w in m["warnings"])

@@ -75,11 +75,14 @@ def _cavity_volume(an: Analysis, src: Any, notes: list[str] | None = None) -> fl
 
 
 def _refuse_chest_ct(data: Any, src: Path, options: FitOptions) -> None:
-    """Refuse, before any segmentation, a chest CT whose LV pool would be found unaided."""
+    """Refuse, before any segmentation, a chest CT whose LV pool would be found unaided.
+
+    A multi-phase (ECG-gated) CT is judged by its first phase: its pools are as partial.
+    """
     from heartspline.study.segmentation import looks_like_chest_ct
 
     if (isinstance(data, Volume) and not data.labels and options.method in ("auto", "active")
-            and looks_like_chest_ct(data)):
+            and looks_like_chest_ct(data.phase(0) if data.n_phases > 1 else data)):
         raise InputError(f"{src}: the LV blood pool of a chest CT found unaided is part of "
                          "the cavity only (the watershed gives the LV body to the left "
                          "atrium: docs/accuracy_ct.md), so EDV, ESV and EF cannot be "
@@ -208,6 +211,7 @@ def _ef_into(sources: list[Path], two: bool, out: Path, options: FitOptions,
         times: list[float] = [float("nan"), float("nan")]
     else:
         data, caught = read_study(sources[0], options, progress)
+        _refuse_chest_ct(data, sources[0], options)
         notes += caught
         if isinstance(data, ActiveSegmentation):
             notes += [f"left out of ED/ES: {f}" for f in data.failures()]
