@@ -1,7 +1,8 @@
-"""Dataset folders that say which of their label maps are ED and ES (ACDC, UK Biobank, M&Ms).
+"""Dataset folders whose layout says what to measure (ACDC, UK Biobank, M&Ms).
 
 A folder of several NIfTI or NRRD files is no one input, but the public cardiac datasets
-lay out one patient's folder so that its ED and ES label maps can be named. The rules,
+lay out one patient's folder so that its ED and ES label maps (or, without them, its
+short-axis cine) can be named. The rules,
 tried in order (a folder none applies to stays an error that lists what it holds):
 
 1. **ACDC** (``patientNNN/``): ``Info.cfg`` gives the ``ED`` and ``ES`` frame numbers and
@@ -40,12 +41,12 @@ _SPLIT = re.compile(r"([_\-.\s]+)")
 
 @dataclass(frozen=True)
 class DatasetLayout:
-    """The label maps of a dataset folder to measure, and the rule that named them.
+    """What to measure in a dataset folder (label maps, or one cine image), and why.
 
     Attributes
     ----------
     maps : list of Path
-        ``[ED, ES]``, or ``[cine map]``.
+        ``[ED, ES]`` label maps, ``[cine map]``, or ``[cine image]`` (``image``).
     rule : str
         How they were chosen, for the run's notes.
     labels : str or None
