@@ -469,3 +469,23 @@ def test_an_error_after_the_reader_warned_carries_the_warning(tmp_path):
     with pytest.raises(HeartsplineError, match=r"\(while reading: .*2 series found; reading "
                        r"the largest stack, series 5 '4ch'"):
         read_study(root, FitOptions(), lambda _: None)
+
+
+def test_a_folder_copied_into_itself_reads_each_image_once(tmp_path):
+    """A backup copy inside the series' folder made a 20-phase cine read as 40 phases."""
+    import pydicom
+
+    vol = Volume(np.random.default_rng(3).uniform(0, 500, (3, 4, 6, 7)).astype(np.float32),
+                 np.diag([1.0, 1.0, 8.0, 1.0]), None, 40.0 * np.arange(3))
+    folder = write_dicom_series(vol, tmp_path / "cine", modality="MR")
+    shutil.copytree(folder, tmp_path / "backup")
+    shutil.move(tmp_path / "backup", folder / "backup")
+    with pytest.warns(UserWarning, match="12 image\\(s\\) are copies of others \\(the same "
+                      "SOPInstanceUID\\) and are read once: backup/"):
+        assert read_dicom(folder).data.shape == (3, 4, 6, 7)
+    for f in sorted(folder.glob("*.dcm")):                 # one UID for every file:
+        ds = pydicom.dcmread(f)                            # positions and times still differ
+        ds.SOPInstanceUID = "1.2.3"
+        ds.save_as(f)
+    shutil.rmtree(folder / "backup")
+    assert read_dicom(folder).data.shape == (3, 4, 6, 7)

@@ -163,9 +163,19 @@ def dicom_missing_slice(tmp: Path, base: Base) -> list[str]:
 
 
 def dicom_duplicate_slice(tmp: Path, base: Base) -> list[str]:
+    """A second image at one position: another instance (its own SOPInstanceUID)."""
     d = _dicom(tmp, base)
     f = _slices(d)[10]
-    shutil.copy2(f, d / "copy_of_slice.dcm")
+    other = d / "copy_of_slice.dcm"
+    shutil.copy2(f, other)
+    _edit_dicom(other, SOPInstanceUID="1.2.826.0.1.3680043.8.498.77")
+    return fit(tmp, d)
+
+
+def dicom_copied_file(tmp: Path, base: Base) -> list[str]:
+    """The same file twice (a folder copied into itself): read once, with a warning."""
+    d = _dicom(tmp, base)
+    shutil.copy2(_slices(d)[10], d / "copy_of_slice.dcm")
     return fit(tmp, d)
 
 
@@ -1295,6 +1305,7 @@ CASES = [
     Case("dicom-two-series", "DICOM", dicom_two_series, 0, "reading the largest"),
     Case("dicom-missing-slice", "DICOM", dicom_missing_slice, 3, "a slice may be missing"),
     Case("dicom-duplicate-slice", "DICOM", dicom_duplicate_slice, 3, "missing or duplicated"),
+    Case("dicom-copied-file", "DICOM", dicom_copied_file, 0, "copies of others"),
     Case("dicom-pixel-spacing-differs", "DICOM", dicom_pixel_spacing, 3, "PixelSpacing"),
     Case("dicom-uneven-spacing", "DICOM", dicom_uneven_spacing, 3, "not evenly spaced"),
     Case("dicom-pixel-data-truncated", "DICOM", dicom_pixels_truncated, 3,

@@ -113,6 +113,7 @@ class _Header:
     rescale: tuple[float, float] = (1.0, 0.0)   # slope, intercept
     frame: int | None = None                   # index in an enhanced multi-frame file
     temporal: int | None = None                # its TemporalPositionIndex (phase order)
+    sop: str = ""                              # SOPInstanceUID: one image, however copied
 
 
 def sniff(path: str | Path) -> bool:
@@ -200,7 +201,8 @@ def _header(path: Path, ds: Any, frame: int | None = None) -> _Header:
         patient=str(ds.get("PatientID", "") or ds.get("PatientName", "") or ""),
         rescale=_rescale(path, ds), frame=frame,
         temporal=None if frame is None or ds.get("TemporalPositionIndex") in (None, "")
-        else int(ds.TemporalPositionIndex))
+        else int(ds.TemporalPositionIndex),
+        sop=str(ds.get("SOPInstanceUID", "") or ""))
 
 
 def _rescale(path: Path, ds: Any) -> tuple[float, float]:
@@ -309,7 +311,35 @@ def _scan(root: Path) -> dict[str, list[_Header]]:
         warnings.warn(f"{root}: skipped {len(skipped)} file(s) that are not readable DICOM "
                       f"images: {'; '.join(skipped[:5])}", stacklevel=3)
     _check_one_patient(groups, root)
-    return groups
+    return _without_copies(groups, root)
+
+
+def _without_copies(groups: dict[str, list[_Header]], root: Path
+                    ) -> dict[str, list[_Header]]:
+    """Each image once: a file copied within the folder would read as extra cine phases.
+
+    A copy has the SOPInstanceUID, frame, position and trigger time of another image (a
+    faulty anonymiser that gives every file one UID leaves the positions and times apart).
+    """
+    copies: list[Path] = []
+    out: dict[str, list[_Header]] = {}
+    for uid, hs in groups.items():
+        seen: set[tuple[Any, ...]] = set()
+        kept = []
+        for h in sorted(hs, key=lambda h: (len(h.path.parts), str(h.path))):  # shallow first
+            key = (h.sop, h.frame, *np.round(h.ipp, 4).tolist(), h.trigger_time)
+            if h.sop and key in seen:
+                copies.append(h.path)
+                continue
+            seen.add(key)
+            kept.append(h)
+        out[uid] = kept
+    if copies:
+        names = sorted({str(p.relative_to(root)) if root.is_dir() else p.name for p in copies})
+        warnings.warn(f"{root}: {len(copies)} image(s) are copies of others (the same "
+                      f"SOPInstanceUID) and are read once: {', '.join(names[:5])}"
+                      f"{'...' if len(names) > 5 else ''}", stacklevel=3)
+    return out
 
 
 def _check_one_patient(groups: dict[str, list[_Header]], root: Path) -> None:
