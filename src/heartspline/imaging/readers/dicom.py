@@ -360,11 +360,16 @@ def _check_one_patient(groups: dict[str, list[_Header]], root: Path) -> None:
 
 def _series_info(hs: list[_Header]) -> SeriesInfo:
     h = hs[0]
-    normal = np.cross(h.iop[:3], h.iop[3:])
-    s = np.sort([x.ipp @ normal for x in hs])
-    n_pos = 1 + int(np.count_nonzero(np.diff(s) > _POSITION_TOL_MM))
     return SeriesInfo(uid=h.uid, number=h.number, description=h.description, n_files=len(hs),
-                      rows=h.rows, cols=h.cols, n_positions=n_pos, modality=h.modality)
+                      rows=h.rows, cols=h.cols, n_positions=len(_images_per_position(hs)),
+                      modality=h.modality)
+
+
+def _images_per_position(hs: list[_Header]) -> list[int]:
+    """How many images lie at each position along the first image's normal, in order."""
+    pos = np.sort(_positions_of(hs, hs[0]))
+    breaks = np.flatnonzero(np.diff(pos) > _POSITION_TOL_MM) + 1
+    return np.diff(np.r_[0, breaks, len(pos)]).tolist()
 
 
 def list_series(path: str | Path) -> list[SeriesInfo]:
@@ -457,18 +462,14 @@ def _one_cine(hs: list[_Header]) -> bool:
 
     Not a three-plane localiser, whose images at one "position" lie in other planes.
     """
-    ref = hs[0]
-    if not all(np.allclose(h.iop, ref.iop, atol=_ORIENT_TOL) for h in hs):
+    if not all(np.allclose(h.iop, hs[0].iop, atol=_ORIENT_TOL) for h in hs):
         return False
-    pos = np.sort(_positions_of(hs, ref))
-    breaks = np.flatnonzero(np.diff(pos) > _POSITION_TOL_MM) + 1
-    return len(set(np.diff(np.r_[0, breaks, len(pos)]).tolist())) == 1
+    return len(set(_images_per_position(hs))) == 1
 
 
 def _positions_of(hs: list[_Header], ref: _Header) -> FloatArray:
     """Every image's position along the slice normal of ``ref`` (mm)."""
-    normal = np.cross(ref.iop[:3], ref.iop[3:])
-    return np.asarray([h.ipp @ normal for h in hs])
+    return np.asarray([_along(h, ref) for h in hs])
 
 
 def _missing_slices(best: _Stack, left: list[str], stacks: list[_Stack],

@@ -69,11 +69,14 @@ def _few_whole_values(data: np.ndarray) -> bool:
     grey levels an image, not a label map.
     """
     flat = np.asarray(data).reshape(-1)
-    if flat.size == 0 or not np.array_equal(flat, np.rint(flat)):
-        return False
-    if flat.min() != 0 or not 0 < flat.max() <= _MAX_FLOAT_LABEL:
-        return False
-    return few_values(flat.astype(np.int64))
+    return (_small_whole(flat) and flat.min() == 0 and flat.max() > 0
+            and few_values(flat.astype(np.int64)))
+
+
+def _small_whole(values: np.ndarray) -> bool:
+    """Every value a whole number in 0 .. :data:`_MAX_FLOAT_LABEL` (none for no values)."""
+    return bool(values.size and np.array_equal(values, np.rint(values))
+                and values.min() >= 0 and values.max() <= _MAX_FLOAT_LABEL)
 
 
 def sniff(path: str | Path) -> bool:
@@ -94,9 +97,7 @@ def sniff(path: str | Path) -> bool:
             if is_integer_nrrd(path):
                 return few_values(read_nrrd(path).data)
             if is_float_3d_nifti(path):  # a middle plane first: an image fails there
-                plane = middle_plane(path)
-                if not np.array_equal(plane, np.rint(plane)) or plane.max(initial=0) > \
-                        _MAX_FLOAT_LABEL or plane.min(initial=0) < 0:
+                if not _small_whole(middle_plane(path)):
                     return False
                 return _few_whole_values(read_nifti(path).data)
             return False
