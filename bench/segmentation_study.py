@@ -16,7 +16,9 @@ Not a test (``tests/test_segment_realdata.py`` asserts bounds on the same number
 3. *Acquired otherwise*: both cines changed as studies the team has not seen differ (the
    atrial slice above the base not acquired, the apical slice missing, half or a third of
    the frames, added noise, Rician noise, coil shading, pixels twice as large, the FOV
-   cropped, the slice order reversed): the disc EDV, ESV and EF beside the original's.
+   cropped or widened, the slice order reversed, the image rotated or mirrored on its grid,
+   the series starting mid-cycle, the grey levels scaled or given another contrast curve):
+   the disc EDV, ESV and EF beside the original's.
 4. *CT phantoms* (exact truth): the model volume from the paper's threshold pipeline
    against the active surface started from it (:func:`heartspline.segment.refine.refine_stack`),
    on the artificial heart (levels 1-3), the LV at ED and ES and the oblique LV, with
@@ -235,6 +237,21 @@ def _variants(vol: Any) -> dict[str, Any]:
         m[2, 2], m[2, 3] = -1.0, n_z - 1
         return np.asarray(a @ m)
 
+    def rotated() -> np.ndarray:        # new (column j, row i) is old (column nx-1-i, row j)
+        m = np.eye(4)
+        m[:2, :2] = [[0.0, -1.0], [1.0, 0.0]]
+        m[0, 3] = nx - 1
+        return np.asarray(a @ m)
+
+    def mirrored() -> np.ndarray:
+        m = np.eye(4)
+        m[0, 0], m[0, 3] = -1.0, nx - 1
+        return np.asarray(a @ m)
+
+    padded = np.zeros((*d.shape[:3], nx + 96))
+    padded[..., 96:] = d
+    top = float(d.max())
+
     out: dict[str, tuple[np.ndarray, np.ndarray, Any]] = {
         "first slice not acquired": (d[:, 1:], shift(dk=1.0), times),
         "last slice not acquired": (d[:, :-1], a, times),
@@ -248,7 +265,15 @@ def _variants(vol: Any) -> dict[str, Any]:
                                   times),
         "FOV cropped to 128 x 128": (d[:, :, ny // 2 - 64:ny // 2 + 64, nx // 2 - 64:nx // 2 + 64],
                                      shift(nx // 2 - 64, ny // 2 - 64), times),
-        "slice order reversed": (d[:, ::-1], flip_slices(), times)}
+        "slice order reversed": (d[:, ::-1], flip_slices(), times),
+        "rows and columns swapped (rotated 90 deg)": (np.rot90(d, 1, axes=(2, 3)), rotated(),
+                                                      times),
+        "columns mirrored": (d[..., ::-1], mirrored(), times),
+        "FOV widened by 96 columns of zeros": (padded, shift(-96.0), times),
+        "phases rolled by 10 (ED mid-series)": (np.roll(d, 10, axis=0), a, None),
+        "grey levels x 0.01": (0.01 * d, a, times),
+        "grey levels to the power 0.8": (top * (d / top) ** 0.8, a, times),
+        "grey levels to the power 0.6": (top * (d / top) ** 0.6, a, times)}
     return {k: Volume(v, aff, None, t, meta) for k, (v, aff, t) in out.items()}
 
 
@@ -314,7 +339,17 @@ def _otherwise_lines(rows: list[dict[str, Any]]) -> list[str]:
           "(it looked at how much its section shortens) and before the frame-to-frame limit "
           "followed the frame rate (25 % at any), biv-me without its atrial slice lost its "
           "basal LV slice (EDV 104 ml), with noise kept the atrium (EDV 211 ml, ESV 118 ml) "
-          "and at 13 frames was refused (measured 2026-12-16).", ""]
+          "and at 13 frames was refused (measured 2026-12-16).", "",
+          "The two contrast curves are not how an MR magnitude image is stored (its grey "
+          "value is linear in the signal); they stand for a blood-to-muscle contrast unlike "
+          "these two cines'. Where the edge lies in a wide band of trabeculae of middle grey "
+          "(Sunnybrook), the level rule of the active surface moves with such a curve, and "
+          "the volumes with it, with no warning; on biv-me's thin band they barely move. "
+          "Before the basal-slice rule took the summed area of the slices below as the "
+          "ventricle's curve (it took the median of the slices' normalised curves), "
+          "Sunnybrook at the power 0.6 had its two apical sections traced out of phase, and "
+          "five of its nine LV slices were left out: EDV 48.7 ml, ESV 42.6 ml, EF 12.4 % "
+          "(measured 2026-12-17).", ""]
     return L
 
 

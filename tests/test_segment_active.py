@@ -300,6 +300,27 @@ def test_basal_slices_that_do_not_beat_with_the_ventricle_are_left_out() -> None
     assert MIN_SLICES == 3
 
 
+def test_apical_slices_traced_out_of_phase_do_not_remove_the_basal_ones() -> None:
+    """The reference curve is the summed area below, which the large slices carry.
+
+    Sunnybrook with its grey levels raised to the power 0.6 localised its two apical
+    sections a quarter cycle late; with the median of the normalised curves as the
+    reference the basal slice then beat "out of phase", and so did the next ones: five
+    of nine LV slices were left out (EDV 48.7 ml for 205).
+    """
+    from heartspline.segment.cycle import _beating
+
+    lv = _slice_radii()
+    n = len(lv)
+    late = np.roll(lv[:, :2], n // 4, axis=0)         # the two apical sections, traced late
+    junk = np.sqrt(np.roll(lv[:, 1] ** 2, n // 4) * 1.5)  # and a third one past the apex
+    radii = np.column_stack([junk, late, lv[:, 2:]])
+    assert _beating(np.arange(6), radii).tolist() == [0, 1, 2, 3, 4, 5]
+    atrium = np.sqrt(600.0 * (1.0 + 0.3 * np.sin(2 * np.pi * np.arange(n) / n)))
+    with_atrium = np.column_stack([radii, atrium])
+    assert _beating(np.arange(7), with_atrium).tolist() == [0, 1, 2, 3, 4, 5]
+
+
 def test_the_frame_to_frame_limit_follows_the_frame_count() -> None:
     from heartspline.segment.cycle import MAX_PHASE_CHANGE, max_phase_change
 

@@ -201,18 +201,26 @@ def _beating(slices: np.ndarray, radii: FloatArray) -> np.ndarray:
     A section through the valve plane or the atrium does not contract with the ventricle:
     its area (the localised radius squared) keeps its size, or grows as the atrium fills
     in systole. The basal slice is left out, and the next one looked at, while its area
-    over the cycle correlates with the median area of the slices below it (each scaled
-    by its mean) by less than :data:`MIN_BEAT_CORRELATION`; at least :data:`MIN_SLICES`
-    remain. Its amount of shortening is no criterion: on a coarse stack the basal LV
-    section shortens less than the apical ones, which nearly vanish at end-systole.
+    over the cycle correlates with the summed area of the slices below it by less than
+    :data:`MIN_BEAT_CORRELATION`; at least :data:`MIN_SLICES` remain. Its amount of
+    shortening is no criterion: on a coarse stack the basal LV section shortens less than
+    the apical ones, which nearly vanish at end-systole.
+
+    The ventricle's curve is the summed area of the slices below (a phase without a pool
+    counts the slice's mean area), which the large mid and basal sections carry: small
+    apical sections traced out of phase cannot make the real basal slices look as if they
+    beat on their own (with the median of the normalised curves as the reference, two
+    such sections left five of Sunnybrook's nine LV slices out once its grey levels were
+    raised to the power 0.6).
     """
     keep = np.asarray(slices)
     while len(keep) > MIN_SLICES:
         area = radii[:, keep] ** 2
         with warnings.catch_warnings():    # phases or slices without a localised pool
             warnings.simplefilter("ignore", RuntimeWarning)
-            area = area / np.nanmean(area, axis=0)
-            ventricle = np.nanmedian(area[:, :-1], axis=1)
+            mean = np.nanmean(area, axis=0)
+            below = np.where(np.isfinite(area[:, :-1]), area[:, :-1], mean[:-1])
+            ventricle = np.nansum(below, axis=1)
         basal = area[:, -1]
         both = np.isfinite(basal) & np.isfinite(ventricle)
         if both.sum() < 3 or np.ptp(basal[both]) == 0 or np.ptp(ventricle[both]) == 0:
