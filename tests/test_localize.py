@@ -278,3 +278,32 @@ def test_an_image_without_a_beating_blood_pool_is_refused() -> None:
 def test_a_seed_outside_the_image_is_refused(case) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(InputError, match="outside the image"):
         locate_lv(case.volume, seed=[1e4, 0.0, 0.0])
+
+
+def test_the_base_side_comes_from_the_patient_frame_of_an_oblique_stack() -> None:
+    """The apex-to-base direction (patient right, back, head) decides where the stack is
+    oblique and in a patient frame; a stack along a world axis or in the image's own
+    frame is left to the pools."""
+    from heartspline.imaging.localize import _anatomical_side, _base_to_apex
+
+    def cine(normal: list[float], frame: str | None) -> Volume:
+        a = np.eye(4)
+        n = np.asarray(normal, dtype=float)
+        a[:3, 2] = 10.0 * n / np.linalg.norm(n)
+        meta = {} if frame is None else {"world_frame": frame}
+        return Volume(np.zeros((2, 3, 4, 4)), a, None, None, meta)
+
+    sunnybrook_like = [0.672, -0.666, -0.323]      # Sunnybrook SC-HF-I-1's slice normal, LPS
+    assert _anatomical_side(cine(sunnybrook_like, "LPS")) == -1
+    assert _anatomical_side(cine([-0.48, 0.619, 0.622], "LPS")) == 1       # biv-me's
+    # the same stack in RAS (x and y flipped) has the same anatomy
+    assert _anatomical_side(cine([-0.672, 0.666, -0.323], "RAS")) == -1
+    assert _anatomical_side(cine(sunnybrook_like, None)) is None           # no patient frame
+    assert _anatomical_side(cine(sunnybrook_like, "image")) is None
+    assert _anatomical_side(cine([0.0, 0.1, 1.0], "LPS")) is None          # along world z
+    assert _anatomical_side(cine([0.7, 0.7, 0.15], "LPS")) is None         # 85 deg off the axis
+    zs = np.arange(4)
+    pools = np.array([900.0, 800.0, 700.0, 300.0])  # an atrium at the top, small at ED
+    assert _base_to_apex(zs, pools).tolist() == [0, 1, 2, 3]
+    assert _base_to_apex(zs, pools, 1).tolist() == [3, 2, 1, 0]
+    assert _base_to_apex(zs, pools, -1).tolist() == [0, 1, 2, 3]

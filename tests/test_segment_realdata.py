@@ -133,3 +133,39 @@ def test_bivme_figures_hold_on_a_study_acquired_otherwise(variant: str) -> None:
     edv, ef = figures(vol)
     edv2, ef2 = figures(Volume(data, vol.affine, None, times, vol.meta))
     assert edv2 == pytest.approx(edv, rel=0.03) and abs(ef2 - ef) < 3.0
+
+
+@pytest.mark.skipif(not (DATA / "bivme-patient1").is_dir(), reason="biv-me case absent")
+def test_a_stack_that_misses_the_apex_keeps_its_base_at_the_base() -> None:
+    """biv-me without its two apical slices: three LV slices and the atrium above them.
+
+    At ED the atrium's pool is the smallest of the four, so the larger-pools rule took it
+    for the apex and kept it: EDV 189.7 ml, more than the whole stack's 162.8, ESV 127.9
+    ml, EF 32.6 % for 61.5, exit 0. The patient frame (the base towards the patient's
+    right, back and head) puts the base at the atrium, whose section does not beat with
+    the ventricle and is left out.
+    """
+    import numpy as np
+
+    from heartspline.imaging.volume import Volume
+    from heartspline.io import read
+    from heartspline.segment.cycle import segment_cine
+
+    vol = read(DATA / "bivme-patient1" / "dicoms")
+    full = segment_cine(vol).report
+    shift = np.eye(4)
+    shift[2, 3] = 2.0                          # the first two slices not acquired
+    cut = segment_cine(Volume(np.asarray(vol.data)[:, 2:], vol.affine @ shift, None,
+                              vol.trigger_times_ms, vol.meta)).report
+
+    def edv_ef(rep: dict) -> tuple[float, float, list[int]]:  # type: ignore[type-arg]
+        ok = {t: p for t, p in rep["phases"].items() if p["ok"]}
+        ed = max(ok, key=lambda t: ok[t]["volume_discs_ml"])
+        vols = [p["volume_discs_ml"] for p in ok.values()]
+        return max(vols), 100 * (1 - min(vols) / max(vols)), ok[ed]["slices"]
+
+    edv, ef, _ = edv_ef(full)
+    edv_cut, ef_cut, slices = edv_ef(cut)
+    assert sorted(slices) == [0, 1, 2]                # the atrium (slice 3) left out
+    assert 0.75 * edv < edv_cut < edv                 # measured 137.9 of 162.8 ml
+    assert abs(ef_cut - ef) < 6.0                     # measured 57.9 % against 61.5

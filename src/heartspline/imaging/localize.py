@@ -42,9 +42,12 @@ The method (no seed point needed; a seed is only a hint):
    ray ends gives the mask (papillary muscles inside: the smooth-endocardium
    convention), its centroid the centre, sqrt(area / pi) the equivalent radius.
 6. **Cycle and axis.** The blood-pool area summed over the chain's slices is the area
-   curve; its maximum is ED, its minimum ES. The base is the end of the chain with the
-   larger ED pools. The long axis is the total-least-squares line through the ED
-   centres, directed apex -> base.
+   curve; its maximum is ED, its minimum ES. The base is the end of the chain towards
+   the patient's right, back and head where the image is in a patient frame (DICOM LPS,
+   NIfTI RAS) and its slices are oblique to the world axes and within 60 degrees of that
+   direction, as a short-axis stack is; otherwise the end with the larger ED pools. The
+   long axis is the total-least-squares line through the ED centres, directed apex ->
+   base.
 
 ``docs/localization.md`` gives the measured accuracy against expert contours.
 """
@@ -79,6 +82,17 @@ _RADIUS_MM = (5.0, 40.0)    # plausible LV blood-pool equivalent radii
 _NEAR_MM = 50.0             # scale of the weak nearness-to-the-heart-centre factor
 _STEP_MM = 20.0             # largest in-plane move of the LV centre between slices
 _MIN_SUPPORT = 0.08         # below this no track is taken for an LV
+#: The LV's long axis from apex to base points to the patient's right, back and head
+#: (unit vectors in the two patient frames). Cosine with the localised axis: 0.96 on
+#: Sunnybrook SC-HF-I-1, 0.98 on biv-me patient 1.
+_APEX_TO_BASE = {"LPS": np.array([-1.0, 1.0, 1.0]) / np.sqrt(3.0),
+                 "RAS": np.array([1.0, -1.0, 1.0]) / np.sqrt(3.0)}
+#: The slices' stacking direction is taken to tell base from apex when its cosine with
+#: that direction is at least this ...
+_ANATOMY_MIN_COSINE = 0.5
+#: ... and it is not within 15 degrees of a world axis (a stack along a world axis comes
+#: from a phantom, a transverse scan or a conversion that kept no orientation).
+_WORLD_AXIS_COSINE = float(np.cos(np.radians(15.0)))
 
 
 @dataclass(frozen=True)
@@ -265,20 +279,24 @@ def _chain(tracks: list[list[_Track]], start: tuple[int, int], spacing: tuple[fl
 
 
 def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], box: tuple[int, int, int, int],
-                spacing: tuple[float, float]) -> tuple[int, _Track, RayPools] | None:
+                spacing: tuple[float, float], side: int | None = None
+                ) -> tuple[int, _Track, RayPools] | None:
     """The faint slice just past the chain's apical end, traced locally, if the pool is there.
 
     At the apex the blood pool is small and partial-volumed, so its bright class is
     missed by the region's thresholds; traced with the end slice's centre and a smaller
     radius, it is taken when found in at least half the phases, 3 mm or more in radius,
-    and within half a radius (+ 5 mm) of the end's centre. The apical end is the end with
-    the smaller pool (the base is where the chain meets the valve plane).
+    and within half a radius (+ 5 mm) of the end's centre. The apical end is the one the
+    anatomy gives (``side``: +1 where the base lies towards increasing slice index, see
+    :func:`_anatomical_side`), else the end with the smaller pool (the base is where the
+    chain meets the valve plane).
     """
     zs = sorted(chain)
     if len(zs) < 2:
         return None
     lo_end, hi_end = chain[zs[0]], chain[zs[-1]]
-    z, end = (zs[0] - 1, lo_end) if lo_end.radius < hi_end.radius else (zs[-1] + 1, hi_end)
+    low_is_apex = lo_end.radius < hi_end.radius if side is None else side > 0
+    z, end = (zs[0] - 1, lo_end) if low_is_apex else (zs[-1] + 1, hi_end)
     if not 0 <= z < smooth.shape[1]:
         return None
     guess = _Track(end.centre, max(0.6 * end.radius, _RADIUS_MM[0]), 0.0, 0.0)
@@ -368,7 +386,8 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
         image, harmonic, (int(np.rint(mid[0])), int(np.rint(mid[1]))), seed_rc, (dy, dx))
     pools = {z: trace_slice(smooth[:, z], t.centre, t.radius, (box[0], box[2]), (dy, dx))
              for z, t in chain.items()}
-    apex = _apex_slice(smooth, chain, box, (dy, dx))
+    side = _anatomical_side(cine)
+    apex = _apex_slice(smooth, chain, box, (dy, dx), side)
     if apex is not None:
         chain[apex[0]], pools[apex[0]] = apex[1], apex[2]
     pools = clip_to_neighbours(pools, list(chain), float(np.sqrt(dy * dx)))
@@ -383,7 +402,7 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
                    axis=-1)
     centres = cine.index_to_world(idx)
     centres[~np.isfinite(area)] = np.nan
-    order = _base_to_apex(zs, area[ed, zs])
+    order = _base_to_apex(zs, area[ed, zs], side)
     towards_base = cine.slice_normal * (-1.0 if order[0] < order[-1] else 1.0)
     pts = centres[ed, order]
     if np.isfinite(pts[:, 0]).sum() < min(2, order.size):  # ED pools missing: the medians
@@ -391,6 +410,7 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
     point, direction = _axis(pts[np.isfinite(pts[:, 0])], towards_base)
     quality = float(np.median([chain[z].score for z in zs]) ** 0.5 * found.mean())
     meta = {"heart_centre_px": list(centre), "region_px": list(box), "seeded": seed is not None,
+            "base_from": "the patient's anatomy" if side is not None else "the larger pools",
             "support": {int(z): round(chain[int(z)].support, 4) for z in zs},
             "levels": {int(z): round(p.level, 4) for z, p in pools.items()}}
     return LVLocation(centres, np.sqrt(area / np.pi), masks, order, ed, es, curve, point,
@@ -458,10 +478,37 @@ def _area_curve(area: FloatArray) -> FloatArray:
     return np.asarray(filled.sum(axis=1))
 
 
-def _base_to_apex(zs: IntArray, ed_area: FloatArray) -> IntArray:
-    """The chain's slices ordered from the base (larger pools) to the apex."""
+def _anatomical_side(cine: Volume) -> int | None:
+    """+1 where the base lies towards increasing slice index, -1 the other way, else None.
+
+    From the patient frame of the image (``meta["world_frame"]`` LPS or RAS) and
+    :data:`_APEX_TO_BASE`, where the stacking direction is oblique to the world axes and
+    within 60 degrees of the LV's axis (:data:`_ANATOMY_MIN_COSINE`,
+    :data:`_WORLD_AXIS_COSINE`): as a short-axis stack planned on the heart is.
+    """
+    prior = _APEX_TO_BASE.get(str(cine.meta.get("world_frame")))
+    normal = cine.slice_normal
+    if prior is None or float(np.max(np.abs(normal))) > _WORLD_AXIS_COSINE:
+        return None
+    cosine = float(normal @ prior)
+    if abs(cosine) < _ANATOMY_MIN_COSINE:
+        return None
+    return 1 if cosine > 0 else -1
+
+
+def _base_to_apex(zs: IntArray, ed_area: FloatArray, side: int | None = None) -> IntArray:
+    """The chain's slices ordered from the base to the apex.
+
+    By the patient's anatomy where the image's frame tells it (``side``, from
+    :func:`_anatomical_side`), else the end with the larger ED pools is the base. The
+    pools alone mislead on a stack that misses the apex and reaches the atrium, whose
+    pool is smallest at ED (biv-me without its two apical slices: the atrium was taken for
+    the apex and kept, EDV 189.7 ml for 150).
+    """
     if zs.size < 2:
         return zs
+    if side is not None:
+        return zs[::-1] if side > 0 else zs
     ok = np.isfinite(ed_area)
     if ok.sum() < 2:
         return zs
