@@ -169,3 +169,32 @@ def test_a_stack_that_misses_the_apex_keeps_its_base_at_the_base() -> None:
     assert sorted(slices) == [0, 1, 2]                # the atrium (slice 3) left out
     assert 0.75 * edv < edv_cut < edv                 # measured 137.9 of 162.8 ml
     assert abs(ef_cut - ef) < 6.0                     # measured 57.9 % against 61.5
+
+
+def test_the_basal_slice_is_kept_when_the_image_is_softer() -> None:
+    """Sunnybrook blurred by 1.5 mm in plane (a softer reconstruction; interpolating the
+    pixels to half their size did the same): the basal section, open to the outflow
+    tract, fell below the chain's LV-likeness bound and was lost, EDV 173.1 ml for 194.7,
+    exit 0. Traced past the chain's basal end and kept because it beats with the
+    ventricle, it is back."""
+    import numpy as np
+    from scipy import ndimage
+
+    from heartspline.imaging.volume import Volume
+    from heartspline.io import read
+    from heartspline.segment.cycle import segment_cine
+
+    vol = read(DATA / "sunnybrook-SC-HF-I-1" / "images")
+    sigma = [0.0, 0.0, *(1.5 / s for s in vol.spacing[1:])]
+    soft = Volume(ndimage.gaussian_filter(np.asarray(vol.data, dtype=np.float32), sigma),
+                  vol.affine, None, vol.trigger_times_ms, vol.meta)
+
+    def edv(v: Volume) -> tuple[float, list[int]]:
+        rep = segment_cine(v).report
+        ok = {t: p for t, p in rep["phases"].items() if p["ok"]}
+        ed = max(ok, key=lambda t: ok[t]["volume_discs_ml"])
+        return ok[ed]["volume_discs_ml"], sorted(ok[ed]["slices"])
+
+    (v0, s0), (v1, s1) = edv(vol), edv(soft)
+    assert s1 == s0 == list(range(2, 11))
+    assert v1 == pytest.approx(v0, rel=0.04)          # measured 199.5 ml against 194.7

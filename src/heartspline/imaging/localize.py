@@ -33,6 +33,10 @@ The method (no seed point needed; a seed is only a hint):
    or the support falls below a quarter of the anchor's. Past the end with the smaller
    pool (the apex) one more slice is traced locally (step 5) and kept if a pool is
    there in half the phases: the apical pool is too faint for the region's thresholds.
+   Where the anatomy tells the base (step 6), one slice past the basal end is traced so
+   too and kept if it beats with the chain (its area over the cycle correlates with the
+   chain's by 0.6 or more): the basal section, open to the outflow tract, has an
+   incomplete muscle ring and can fall below the support bound.
 5. **Per phase.** Each slice of the chain is traced by rays from its track centre
    (:func:`~heartspline.imaging.pooltrace.trace_slice`: coil shading flattened, an edge
    level near the compact muscle so that trabeculae fall inside, rays stopped 4 mm past
@@ -93,6 +97,12 @@ _ANATOMY_MIN_COSINE = 0.5
 #: ... and it is not within 15 degrees of a world axis (a stack along a world axis comes
 #: from a phantom, a transverse scan or a conversion that kept no orientation).
 _WORLD_AXIS_COSINE = float(np.cos(np.radians(15.0)))
+#: A slice past the basal end is the LV's when its area over the cycle correlates with the
+#: chain's by at least this (0.9-1.0 for LV slices on the real cines, 0.3 and below for an
+#: atrium) ...
+_BASAL_BEAT = 0.6
+#: ... and its pool is at most this times the end slice's in radius.
+_BASAL_GROWTH = 1.3
 
 
 @dataclass(frozen=True)
@@ -314,6 +324,48 @@ def _apex_slice(smooth: np.ndarray, chain: dict[int, _Track], box: tuple[int, in
     return z, guess, p
 
 
+def _basal_slice(smooth: np.ndarray, chain: dict[int, _Track], pools: dict[int, RayPools],
+                 box: tuple[int, int, int, int], spacing: tuple[float, float], side: int
+                 ) -> tuple[int, _Track, RayPools] | None:
+    """The slice just past the chain's basal end, traced locally, if it beats with the LV.
+
+    The basal LV section is open to the outflow tract: its muscle ring is incomplete, so
+    its LV-likeness can fall below the chain's bound (Sunnybrook SC-HF-I-1's basal slice
+    has a third of the anchor's support, and lost it with the pixels interpolated to half
+    their size or the image blurred by 1.5 mm: EDV -13 %). Traced with the end slice's
+    centre and size (``side`` +1: the base lies towards increasing slice index), it is taken
+    when its pool is found in at least half the phases, no more than
+    :data:`_BASAL_GROWTH` times the end's and within half a radius (+ 5 mm) of its centre,
+    and its area over the cycle correlates with the chain's summed area by at least
+    :data:`_BASAL_BEAT`: it contracts with the ventricle, where the atrium fills.
+    """
+    zs = sorted(chain)
+    z_end = zs[-1] if side > 0 else zs[0]
+    z = z_end + side
+    if not 0 <= z < smooth.shape[1]:
+        return None
+    end = chain[z_end]
+    p = trace_slice(smooth[:, z], end.centre, end.radius, (box[0], box[2]), spacing)
+    pool = p.median_pool(spacing)
+    if p.found.mean() < 0.5 or pool is None:
+        return None
+    centre, radius = pool
+    shift = np.hypot((centre[0] - end.centre[0]) * spacing[0],
+                     (centre[1] - end.centre[1]) * spacing[1])
+    if radius > _BASAL_GROWTH * end.radius or shift > 0.5 * end.radius + 5.0:
+        return None
+    area = np.array([np.nan if s is None else s[4] for s in p.shapes(spacing)])
+    below = np.array([[np.nan if s is None else s[4] for s in pools[k].shapes(spacing)]
+                      for k in zs]).T
+    ventricle = _area_curve(below)
+    ok = np.isfinite(area)
+    if ok.sum() < 3 or np.ptp(area[ok]) == 0 or np.ptp(ventricle[ok]) == 0:
+        return None
+    if np.corrcoef(area[ok], ventricle[ok])[0, 1] < _BASAL_BEAT:
+        return None
+    return z, _Track(centre, radius, 0.0, 0.0), p
+
+
 def _axis(points: FloatArray, towards_base: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Mean point and principal direction of ``points`` (n >= 1, 3), signed towards the base.
 
@@ -390,6 +442,9 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
     apex = _apex_slice(smooth, chain, box, (dy, dx), side)
     if apex is not None:
         chain[apex[0]], pools[apex[0]] = apex[1], apex[2]
+    base = None if side is None else _basal_slice(smooth, chain, pools, box, (dy, dx), side)
+    if base is not None:
+        chain[base[0]], pools[base[0]] = base[1], base[2]
     pools = clip_to_neighbours(pools, list(chain), float(np.sqrt(dy * dx)))
     rows, cols, area, masks = _rasterise(pools, (nt, nz, ny, nx), (dy, dx))
     zs = np.array(sorted(chain))
