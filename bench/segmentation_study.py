@@ -14,11 +14,12 @@ Not a test (``tests/test_segment_realdata.py`` asserts bounds on the same number
    guide point of the LV endocardium and epicardium to the segmented contour of its
    slice, at ED and ES; and the volumes beside biv-me's own meshes.
 3. *Acquired otherwise*: both cines changed as studies the team has not seen differ (the
-   atrial slice above the base not acquired, the apical slice missing, half or a third of
-   the frames, added noise, Rician noise, coil shading, pixels twice as large, the FOV
-   cropped or widened, the slice order reversed, the image rotated or mirrored on its grid,
-   the series starting mid-cycle, the grey levels scaled or given another contrast curve):
-   the disc EDV, ESV and EF beside the original's.
+   atrial slice above the base not acquired, the apical slice missing, two slices missing
+   at either end, half or a third of the frames, added noise, Rician noise, coil shading,
+   pixels twice or half as large, a softer image, the FOV cropped or widened, the slice
+   order reversed, the image rotated or mirrored on its grid, the series starting
+   mid-cycle, the grey levels scaled or given another contrast curve): the disc EDV, ESV
+   and EF beside the original's.
 4. *CT phantoms* (exact truth): the model volume from the paper's threshold pipeline
    against the active surface started from it (:func:`heartspline.segment.refine.refine_stack`),
    on the artificial heart (levels 1-3), the LV at ED and ES and the oblique LV, with
@@ -219,6 +220,8 @@ def bivme_study(root: Path) -> dict[str, Any]:
 
 def _variants(vol: Any) -> dict[str, Any]:
     """The cine as other scanners and protocols would have acquired it (see the docstring)."""
+    from scipy import ndimage
+
     from heartspline.imaging.volume import Volume
 
     d = np.asarray(vol.data, dtype=float)
@@ -271,6 +274,14 @@ def _variants(vol: Any) -> dict[str, Any]:
         "columns mirrored": (d[..., ::-1], mirrored(), times),
         "FOV widened by 96 columns of zeros": (padded, shift(-96.0), times),
         "phases rolled by 10 (ED mid-series)": (np.roll(d, 10, axis=0), a, None),
+        "first two slices not acquired": (d[:, 2:], shift(dk=2.0), times),
+        "last two slices not acquired": (d[:, :-2], a, times),
+        "pixels half as large (cubic interpolation)": (
+            ndimage.zoom(d, (1, 1, 2, 2), order=3),
+            shift(-0.25, -0.25) @ np.diag([0.5, 0.5, 1.0, 1.0]), times),
+        "blurred by 1.5 mm in plane": (
+            ndimage.gaussian_filter(d, (0, 0, 1.5 / vol.spacing[1], 1.5 / vol.spacing[2])),
+            a, times),
         "grey levels x 0.01": (0.01 * d, a, times),
         "grey levels to the power 0.8": (top * (d / top) ** 0.8, a, times),
         "grey levels to the power 0.6": (top * (d / top) ** 0.6, a, times)}
@@ -345,6 +356,11 @@ def _otherwise_lines(rows: list[dict[str, Any]]) -> list[str]:
           "these two cines'. Where the edge lies in a wide band of trabeculae of middle grey "
           "(Sunnybrook), the level rule of the active surface moves with such a curve, and "
           "the volumes with it, with no warning; on biv-me's thin band they barely move. "
+          "Before the localisation took the base from the patient frame (it took the end "
+          "with the larger pools), biv-me without its two apical slices kept its atrium, "
+          "small at ED, as the apex: EDV 189.7 ml, EF 32.6 %; before it traced one slice "
+          "past the basal end, Sunnybrook with pixels half as large or blurred lost its "
+          "basal section: EDV 169.6 and 173.1 ml. "
           "Before the basal-slice rule took the summed area of the slices below as the "
           "ventricle's curve (it took the median of the slices' normalised curves), "
           "Sunnybrook at the power 0.6 had its two apical sections traced out of phase, and "
