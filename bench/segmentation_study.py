@@ -477,7 +477,17 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
           "base descends in systole, so the wall inside the stack is not conserved, and the "
           "displacement lands on the basal sections. Valve planes from long-axis views, or a "
           "learned "
-          "appearance of the trabecular band, are what the remaining error needs.", ""]
+          "appearance of the trabecular band, are what the remaining error needs.", "",
+          "Measured 2026-12-17: rays from each slice's own ED pool centre (the "
+          "localisation's centroid) instead of the long axis's crossing of the slice "
+          "(`segment.cycle._ray_centres`) moved ED endocardium APD 2.36 -> 1.98 mm and "
+          "Dice 0.890 -> 0.907, ES 2.46 -> 2.40 mm and 0.873 -> 0.877 (its basal section "
+          "4.7 -> 5.4 mm: no longer good), ED epicardium 1.99 -> 1.82 mm and 0.932 -> "
+          "0.937, EF +2.7 -> +1.8 points and mass +3.5 -> -1.1 %; biv-me's ED "
+          "endocardium 1.02 -> 0.96 mm from its guide points. With the slices moved by up "
+          "to 4 mm in plane (breath-holds that differ) Sunnybrook's ESV rose 14 % from the "
+          "crossings and 3 % from the pools. Each phase's own pool centres instead of ED's "
+          "did not help (ES APD 2.44 mm).", ""]
     return L
 
 
