@@ -16,10 +16,10 @@ Not a test (``tests/test_segment_realdata.py`` asserts bounds on the same number
 3. *Acquired otherwise*: both cines changed as studies the team has not seen differ (the
    atrial slice above the base not acquired, the apical slice missing, two slices missing
    at either end, half or a third of the frames, added noise, Rician noise, coil shading,
-   pixels twice or half as large, a softer image, the FOV cropped or widened, the slice
-   order reversed, the image rotated or mirrored on its grid, the series starting
-   mid-cycle, the grey levels scaled or given another contrast curve): the disc EDV, ESV
-   and EF beside the original's.
+   pixels twice or half as large, a softer image, the FOV cropped or widened, slices moved
+   in plane between breath-holds, the slice order reversed, the image rotated or mirrored
+   on its grid, the series starting mid-cycle, the grey levels scaled or given another
+   contrast curve): the disc EDV, ESV and EF beside the original's.
 4. *CT phantoms* (exact truth): the model volume from the paper's threshold pipeline
    against the active surface started from it (:func:`heartspline.segment.refine.refine_stack`),
    on the artificial heart (levels 1-3), the LV at ED and ES and the oblique LV, with
@@ -251,6 +251,9 @@ def _variants(vol: Any) -> dict[str, Any]:
         m[0, 0], m[0, 3] = -1.0, nx - 1
         return np.asarray(a @ m)
 
+    step = 3.0 / vol.spacing[2]               # 3 mm along the rows, one way then the other
+    moved = np.stack([ndimage.shift(d[:, k], (0, 0, step * (-1) ** k), order=1,
+                                    mode="nearest") for k in range(n_z)], axis=1)
     padded = np.zeros((*d.shape[:3], nx + 96))
     padded[..., 96:] = d
     top = float(d.max())
@@ -273,6 +276,7 @@ def _variants(vol: Any) -> dict[str, Any]:
                                                       times),
         "columns mirrored": (d[..., ::-1], mirrored(), times),
         "FOV widened by 96 columns of zeros": (padded, shift(-96.0), times),
+        "slices moved 3 mm in plane, alternately": (moved, a, times),
         "phases rolled by 10 (ED mid-series)": (np.roll(d, 10, axis=0), a, None),
         "first two slices not acquired": (d[:, 2:], shift(dk=2.0), times),
         "last two slices not acquired": (d[:, :-2], a, times),
@@ -486,7 +490,7 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
           "0.937, EF +2.7 -> +1.8 points and mass +3.5 -> -1.1 %; biv-me's ED "
           "endocardium 1.02 -> 0.96 mm from its guide points. With the slices moved by up "
           "to 4 mm in plane (breath-holds that differ) Sunnybrook's ESV rose 14 % from the "
-          "crossings and 3 % from the pools. Each phase's own pool centres instead of ED's "
+          "crossings and 2 % from the pools. Each phase's own pool centres instead of ED's "
           "did not help (ES APD 2.44 mm).", ""]
     return L
 

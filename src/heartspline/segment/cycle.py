@@ -177,7 +177,7 @@ def _ray_centres(loc: LVLocation, slices: np.ndarray, crossings: FloatArray) -> 
     without an ED pool. Rays from the pool's own centre see a round pool at an even
     radius, which the field's few control values follow, and a slice moved in plane
     between breath-holds keeps its rays about its own pool (Sunnybrook with its slices
-    moved by up to 4 mm: ESV +14 % from the axis crossings, +3 % from the pools).
+    moved by up to 4 mm: ESV +14 % from the axis crossings, +2 % from the pools).
     """
     own = np.asarray(loc.centres)[int(loc.ed_phase), slices]
     return np.asarray(np.where(np.isfinite(own), own, crossings))
