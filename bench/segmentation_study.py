@@ -491,7 +491,17 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
           "endocardium 1.02 -> 0.96 mm from its guide points. With the slices moved by up "
           "to 4 mm in plane (breath-holds that differ) Sunnybrook's ESV rose 14 % from the "
           "crossings and 2 % from the pools. Each phase's own pool centres instead of ED's "
-          "did not help (ES APD 2.44 mm).", ""]
+          "did not help (ES APD 2.44 mm). Then the basal slice's edge at the half-way "
+          "level (`ActiveOptions.basal_edge_level`; partial volume of the valve plane, not "
+          "trabeculae): ED endocardium 1.98 -> 1.72 mm and 0.907 -> 0.915, ES 2.40 -> "
+          "2.08 mm and 0.877 -> 0.890 with every slice good (its basal section 5.4 -> 3.2 "
+          "mm), ED epicardium 1.82 -> 1.70 mm; the disc EDV 196.2 -> 187.3 ml, ESV 141.5 "
+          "-> 133.9 ml, EF 27.9 -> 28.5 % (experts 191.3, 141.3, 26.2): the basal excess no "
+          "longer offsets the mid slices' deficit. biv-me's ED endocardium moved from 0.96 "
+          "to 1.13 mm from its guide points (its basal slice 0.73 -> 1.25 mm, now inside "
+          "them), EDV 162.9 -> 156.8 ml, EF 61.2 -> 62.9 % (its mesh 59.8). A level of 0.3 "
+          "lay between (Sunnybrook ED 1.77 mm, ES 2.18 mm; biv-me's basal slice unchanged); "
+          "the second slice from the base at 0.3 as well helped neither case.", ""]
     return L
 
 

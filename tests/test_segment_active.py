@@ -329,3 +329,22 @@ def test_the_frame_to_frame_limit_follows_the_frame_count() -> None:
         assert max_phase_change(n) == pytest.approx(max(plain, MAX_PHASE_CHANGE), rel=1e-12)
     assert max_phase_change(25) == pytest.approx(0.2515, abs=1e-3)
     assert max_phase_change(13) > 0.40 and max_phase_change(50) == MAX_PHASE_CHANGE
+
+
+def test_the_edge_level_of_each_slice_places_its_edge() -> None:
+    """A disc of 20 mm blurred by 1.5 mm: at the half level the edge is the step itself
+    (the basal slice of a cine, partial volume of the valve plane); at 0.15 of the way
+    from the wall it lies outside (the trabecular convention; 1.5 mm on a lone slice, 0.9
+    here, where the field's smoothness along the axis ties it to the middle slice)."""
+    from scipy import ndimage
+
+    vol = _disc_volume(20.0)
+    vol = Volume(ndimage.gaussian_filter(vol.data, (0, 1.5, 1.5)), vol.affine)
+    pol = sample_polar(vol, _centres(3), [0, 1, 2], n_angles=32, max_radius_mm=40)
+    opts = ActiveOptions(convex=False, n_theta=8)
+    ev = evolve_endo(pol, 10.0 * np.arange(3), np.full((3, 32), 12.0), opts,
+                     levels=(np.full(3, 300.0), np.full(3, 100.0)),
+                     edge_levels=[0.15, 0.5, 0.15])
+    r = ev.radius.mean(axis=1)
+    assert r[1] == pytest.approx(20.0, abs=0.35)
+    assert r[0] - r[1] > 0.6 and r[2] - r[1] > 0.6

@@ -29,13 +29,10 @@ def sunnybrook():  # type: ignore[no-untyped-def]
 
 def test_endocardium_and_epicardium_against_the_experts(sunnybrook) -> None:  # type: ignore[no-untyped-def]
     s = sunnybrook["slices"]
-    assert s["ED endo"]["apd_mm"] < 2.1 and s["ED endo"]["dice"] > 0.90   # 1.98, 0.907
-    assert s["ES endo"]["apd_mm"] < 2.6 and s["ES endo"]["dice"] > 0.86   # 2.40, 0.877
-    assert s["ED epi"]["apd_mm"] < 2.0 and s["ED epi"]["dice"] > 0.93     # 1.82, 0.937
-    # every slice good but the ES basal one (5.4 mm: its section reaches into the outflow
-    # tract, which the experts close off)
-    assert s["ED endo"]["good_share"] == 1.0 and s["ED epi"]["good_share"] == 1.0
-    assert s["ES endo"]["good_share"] >= 8 / 9
+    assert s["ED endo"]["apd_mm"] < 1.9 and s["ED endo"]["dice"] > 0.905  # 1.72, 0.915
+    assert s["ES endo"]["apd_mm"] < 2.25 and s["ES endo"]["dice"] > 0.88  # 2.08, 0.890
+    assert s["ED epi"]["apd_mm"] < 1.9 and s["ED epi"]["dice"] > 0.93     # 1.70, 0.939
+    assert all(v["good_share"] == 1.0 for v in s.values())
 
 
 def test_clinical_figures_against_the_experts(sunnybrook) -> None:  # type: ignore[no-untyped-def]

@@ -42,6 +42,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray
 from heartspline.geometry.rays import ray_polygon_distance
@@ -87,6 +88,22 @@ class ActiveOptions:
         Grey values within this many myocardial standard deviations count as myocardium.
     thickness_prior : float
         Strength of the pull towards the median thickness, 0..1.
+    edge_level : float
+        Where the endocardial edge lies between the slice's wall (0) and blood (1) grey
+        levels: near the wall, so that trabeculae and papillary muscles fall inside (the
+        smooth-endocardium convention of ``docs/conventions.md``).
+    basal_edge_level : float
+        The same on the basal slice of a cine (:func:`heartspline.segment.cycle.segment_cine`):
+        half-way. The base is smooth-walled and cut obliquely by the valve plane, so its
+        middle grey is partial volume of the outflow tract and the atrium, which an expert
+        leaves out, not trabeculae (Sunnybrook SC-HF-I-1's basal section at 0.15: 1.37 x
+        the expert's at ED, 1.76 x at ES; at 0.5: 1.04 and 1.22).
+    max_radius_mm : float
+        Longest ray, mm.
+    init_thickness_mm : float
+        Starting wall thickness of the epicardium, mm.
+    convex : bool
+        Close each endocardial section to its convex hull (papillary dents bridged).
     """
 
     band_mm: float = 6.0
@@ -105,6 +122,7 @@ class ActiveOptions:
     myo_tolerance: float = 2.0
     thickness_prior: float = 0.2
     edge_level: float = 0.15
+    basal_edge_level: float = 0.5
     max_radius_mm: float = 80.0
     init_thickness_mm: float = 6.0
     convex: bool = True
@@ -221,7 +239,8 @@ def _run(field_: SplineField, control: FloatArray, force: Callable[[FloatArray],
 def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatArray,
                 options: ActiveOptions | None = None, *, polarity: float = 1.0,
                 bound_mm: FloatArray | None = None,
-                levels: tuple[FloatArray, FloatArray] | None = None) -> Evolution:
+                levels: tuple[FloatArray, FloatArray] | None = None,
+                edge_levels: ArrayLike | None = None) -> Evolution:
     """Evolve the endocardium from ``init_radius`` (K, M) mm on ``polar``'s rays.
 
     Parameters
@@ -241,6 +260,9 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
         The inside and outside grey levels of each slice, (K,) each; default the two
         Otsu classes about ``init_radius`` (:func:`_slice_means`), or see
         :func:`ring_levels`.
+    edge_levels : array_like, shape (K,), optional
+        Where on each slice the edge lies between those levels (0 the outside, 1 the
+        inside); default ``options.edge_level`` on every slice.
 
     Returns
     -------
@@ -251,7 +273,9 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
                               z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
     blood, wall = _slice_means(polar, init_radius) if levels is None else levels
     g_contrast = polarity * (blood - wall)
-    g_mid = wall + o.edge_level * (blood - wall)
+    level = (np.full(len(blood), o.edge_level) if edge_levels is None
+             else np.broadcast_to(np.asarray(edge_levels, dtype=float), blood.shape))
+    g_mid = wall + level * (blood - wall)
     eps = 0.25 * np.abs(g_contrast)[:, None]
     b = o.band_mm
 

@@ -388,13 +388,16 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
             bound = np.where(np.isin(pol.slices, ed_r.slices)[:, None],
                              _matching(ed_r.endo.radius, ed_r.slices, pol.slices)
                              + ED_MARGIN_MM, np.inf)
-        endo = evolve_endo(pol, heights[keep], start, o, bound_mm=bound)
+        edge = np.full(len(keep), o.edge_level)
+        edge[-1] = o.basal_edge_level if len(keep) > 1 else o.edge_level   # apex first
+        endo = evolve_endo(pol, heights[keep], start, o, bound_mm=bound, edge_levels=edge)
         capped = False
         if init is None and len(keep) > 1 and _basal_excess(endo.radius) > MAX_BASAL_GROWTH:
             # the basal section opened into the outflow tract or the atrium: close it as an
             # expert does, no wider than the section below it
             bound[-1] = np.minimum(bound[-1], MAX_BASAL_WIDENING * endo.radius[-2])
-            endo = evolve_endo(pol, heights[keep], np.minimum(start, bound), o, bound_mm=bound)
+            endo = evolve_endo(pol, heights[keep], np.minimum(start, bound), o, bound_mm=bound,
+                               edge_levels=edge)
             capped = True
         thick = (None if init is None else
                  _matching(init.epi.radius - init.endo.radius, init.slices, pol.slices))
