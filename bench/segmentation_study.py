@@ -501,7 +501,12 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
           "to 1.13 mm from its guide points (its basal slice 0.73 -> 1.25 mm, now inside "
           "them), EDV 162.9 -> 156.8 ml, EF 61.2 -> 62.9 % (its mesh 59.8). A level of 0.3 "
           "lay between (Sunnybrook ED 1.77 mm, ES 2.18 mm; biv-me's basal slice unchanged); "
-          "the second slice from the base at 0.3 as well helped neither case.", ""]
+          "the second slice from the base at 0.3 as well helped neither case. With the "
+          "base so held, `edge_level` 0.1 instead of 0.15 elsewhere gave ED 1.70 mm / "
+          "0.919, ES 2.05 mm / 0.898, disc EF 25.8 % and biv-me's ES endocardium 3.30 mm "
+          "from its guide points (3.75), but ES at phase 6 for the experts' 7 and a 1.5 mm "
+          "blur +5.3 % in EDV (+1 % at 0.15): nearer the wall the edge follows the blur, so "
+          "0.15 stays.", ""]
     return L
 
 
