@@ -281,7 +281,7 @@ def _variants(vol: Any) -> dict[str, Any]:
         "first two slices not acquired": (d[:, 2:], shift(dk=2.0), times),
         "last two slices not acquired": (d[:, :-2], a, times),
         "pixels half as large (cubic interpolation)": (
-            ndimage.zoom(d, (1, 1, 2, 2), order=3),
+            ndimage.zoom(d, (1, 1, 2, 2), order=3, grid_mode=True, mode="nearest"),
             shift(-0.25, -0.25) @ np.diag([0.5, 0.5, 1.0, 1.0]), times),
         "blurred by 1.5 mm in plane": (
             ndimage.gaussian_filter(d, (0, 0, 1.5 / vol.spacing[1], 1.5 / vol.spacing[2])),

@@ -348,3 +348,6 @@ def test_the_edge_level_of_each_slice_places_its_edge() -> None:
     r = ev.radius.mean(axis=1)
     assert r[1] == pytest.approx(20.0, abs=0.35)
     assert r[0] - r[1] > 0.6 and r[2] - r[1] > 0.6
+    with pytest.raises(InputError, match="one level per slice"):
+        evolve_endo(pol, 10.0 * np.arange(3), np.full((3, 32), 12.0), opts,
+                    edge_levels=[0.15, 0.5])

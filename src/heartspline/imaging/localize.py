@@ -69,6 +69,7 @@ from skimage.draw import polygon as fill_polygon
 from heartspline._typing import BoolArray, FloatArray, IntArray
 from heartspline.errors import InputError
 from heartspline.geometry.frames import AxisFrame
+from heartspline.imaging.beat import beats_with, summed_area
 from heartspline.imaging.bloodpool import (
     Candidates,
     find_candidates,
@@ -97,11 +98,9 @@ _ANATOMY_MIN_COSINE = 0.5
 #: ... and it is not within 15 degrees of a world axis (a stack along a world axis comes
 #: from a phantom, a transverse scan or a conversion that kept no orientation).
 _WORLD_AXIS_COSINE = float(np.cos(np.radians(15.0)))
-#: A slice past the basal end is the LV's when its area over the cycle correlates with the
-#: chain's by at least this (0.9-1.0 for LV slices on the real cines, 0.3 and below for an
-#: atrium) ...
-_BASAL_BEAT = 0.6
-#: ... and its pool is at most this times the end slice's in radius.
+#: A slice past the basal end is the LV's when it beats with the chain
+#: (:func:`~heartspline.imaging.beat.beats_with`) and its pool is at most this times the
+#: end slice's in radius.
 _BASAL_GROWTH = 1.3
 
 
@@ -337,7 +336,8 @@ def _basal_slice(smooth: np.ndarray, chain: dict[int, _Track], pools: dict[int, 
     when its pool is found in at least half the phases, no more than
     :data:`_BASAL_GROWTH` times the end's and within half a radius (+ 5 mm) of its centre,
     and its area over the cycle correlates with the chain's summed area by at least
-    :data:`_BASAL_BEAT`: it contracts with the ventricle, where the atrium fills.
+    :data:`~heartspline.imaging.beat.MIN_BEAT_CORRELATION`: it contracts with the
+    ventricle, where the atrium fills.
     """
     zs = sorted(chain)
     z_end = zs[-1] if side > 0 else zs[0]
@@ -357,11 +357,7 @@ def _basal_slice(smooth: np.ndarray, chain: dict[int, _Track], pools: dict[int, 
     area = np.array([np.nan if s is None else s[4] for s in p.shapes(spacing)])
     below = np.array([[np.nan if s is None else s[4] for s in pools[k].shapes(spacing)]
                       for k in zs]).T
-    ventricle = _area_curve(below)
-    ok = np.isfinite(area)
-    if ok.sum() < 3 or np.ptp(area[ok]) == 0 or np.ptp(ventricle[ok]) == 0:
-        return None
-    if np.corrcoef(area[ok], ventricle[ok])[0, 1] < _BASAL_BEAT:
+    if not beats_with(area, summed_area(below)):
         return None
     return z, _Track(centre, radius, 0.0, 0.0), p
 
@@ -451,14 +447,17 @@ def locate_lv(cine: Volume, seed: ArrayLike | None = None) -> LVLocation:
     found = np.isfinite(area[:, zs])
     if not found.any():
         raise _no_lv(cands, score)
-    curve = _area_curve(area[:, zs])
+    curve = summed_area(area[:, zs])
     ed, es = int(np.argmax(curve)), int(np.argmin(curve))
     idx = np.stack([np.broadcast_to(np.arange(nz, dtype=float), rows.shape), rows, cols],
                    axis=-1)
     centres = cine.index_to_world(idx)
     centres[~np.isfinite(area)] = np.nan
     order = _base_to_apex(zs, area[ed, zs], side)
-    towards_base = cine.slice_normal * (-1.0 if order[0] < order[-1] else 1.0)
+    if side is not None:
+        towards_base = cine.slice_normal * float(side)
+    else:
+        towards_base = cine.slice_normal * (-1.0 if order[0] < order[-1] else 1.0)
     pts = centres[ed, order]
     if np.isfinite(pts[:, 0]).sum() < min(2, order.size):  # ED pools missing: the medians
         pts = np.nanmedian(centres[:, order], axis=0)
@@ -519,26 +518,12 @@ def _search(image: np.ndarray, harmonic: np.ndarray, centre: tuple[int, int],
     return box, cands, score, chain, smooth
 
 
-def _area_curve(area: FloatArray) -> FloatArray:
-    """Sum over slices of the areas (t, m), a slice's missing phases interpolated in time."""
-    nt = area.shape[0]
-    filled = area.copy()
-    t = np.arange(nt)
-    for j in range(area.shape[1]):
-        ok = np.isfinite(area[:, j])
-        if not ok.any():
-            filled[:, j] = 0.0
-        elif not ok.all():
-            filled[~ok, j] = np.interp(t[~ok], t[ok], area[ok, j], period=nt)
-    return np.asarray(filled.sum(axis=1))
-
-
 def _anatomical_side(cine: Volume) -> int | None:
     """+1 where the base lies towards increasing slice index, -1 the other way, else None.
 
     From the patient frame of the image (``meta["world_frame"]`` LPS or RAS) and
     :data:`_APEX_TO_BASE`, where the stacking direction is oblique to the world axes and
-    within 60 degrees of the LV's axis (:data:`_ANATOMY_MIN_COSINE`,
+    within 60 degrees of that anatomical direction (:data:`_ANATOMY_MIN_COSINE`,
     :data:`_WORLD_AXIS_COSINE`): as a short-axis stack planned on the heart is.
     """
     prior = _APEX_TO_BASE.get(str(cine.meta.get("world_frame")))

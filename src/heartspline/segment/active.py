@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray
+from heartspline.errors import InputError
 from heartspline.geometry.rays import ray_polygon_distance
 from heartspline.segment.field import SplineField
 from heartspline.segment.polar import PolarSlices
@@ -274,7 +275,10 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     blood, wall = _slice_means(polar, init_radius) if levels is None else levels
     g_contrast = polarity * (blood - wall)
     level = (np.full(len(blood), o.edge_level) if edge_levels is None
-             else np.broadcast_to(np.asarray(edge_levels, dtype=float), blood.shape))
+             else np.asarray(edge_levels, dtype=float))
+    if level.shape != blood.shape:
+        raise InputError(f"edge_levels must hold one level per slice ({len(blood)}); got "
+                         f"shape {level.shape}")
     g_mid = wall + level * (blood - wall)
     eps = 0.25 * np.abs(g_contrast)[:, None]
     b = o.band_mm

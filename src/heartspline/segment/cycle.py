@@ -18,7 +18,6 @@ slices, used by the study exactly as expert contours are (:mod:`heartspline.io.c
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -28,6 +27,7 @@ from scipy import ndimage
 
 from heartspline._typing import FloatArray
 from heartspline.errors import FitError, InputError
+from heartspline.imaging.beat import MIN_BEAT_CORRELATION, beats_with, summed_area
 from heartspline.imaging.volume import Volume
 from heartspline.io.contours import SunnybrookCase
 from heartspline.segment.active import ActiveOptions, Evolution, evolve_endo, evolve_epi
@@ -63,10 +63,6 @@ LOCATED_MARGIN_MM = 3.0
 #: the cavity is largest at ED, and a basal section that opens into the outflow tract or
 #: the atrium as the valve plane descends in systole cannot leak past it.
 ED_MARGIN_MM = 2.0
-#: A basal slice whose section follows the ventricle's over the cycle with a correlation
-#: below this is the valve plane or the atrium, not the ventricle (which contracts with
-#: the slices below it: 0.9-1.0 on the real cines, against 0.3 and below for an atrium).
-MIN_BEAT_CORRELATION = 0.6
 #: Fewest slices of an LV segmentation.
 MIN_SLICES = 3
 #: Gaussian smoothing of each slice before sampling, mm (the image noise, not anatomy).
@@ -216,32 +212,26 @@ def _beating(slices: np.ndarray, radii: FloatArray) -> np.ndarray:
 
     A section through the valve plane or the atrium does not contract with the ventricle:
     its area (the localised radius squared) keeps its size, or grows as the atrium fills
-    in systole. The basal slice is left out, and the next one looked at, while its area
-    over the cycle correlates with the summed area of the slices below it by less than
-    :data:`MIN_BEAT_CORRELATION`; at least :data:`MIN_SLICES` remain. Its amount of
-    shortening is no criterion: on a coarse stack the basal LV section shortens less than
-    the apical ones, which nearly vanish at end-systole.
+    in systole. The basal slice is left out, and the next one looked at, while it does not
+    beat (:func:`~heartspline.imaging.beat.beats_with`: its area over the cycle correlates
+    by less than :data:`MIN_BEAT_CORRELATION`) with the ventricle's curve; at least
+    :data:`MIN_SLICES` remain. Its amount of shortening is no criterion: on a coarse stack
+    the basal LV section shortens less than the apical ones, which nearly vanish at
+    end-systole.
 
-    The ventricle's curve is the summed area of the slices below (a phase without a pool
-    counts the slice's mean area), which the large mid and basal sections carry: small
-    apical sections traced out of phase cannot make the real basal slices look as if they
-    beat on their own (with the median of the normalised curves as the reference, two
-    such sections left five of Sunnybrook's nine LV slices out once its grey levels were
-    raised to the power 0.6).
+    The ventricle's curve is the summed area of the slices below
+    (:func:`~heartspline.imaging.beat.summed_area`), which the large mid sections carry:
+    small apical sections traced out of phase cannot make the real basal slices look as
+    if they beat on their own (with the median of the normalised curves as the reference,
+    two such sections left five of Sunnybrook's nine LV slices out once its grey levels
+    were raised to the power 0.6). Two atrial slices as large as the ventricle's sections
+    would carry it instead and both be kept; the localisation's chain has held one at most
+    on the real cines.
     """
     keep = np.asarray(slices)
     while len(keep) > MIN_SLICES:
         area = radii[:, keep] ** 2
-        with warnings.catch_warnings():    # phases or slices without a localised pool
-            warnings.simplefilter("ignore", RuntimeWarning)
-            mean = np.nanmean(area, axis=0)
-            below = np.where(np.isfinite(area[:, :-1]), area[:, :-1], mean[:-1])
-            ventricle = np.nansum(below, axis=1)
-        basal = area[:, -1]
-        both = np.isfinite(basal) & np.isfinite(ventricle)
-        if both.sum() < 3 or np.ptp(basal[both]) == 0 or np.ptp(ventricle[both]) == 0:
-            break
-        if np.corrcoef(basal[both], ventricle[both])[0, 1] >= MIN_BEAT_CORRELATION:
+        if beats_with(area[:, -1], summed_area(area[:, :-1])) is not False:
             break
         keep = keep[:-1]
     return keep
@@ -389,7 +379,7 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
                              _matching(ed_r.endo.radius, ed_r.slices, pol.slices)
                              + ED_MARGIN_MM, np.inf)
         edge = np.full(len(keep), o.edge_level)
-        edge[-1] = o.basal_edge_level if len(keep) > 1 else o.edge_level   # apex first
+        edge[-1] = o.basal_edge_level          # the basal slice (apex first; >= 3 kept)
         endo = evolve_endo(pol, heights[keep], start, o, bound_mm=bound, edge_levels=edge)
         capped = False
         if init is None and len(keep) > 1 and _basal_excess(endo.radius) > MAX_BASAL_GROWTH:
