@@ -307,3 +307,33 @@ def test_the_base_side_comes_from_the_patient_frame_of_an_oblique_stack() -> Non
     assert _base_to_apex(zs, pools).tolist() == [0, 1, 2, 3]
     assert _base_to_apex(zs, pools, 1).tolist() == [3, 2, 1, 0]
     assert _base_to_apex(zs, pools, -1).tolist() == [0, 1, 2, 3]
+
+
+def test_an_oblique_stack_in_a_patient_frame_takes_its_base_from_the_anatomy() -> None:
+    """The cine phantom (slice 0 basal) turned so that its slices are a short-axis stack
+    in LPS: with its stacking direction towards the apex the base stays at slice 0; the
+    same images stacked the other way round the patient (towards the base) put the base
+    at the last slice, whatever the pools say. Axis-aligned with no patient frame, the
+    larger pools decide, as before."""
+    from heartspline.phantom.cine import cine_lv_phantom
+
+    v = cine_lv_phantom().volume
+    aligned = locate_lv(v)
+    assert aligned.slices.tolist() == list(range(10))
+    assert aligned.meta["base_from"] == "the larger pools"
+    to_base = np.array([-1.0, 1.0, 1.0]) / np.sqrt(3.0)   # apex to base, LPS
+
+    def oblique(normal: np.ndarray) -> Volume:
+        e1 = np.cross(normal, [0.0, 0.0, 1.0])
+        e1 /= np.linalg.norm(e1)
+        a = v.affine.copy()
+        a[:3, :3] = np.column_stack([e1, np.cross(normal, e1), normal]) * np.linalg.norm(
+            v.affine[:3, :3], axis=0)
+        return Volume(v.data, a, None, v.trigger_times_ms, {**v.meta, "world_frame": "LPS"})
+
+    towards_apex = locate_lv(oblique(-to_base))
+    assert towards_apex.slices.tolist() == list(range(10))
+    assert towards_apex.meta["base_from"] == "the patient's anatomy"
+    assert towards_apex.axis_direction @ to_base > 0.9
+    towards_base = locate_lv(oblique(to_base))
+    assert towards_base.slices.tolist() == list(range(9, -1, -1))
