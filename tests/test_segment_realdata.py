@@ -167,8 +167,8 @@ def test_a_stack_that_misses_the_apex_keeps_its_base_at_the_base() -> None:
     edv, ef, _ = edv_ef(full)
     edv_cut, ef_cut, slices = edv_ef(cut)
     assert sorted(slices) == [0, 1, 2]                # the atrium (slice 3) left out
-    assert 0.75 * edv < edv_cut < edv                 # measured 137.9 of 162.8 ml
-    assert abs(ef_cut - ef) < 6.0                     # measured 57.9 % against 61.5
+    assert 0.75 * edv < edv_cut < edv                 # measured 132.1 of 156.8 ml
+    assert abs(ef_cut - ef) < 6.0                     # measured 59.0 % against 62.9
 
 
 def test_the_basal_slice_is_kept_when_the_image_is_softer() -> None:
@@ -197,13 +197,13 @@ def test_the_basal_slice_is_kept_when_the_image_is_softer() -> None:
 
     (v0, s0), (v1, s1) = edv(vol), edv(soft)
     assert s1 == s0 == list(range(2, 11))
-    assert v1 == pytest.approx(v0, rel=0.04)          # measured 199.5 ml against 194.7
+    assert v1 == pytest.approx(v0, rel=0.04)          # measured 189.3 ml against 187.3
 
 
 def test_slices_moved_between_breath_holds_keep_the_cavity() -> None:
     """Sunnybrook's slices moved in plane by 3 mm, one way and the other in turn, as
     breath-holds that differ leave a stack: the rays start at each slice's own pool
-    centre, so the sections keep their size (ESV +2 %, EF -0.8 points). From the long
+    centre, so the sections keep their size (ESV +0.2 %, EF -1.2 points). From the long
     axis's crossings ESV rose by 12 % (155.0 ml for 138.4) and EF fell by 4.8 points,
     exit 0."""
     import numpy as np

@@ -543,7 +543,7 @@ def _base_to_apex(zs: IntArray, ed_area: FloatArray, side: int | None = None) ->
     :func:`_anatomical_side`), else the end with the larger ED pools is the base. The
     pools alone mislead on a stack that misses the apex and reaches the atrium, whose
     pool is smallest at ED (biv-me without its two apical slices: the atrium was taken for
-    the apex and kept, EDV 189.7 ml for 150).
+    the apex and kept, EDV 189.7 ml, more than the whole stack's 162.8).
     """
     if zs.size < 2:
         return zs
