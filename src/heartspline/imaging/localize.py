@@ -354,10 +354,8 @@ def _basal_slice(smooth: np.ndarray, chain: dict[int, _Track], pools: dict[int, 
                      (centre[1] - end.centre[1]) * spacing[1])
     if radius > _BASAL_GROWTH * end.radius or shift > 0.5 * end.radius + 5.0:
         return None
-    area = np.array([np.nan if s is None else s[4] for s in p.shapes(spacing)])
-    below = np.array([[np.nan if s is None else s[4] for s in pools[k].shapes(spacing)]
-                      for k in zs]).T
-    if not beats_with(area, summed_area(below)):
+    below = np.array([pools[k].areas(spacing) for k in zs]).T
+    if not beats_with(p.areas(spacing), summed_area(below)):
         return None
     return z, _Track(centre, radius, 0.0, 0.0), p
 

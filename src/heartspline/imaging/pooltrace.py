@@ -186,6 +186,10 @@ class RayPools:
                        else (poly[0], poly[1], *stats))
         return out
 
+    def areas(self, spacing: tuple[float, float]) -> FloatArray:
+        """Area of each phase's pool (its hull), mm^2, shape (t,); NaN where none."""
+        return np.array([np.nan if s is None else s[4] for s in self.shapes(spacing)])
+
     def median_pool(self, spacing: tuple[float, float]) -> tuple[FloatArray, float] | None:
         """Median centroid (row, col) and equivalent radius (mm) over the phases, or None."""
         got = [s for s in self.shapes(spacing) if s is not None]
