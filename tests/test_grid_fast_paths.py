@@ -16,6 +16,7 @@ from heartspline.errors import FitError, InputError
 from heartspline.fitting import fit
 from heartspline.fitting.api import _stack_ends
 from heartspline.fitting.graph import MAX_GAP_DEG, SPREAD, _cells, _neck, graph_measures
+from heartspline.fitting.layout import grid_layout, slice_heights
 from heartspline.fitting.parametrize import _profile, _repeat_period, _rim_fit
 from heartspline.fitting.prepare import (
     check_point_columns,
@@ -26,6 +27,7 @@ from heartspline.fitting.prepare import (
     knots_for,
     local_columns,
     prepare,
+    prepare_local,
 )
 from heartspline.geometry import AxisFrame, ContourStack
 from heartspline.geometry.cylindrical import to_cylindrical
@@ -125,6 +127,58 @@ def test_grid_graph_measures_equal_the_cell_by_cell_loop(name: str) -> None:
             assert fast[key] == pytest.approx(want, rel=1e-9, abs=1e-12), (name, shape, key)
     without = graph_measures(rtz, u, v, around=False, grid_shape=(n, m))
     assert "open_fraction" not in without and without["neck_ratio"] == fast["neck_ratio"]
+
+
+@pytest.mark.parametrize("name", ["exact 25 x 40", "exact 100 x 200", "zig-zag 64 x 80"])
+def test_grid_graph_measures_from_a_known_layout_equal_the_cell_by_cell_loop(name: str
+                                                                            ) -> None:
+    """Grids in their slices' own frame: one height per column, so the layout is known."""
+    g = GRIDS[name]()
+    n, m = g.shape[:2]
+    frame = AxisFrame(origin=[0.3, -0.2, -1.0], axis=[0.02, -0.01, 1.0])
+    world = frame.to_world(g.reshape(-1, 3))  # local heights come back within rounding
+    local = local_columns(frame, check_point_columns(world))
+    prep, rtz = prepare_local(local, "cylindrical", frame, True, False, None, None,
+                              grid_shape=(n, m))
+    assert prep.layout is not None and prep.layout.v_cols is not None
+    naive = _naive_measures(rtz, prep.u, prep.v)
+    fast = graph_measures(rtz, prep.u, prep.v, grid_shape=(n, m), layout=prep.layout)
+    for key, want in naive.items():
+        assert fast[key] == pytest.approx(want, rel=1e-9, abs=1e-12), (name, key)
+
+
+def test_the_layout_holds_only_what_every_row_and_column_share() -> None:
+    frame = AxisFrame(origin=[2.0, -1.0, -3.0], axis=[0.05, 0.02, 1.0])
+    g = _grid(30, 20)
+    local = local_columns(frame, check_point_columns(frame.to_world(g.reshape(-1, 3))))
+    heights = slice_heights(local[:, 2].copy(), (30, 20))
+    assert heights is not None  # within rounding of the frame change
+    np.testing.assert_allclose(heights, g[0, :, 2], rtol=0, atol=1e-12)
+    moved = local[:, 2].copy()
+    moved[5 * 20 + 7] += 1e-6  # one point of slice 7 a micrometre off: not one height
+    assert slice_heights(moved, (30, 20)) is None
+    prep, _ = prepare_local(local, "cylindrical", frame, True, False, None, None,
+                            grid_shape=(30, 20))
+    lay = prep.layout
+    assert lay is not None and lay.separable and lay.u_rows is not None
+    assert lay.v_cols is not None
+    np.testing.assert_array_equal(np.tile(lay.v_cols, 30), prep.v)
+    np.testing.assert_allclose(lay.u_rows, np.arange(30) / 30, rtol=0, atol=1e-12)
+    turned = prep.u.copy()
+    turned[3 * 20 + 4] += 1e-9  # one ray of row 3 turned: the row keeps no single u
+    assert grid_layout((30, 20), turned, lay.v_cols).u_rows is None
+    # columns dense enough along v to move the knots to the data's shares: the same
+    # knots from the m columns' v as from all n m points'
+    v_cols = np.sort(np.random.default_rng(SEED).uniform(0.1, 1.0, 2000) ** 0.7)
+    kv = knots_for((16, 12), (3, 3), True)[1]
+    placed = data_knots(v_cols, kv, 3)
+    assert not np.array_equal(placed, kv)
+    np.testing.assert_allclose(placed, data_knots(np.tile(v_cols, 30), kv, 3), rtol=0,
+                               atol=1e-14)
+    oblique = _grid(36, 45, tilt=4.0).reshape(-1, 3)
+    tilted, _ = prepare_local(local_columns(frame, check_point_columns(frame.to_world(oblique))),
+                              "cylindrical", frame, True, False, None, None, grid_shape=(36, 45))
+    assert tilted.layout is not None and tilted.layout.v_cols is None  # an oblique rim
 
 
 def test_scattered_graph_measures_equal_the_cell_by_cell_loop() -> None:

@@ -16,7 +16,7 @@ FLOORS = [
     {"prepare"},
     {"channels", "residuals", "grid"},
     {"axis", "graph", "parametrize", "lsq"},
-    {"_kernels"},
+    {"_kernels", "layout"},
 ]
 
 

@@ -181,7 +181,9 @@ def _fit_grid_stack(stack: ContourStack, model: str, degree: tuple[int, int],
         prep, rtz = prepare_local(local, model, stack.frame, closed, False,
                                   **_stack_ends(stack, local[:, 2].reshape(n, m)),
                                   grid_shape=(n, m))
-        placed = data_knots(prep.v, kv, degree[1])
+        v_cols = None if prep.layout is None else prep.layout.v_cols
+        # where every column shares one v, its m values have the same shares as all n m
+        placed = data_knots(prep.v if v_cols is None else v_cols, kv, degree[1])
         check_count(prep, ku, placed, degree, smoothing)
         check_graph_rtz(prep, rtz, grid_shape=(n, m))
         return solve_prepared(prep, ku, placed, degree, smoothing, grid_shape=(n, m),

@@ -27,7 +27,8 @@ TWO_PI = 2.0 * np.pi
 
 
 def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
-                  param: MeridianParametrization, closed: bool
+                  param: MeridianParametrization, closed: bool,
+                  heights: FloatArray | None = None
                   ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[RowRules, ...]]:
     """Parameters (u, v), values (N, d) and row rules (apex, base) for one model kind.
 
@@ -47,8 +48,11 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
         The v parametrisation.
     closed : bool
         Closed (periodic, apex pole) or the paper's open surface.
+    heights : ndarray, shape (m,), optional
+        The points are an angle-major grid whose column j lies at height ``heights[j]``
+        (see :meth:`MeridianParametrization.uv`).
     """
-    u, v = param.uv(rtz)
+    u, v = param.uv(rtz, heights)
     top_z: PoleRule = param.z_base if param.base_known else "free"
     free: tuple[RowRules, ...] = (("free", "free"),) * 3
     rules: tuple[RowRules, ...]
@@ -74,7 +78,10 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
         if not closed:
             raise InputError("a radial model is always closed; use closed=True")
         h = param.z_base - param.z_apex
-        s = np.sqrt(np.clip((rtz[:, 2] - param.z_apex) / h, 0.0, 1.0))
+        z = rtz[:, 2] if heights is None else heights
+        s = np.sqrt(np.clip((z - param.z_apex) / h, 0.0, 1.0))
+        if heights is not None:
+            s = np.tile(s, len(u) // len(heights))
         return u, s, rtz[:, :1], ((0.0, "free"),)
     raise InputError(f"unknown model {kind!r}; expected one of {MODEL_KINDS}")
 

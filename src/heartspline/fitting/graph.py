@@ -41,6 +41,7 @@ import numpy as np
 
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError
+from heartspline.fitting.layout import GridLayout
 
 __all__ = ["MAX_GAP_DEG", "MAX_LAYERED", "MAX_OPEN", "MAX_SPREAD", "NECK", "SPREAD",
            "check_single_valued", "graph_measures"]
@@ -192,7 +193,8 @@ class _GridCells:
 _GRID_TOL = 1e-12
 
 
-def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int) -> _GridCells | None:
+def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int,
+                layout: GridLayout | None = None) -> _GridCells | None:
     """Block cells of (n, m) parameters, or None where the grid is not that regular.
 
     Regular means: u in [0, 1) and v in [0, 1]; every row's u within :data:`_GRID_TOL`
@@ -200,12 +202,23 @@ def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int) -> _GridCells | 
     every column's v within it of its first row's; every point in its row's u cell and
     its column's v cell (the cell index is monotone in the parameter, so a row whose
     smallest and largest u share a cell has all its points there); the cells
-    non-decreasing down the rows and along the columns.
+    non-decreasing down the rows and along the columns. A separable ``layout`` knows
+    the rows' u ranges and the columns' v already, so only the cells are looked at.
     """
-    u_lo, u_hi, v_lo, v_hi = u.min(axis=1), u.max(axis=1), v.min(axis=0), v.max(axis=0)
-    if (u_lo.min() < 0.0 or u_hi.max() >= 1.0 or v_lo.min() < 0.0 or v_hi.max() > 1.0
-            or (u_hi - u_lo).max() > _GRID_TOL or (v_hi - v_lo).max() > _GRID_TOL):
-        return None
+    if layout is not None and layout.separable:
+        assert layout.u_low is not None and layout.u_high is not None
+        assert layout.u_rows is not None and layout.v_cols is not None
+        u_lo, u_hi = layout.u_low, layout.u_high
+        v_lo = v_hi = layout.v_cols
+        if v_lo.min() < 0.0 or v_hi.max() > 1.0:
+            return None
+        u_first, v_first = layout.u_rows, layout.v_cols
+    else:
+        u_lo, u_hi, v_lo, v_hi = u.min(axis=1), u.max(axis=1), v.min(axis=0), v.max(axis=0)
+        if (u_lo.min() < 0.0 or u_hi.max() >= 1.0 or v_lo.min() < 0.0 or v_hi.max() > 1.0
+                or (u_hi - u_lo).max() > _GRID_TOL or (v_hi - v_lo).max() > _GRID_TOL):
+            return None
+        u_first, v_first = u[:, 0], v[0]
     iu = np.minimum((u_lo * nu).astype(np.intp), nu - 1)
     iv = np.minimum((v_lo * nv).astype(np.intp), nv - 1)
     if (not np.array_equal(iu, np.minimum((u_hi * nu).astype(np.intp), nu - 1))
@@ -214,7 +227,7 @@ def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int) -> _GridCells | 
         return None
     cu, cv = np.bincount(iu, minlength=nu), np.bincount(iv, minlength=nv)
     occ_u, occ_v = np.flatnonzero(cu), np.flatnonzero(cv)
-    return _GridCells(u[:, 0], v[0], iu, iv, nu, nv, np.cumsum(cu[occ_u]) - cu[occ_u],
+    return _GridCells(u_first, v_first, iu, iv, nu, nv, np.cumsum(cu[occ_u]) - cu[occ_u],
                       np.cumsum(cv[occ_v]) - cv[occ_v], occ_u, occ_v)
 
 
@@ -351,7 +364,8 @@ def _neck(low: FloatArray) -> float:
 
 
 def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: bool = True,
-                   grid_shape: tuple[int, int] | None = None) -> dict[str, float]:
+                   grid_shape: tuple[int, int] | None = None,
+                   layout: GridLayout | None = None) -> dict[str, float]:
     """The three measures of the module docstring for points in the long-axis frame.
 
     Parameters
@@ -368,6 +382,10 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
         cells are blocks of rows x columns and the sums separate (see
         :func:`_grid_layers_and_spread`): the measures agree with the per-point ones
         to rounding (a relative 1e-10 at worst, from the 1e-12 in u and v).
+    layout : GridLayout, optional
+        With ``grid_shape``: what the grid's rows and columns are known to share
+        (:mod:`heartspline.fitting.layout`); a separable one spares the test of every
+        point's u and v.
 
     Returns
     -------
@@ -381,7 +399,7 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
     nu, nv = _cells(len(rho))
     extent = (float(z.max() - z.min()) + float(rho.mean())) / nv
     grid = None if grid_shape is None else _grid_cells(u.reshape(grid_shape),
-                                                       v.reshape(grid_shape), nu, nv)
+                                                       v.reshape(grid_shape), nu, nv, layout)
     if grid is None:
         if len(u) and (u.min() < 0.0 or u.max() >= 1.0):
             u = np.mod(u, 1.0)
@@ -409,7 +427,8 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
 
 
 def check_single_valued(rtz: FloatArray, u: FloatArray, v: FloatArray, *,
-                        around: bool = True, grid_shape: tuple[int, int] | None = None
+                        around: bool = True, grid_shape: tuple[int, int] | None = None,
+                        layout: GridLayout | None = None
                         ) -> dict[str, float]:
     """Raise :class:`FitError` unless the points are one layer all around the axis.
 
@@ -421,6 +440,8 @@ def check_single_valued(rtz: FloatArray, u: FloatArray, v: FloatArray, *,
         Also require every band to surround the axis (the "all around" criterion).
     grid_shape : (int, int), optional
         The points are an angle-major n x m grid (see :func:`graph_measures`).
+    layout : GridLayout, optional
+        Its known layout (see :func:`graph_measures`).
 
     Returns
     -------
@@ -432,7 +453,7 @@ def check_single_valued(rtz: FloatArray, u: FloatArray, v: FloatArray, *,
     FitError
         A criterion of the module docstring fails; the message gives the measured value.
     """
-    m = graph_measures(rtz, u, v, around=around, grid_shape=grid_shape)
+    m = graph_measures(rtz, u, v, around=around, grid_shape=grid_shape, layout=layout)
     hint = ("expected one surface, star-shaped about its long axis (every ray from the "
             "axis meets it once, all the way around); fit each structure separately, "
             "or pass frame= with the structure's own long axis")

@@ -109,12 +109,18 @@ class MeridianParametrization:
             return np.full(t.shape, self.z_base)
         return _fourier(self.rim, t)
 
-    def uv(self, rtz: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def uv(self, rtz: FloatArray, heights: FloatArray | None = None
+           ) -> tuple[FloatArray, FloatArray]:
         """(u, v) for cylindrical local points, shape (N, 3) (r, theta, z).
 
         v is the meridian arc length of the point's height over that of its meridian's
-        rim (see the module docstring), in [0, 1].
+        rim (see the module docstring), in [0, 1]. ``heights`` (m,): the points are an
+        angle-major grid whose column j lies at height ``heights[j]`` (see
+        :func:`heartspline.fitting.layout.slice_heights`); below a plane rim v is then
+        found once per column.
         """
+        if heights is not None and self.rim is None:
+            return rtz[:, 1] / TWO_PI, np.tile(self._v_of_z(heights), len(rtz) // len(heights))
         v = self.v_of_z(rtz[:, 2])
         if self.rim is not None:
             top = self.v_of_z(self.z_rim(rtz[:, 1]))
@@ -144,7 +150,8 @@ def _repeat_period(z: FloatArray) -> int | None:
 def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
                              z_apex: float | None = None, pole: bool = True,
                              z_base: float | None = None, *,
-                             grid_shape: tuple[int, int] | None = None
+                             grid_shape: tuple[int, int] | None = None,
+                             slice_heights: FloatArray | None = None
                              ) -> MeridianParametrization:
     """Build the arc-length parametrisation of v from cylindrical local points.
 
@@ -168,6 +175,9 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
         (column) keeps one height to 1e-6 mm, its slices are found column by column
         instead of point by point (the same profile). Without it, heights that repeat
         exactly with some period m (a flattened grid's) are taken as such a grid.
+    slice_heights : ndarray, shape (m,), optional
+        With ``grid_shape``: every column j of the grid lies at this height
+        (:func:`heartspline.fitting.layout.slice_heights`), so no column is checked.
 
     Returns
     -------
@@ -184,7 +194,7 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     if grid_shape is None:  # heights that repeat exactly: a flattened grid's
         period = _repeat_period(z)
         grid_shape = None if period is None else (len(z) // period, period)
-    zc, rc, r2c, top_edge = _profile(z, r, n_bins, grid_shape)
+    zc, rc, r2c, top_edge = _profile(z, r, n_bins, grid_shape, slice_heights)
     ok = np.isfinite(rc)
     zc, rc, r2c = zc[ok], rc[ok], r2c[ok]
     if not pole:
@@ -208,7 +218,7 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     zs, rs = zs[keep], rs[keep]
     seg = np.hypot(np.diff(zs), np.diff(rs))
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    rim = _rim_fit(rtz, zs[0], grid_shape) if pole and z_base is None else None
+    rim = _rim_fit(rtz, zs[0], grid_shape, slice_heights) if pole and z_base is None else None
     return MeridianParametrization(zs, s / s[-1], pole, z_base is not None, rim)
 
 
@@ -219,8 +229,8 @@ def _fourier(coef: FloatArray, theta: FloatArray) -> FloatArray:
     return np.asarray(coef[0] + np.cos(kt) @ coef[1::2] + np.sin(kt) @ coef[2::2])
 
 
-def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None = None
-             ) -> FloatArray | None:
+def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None = None,
+             heights: FloatArray | None = None) -> FloatArray | None:
     """Fourier coefficients of the rim height from the highest datum of each sector.
 
     The turn is cut into sectors (about 30 points each, 8 to 90 of them); the highest
@@ -233,7 +243,8 @@ def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None 
 
     On an angle-major n x m grid (``grid_shape``) whose every column has one height,
     the occupied sectors and those of the highest columns follow from a few angles
-    per row (:func:`_flat_grid_rim`), without looking at the points one by one.
+    per row (:func:`_flat_grid_rim`), without looking at the points one by one
+    (``heights``, shape (m,): the columns' heights, each column keeping one).
     """
     theta, z = rtz[:, 1], rtz[:, 2]
     n_sec = min(max(len(z) // 30, 8), 90)
@@ -244,7 +255,7 @@ def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None 
     # of a flat rim (the test below), found without ranking any sector.
     z_high = z_top - 0.5e-6 * height
     if grid_shape is not None and _flat_grid_rim(theta.reshape(grid_shape),
-                                                 z.reshape(grid_shape), n_sec, z_high):
+                                                 z.reshape(grid_shape), n_sec, z_high, heights):
         return None
     sec = np.minimum((theta / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
     high = z > z_high
@@ -271,16 +282,19 @@ def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None 
     return coef
 
 
-def _flat_grid_rim(theta: FloatArray, z: FloatArray, n_sec: int, z_high: float) -> bool:
+def _flat_grid_rim(theta: FloatArray, z: FloatArray, n_sec: int, z_high: float,
+                   heights: FloatArray | None = None) -> bool:
     """Whether a grid's highest columns hold a datum above ``z_high`` in every occupied sector.
 
-    For an (n, m) grid whose every column has one height. The sector index is monotone
+    For an (n, m) grid whose every column has one height (checked unless ``heights``,
+    the columns' heights, are given). The sector index is monotone
     in the angle, so the sectors of a row are those from its smallest to its largest
     angle's: the occupied sectors follow from two angles per row, where no row spans
     more than two sectors (else False: the caller looks at every point).
     """
-    high = z[0] > z_high
-    if not high.any() or not np.array_equal(z.max(axis=0), z.min(axis=0)):
+    high = (z[0] if heights is None else heights) > z_high
+    if not high.any() or (heights is None
+                          and not np.array_equal(z.max(axis=0), z.min(axis=0))):
         return False
     first = np.minimum((theta.min(axis=1) / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
     last = np.minimum((theta.max(axis=1) / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
@@ -316,7 +330,7 @@ def _two_highest(sec: IntArray, z: FloatArray, n_sec: int
 
 
 def _profile(z: FloatArray, r: FloatArray, n_bins: int | None,
-             grid_shape: tuple[int, int] | None = None
+             grid_shape: tuple[int, int] | None = None, heights: FloatArray | None = None
              ) -> tuple[FloatArray, FloatArray, FloatArray, float | None]:
     """Mean height, radius and squared radius per slice or per height bin.
 
@@ -326,7 +340,7 @@ def _profile(z: FloatArray, r: FloatArray, n_bins: int | None,
     points; the upper edge is returned too (None for slices).
     """
     if n_bins is None and grid_shape is not None:
-        by_column = _grid_profile(z.reshape(grid_shape), r.reshape(grid_shape))
+        by_column = _grid_profile(z.reshape(grid_shape), r.reshape(grid_shape), heights)
         if by_column is not None:
             return by_column
     zr = np.round(z, 6)
@@ -351,13 +365,14 @@ def _profile(z: FloatArray, r: FloatArray, n_bins: int | None,
     return zc, rc, r2c, None if sliced and n_bins is None else float(edges[-1])
 
 
-def _grid_profile(z: FloatArray, r: FloatArray
+def _grid_profile(z: FloatArray, r: FloatArray, heights: FloatArray | None = None
                   ) -> tuple[FloatArray, FloatArray, FloatArray, None] | None:
     """:func:`_profile` of an (n, m) grid whose every column is one slice, else None.
 
-    A column is one slice when all its heights round (to 1e-6 mm) to the same value;
-    the slices are then the distinct rounded heights of the first row, and a slice's
-    sums are its columns' sums (the same additions, in the same order, as the per-point
+    A column is one slice when all its heights round (to 1e-6 mm) to the same value
+    (not checked where ``heights`` (m,), the columns' heights, are given); the
+    slices are then the distinct rounded heights of the first row, and a slice's sums
+    are its columns' sums (the same additions, in the same order, as the per-point
     ``bincount`` where no two columns share a height).
     """
     zr = np.round(z[0], 6)
@@ -365,8 +380,8 @@ def _grid_profile(z: FloatArray, r: FloatArray
     levels, which = (zr, None) if ordered else np.unique(zr, return_inverse=True)
     if len(levels) > 256:
         return None
-    if not np.array_equal(z.max(axis=0), z.min(axis=0)) and not np.array_equal(
-            np.round(z, 6), np.broadcast_to(zr, z.shape)):  # not one height per column
+    if heights is None and not np.array_equal(z.max(axis=0), z.min(axis=0)) and not (
+            np.array_equal(np.round(z, 6), np.broadcast_to(zr, z.shape))):  # not one per column
         return None
     sums = [z.sum(axis=0), r.sum(axis=0), (r * r).sum(axis=0)]
     if which is None:  # distinct and in order: one column per slice

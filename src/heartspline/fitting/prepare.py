@@ -23,6 +23,7 @@ from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
 from heartspline.fitting.graph import check_single_valued
 from heartspline.fitting.grid import fit_grid_unlimited
+from heartspline.fitting.layout import GridLayout, grid_layout, slice_heights
 from heartspline.fitting.lsq import fit_scattered
 from heartspline.fitting.parametrize import MeridianParametrization, meridian_parametrization
 from heartspline.geometry.cylindrical import theta_of
@@ -67,7 +68,9 @@ gap between the lowest slice and the apex pole."""
 class Prepared:
     """Data made ready for fitting: local points, parameters and channel values.
 
-    ``axis_found`` says the frame was found from the points (no frame was given).
+    ``axis_found`` says the frame was found from the points (no frame was given);
+    ``layout``, for data declared an angle-major grid, what its rows and columns share
+    (:mod:`.layout`).
     """
 
     kind: str
@@ -80,6 +83,7 @@ class Prepared:
     pole: tuple[Any, ...]
     n_points: int
     axis_found: bool = False
+    layout: GridLayout | None = None
 
 
 def check_points(points: ArrayLike) -> FloatArray:
@@ -233,13 +237,22 @@ def prepare_local(local: FloatArray, model: str, frame: AxisFrame, closed: bool,
     For callers that run it inside their own one-thread block (:func:`prepare`, the
     grid path of :func:`heartspline.fitting.api.fit`). ``grid_shape`` declares an
     angle-major n x m grid (see
-    :func:`~heartspline.fitting.parametrize.meridian_parametrization`).
+    :func:`~heartspline.fitting.parametrize.meridian_parametrization`); its
+    :class:`~heartspline.fitting.layout.GridLayout` is then found once and kept in
+    ``Prepared.layout``.
     """
     rtz = cylindrical(local)
+    heights = None if grid_shape is None else slice_heights(rtz[:, 2], grid_shape)
     param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
-                                     z_base=z_base if closed else None, grid_shape=grid_shape)
-    u, v, values, pole = data_channels(model, local, rtz, param, closed)
-    return Prepared(model, closed, frame, param, u, v, values, pole, len(local), found), rtz
+                                     z_base=z_base if closed else None, grid_shape=grid_shape,
+                                     slice_heights=heights)
+    u, v, values, pole = data_channels(model, local, rtz, param, closed, heights)
+    layout = None
+    if grid_shape is not None:
+        by_column = heights is not None and (param.rim is None or model == "radial")
+        layout = grid_layout(grid_shape, u, v[:grid_shape[1]].copy() if by_column else None)
+    return Prepared(model, closed, frame, param, u, v, values, pole, len(local), found,
+                    layout), rtz
 
 
 def knots_for(n_ctrl: tuple[int, int], degree: tuple[int, int], closed: bool
@@ -441,12 +454,14 @@ def check_graph_rtz(prep: Prepared, rtz: FloatArray, grid_shape: tuple[int, int]
     if not prep.closed:
         return {}
     sub = _sample(rtz)
+    layout = prep.layout
     if sub is rtz and prep.kind != "radial":
         u, v = prep.u, prep.v
     else:
         u, v = prep.param.uv(sub)
-        grid_shape = None
-    return check_single_valued(sub, u, v, around=prep.axis_found, grid_shape=grid_shape)
+        grid_shape = layout = None
+    return check_single_valued(sub, u, v, around=prep.axis_found, grid_shape=grid_shape,
+                               layout=layout)
 
 
 def fit_prepared(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray,
@@ -482,8 +497,10 @@ def _on_grid(prep: Prepared, n: int, m: int) -> bool:
 
     The u test: each angle's u spread, modulo whole turns, under a quarter of the angle
     step; it is the row's plain spread wherever that is already small (no row crosses
-    the seam), without rounding every point.
+    the seam), without rounding every point. A separable ``prep.layout`` answers both.
     """
+    if prep.layout is not None and prep.layout.shape == (n, m) and prep.layout.separable:
+        return True
     ug = prep.u.reshape(n, m)
     vg = prep.v.reshape(n, m)
     if np.max(vg.max(axis=0) - vg.min(axis=0)) >= 1e-9:
