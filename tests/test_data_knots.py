@@ -82,3 +82,15 @@ def test_the_model_says_which_knots_it_has() -> None:
     assert fit_points(cloud, frame=AxisFrame(), z_apex=-5.0).info["knots_v"] == "data shares"
     rings = np.column_stack([20 * np.cos(t), 20 * np.sin(t), np.round(z / 10) * 10])
     assert fit_points(rings, frame=AxisFrame(), z_apex=-5.0).info["knots_v"] == "uniform"
+
+
+@pytest.mark.parametrize("k", [40, 90, 130, 143, 144, 150])
+def test_few_data_decide_their_knots_as_many_would(k: int) -> None:
+    """Fewer data than coarse bins (144 for 12 rows) are judged from their ends alone;
+    the same data counted twice go through every bin: the same knots."""
+    rng = np.random.default_rng(k)
+    for v in (np.linspace(0.05, 0.95, k), np.sort(rng.uniform(0.3, 0.5, k)),
+              np.sort(rng.uniform(0.0, 1.0, k) ** 2)):
+        np.testing.assert_allclose(data_knots(v, UNIFORM, 3), data_knots(np.repeat(v, 2),
+                                                                          UNIFORM, 3),
+                                   rtol=0, atol=1e-14)

@@ -191,6 +191,9 @@ class _GridCells:
 
 
 _GRID_TOL = 1e-12
+_GRID_MIN_POINTS = 2000
+"""Fewest points for which the block sums of a grid beat the per-point ones (measured:
+1000 points 114 us per point against 140 in blocks, 2000 even, 20 000 1200 against 344)."""
 
 
 def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int,
@@ -380,8 +383,9 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
         The points are an n x m grid, angle-major (``N = n m``). Where every angle's u
         and every slice's v agree to 1e-12 and no cell edge falls between them, the
         cells are blocks of rows x columns and the sums separate (see
-        :func:`_grid_layers_and_spread`): the measures agree with the per-point ones
-        to rounding (a relative 1e-10 at worst, from the 1e-12 in u and v).
+        :func:`_grid_layers_and_spread`; from :data:`_GRID_MIN_POINTS` points on, below
+        which the per-point sums are cheaper): the measures agree with the per-point
+        ones to rounding (a relative 1e-10 at worst, from the 1e-12 in u and v).
     layout : GridLayout, optional
         With ``grid_shape``: what the grid's rows and columns are known to share
         (:mod:`heartspline.fitting.layout`); a separable one spares the test of every
@@ -398,8 +402,9 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
     rho, theta, z = rtz[:, 0], rtz[:, 1], rtz[:, 2]
     nu, nv = _cells(len(rho))
     extent = (float(z.max() - z.min()) + float(rho.mean())) / nv
-    grid = None if grid_shape is None else _grid_cells(u.reshape(grid_shape),
-                                                       v.reshape(grid_shape), nu, nv, layout)
+    grid = None
+    if grid_shape is not None and len(rho) >= _GRID_MIN_POINTS:
+        grid = _grid_cells(u.reshape(grid_shape), v.reshape(grid_shape), nu, nv, layout)
     if grid is None:
         if len(u) and (u.min() < 0.0 or u.max() >= 1.0):
             u = np.mod(u, 1.0)

@@ -328,12 +328,17 @@ def data_knots(v: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
     n_inner = len(knots) - 2 * (degree + 1)
     if n_inner <= 0 or len(v) == 0:
         return np.array(knots, dtype=float)
+    n_coarse = min(DENSE_BINS_PER_SPAN * (n_inner + 1), KNOT_BINS)
+    if len(v) < n_coarse:  # too few data to fill every coarse bin between their ends?
+        ends = np.clip(np.array([v.min(), v.max()]) * KNOT_BINS, 0, KNOT_BINS - 1)
+        first, last = (ends.astype(np.intp) * n_coarse) // KNOT_BINS
+        if len(v) < last - first + 1:
+            return np.array(knots, dtype=float)   # lumps along v: uniform knots
     cells = np.multiply(v, KNOT_BINS)
     np.clip(cells, 0, KNOT_BINS - 1, out=cells)
     counts = np.bincount(cells.astype(np.intp), minlength=KNOT_BINS)
     held = counts > 0
     first, last = int(np.argmax(held)), KNOT_BINS - 1 - int(np.argmax(held[::-1]))
-    n_coarse = min(DENSE_BINS_PER_SPAN * (n_inner + 1), KNOT_BINS)
     coarse = np.add.reduceat(counts, _coarse_starts(n_coarse))
     if not coarse[first * n_coarse // KNOT_BINS:last * n_coarse // KNOT_BINS + 1].all():
         return np.array(knots, dtype=float)       # lumps along v: uniform knots
