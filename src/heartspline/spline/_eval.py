@@ -28,8 +28,8 @@ from scipy import sparse
 from heartspline._typing import FloatArray, IntArray
 from heartspline.spline.basis import find_spans, local_basis, span_polynomials, uniform_domain
 
-__all__ = ["CHUNK", "MAX_PATCH_DEGREE", "patch_points", "patch_table", "point_basis",
-           "tensor_grid", "tensor_points", "uniform_cubic"]
+__all__ = ["CHUNK", "MAX_PATCH_DEGREE", "dense_basis", "patch_points", "patch_table",
+           "point_basis", "tensor_points", "uniform_cubic"]
 
 
 CHUNK = 2048
@@ -211,28 +211,25 @@ def tensor_points(net: FloatArray, first_u: IntArray, bu: FloatArray, first_v: I
     return np.asarray(mat @ net.reshape(nu * nv, d))
 
 
-def _dense(first: IntArray, vals: FloatArray, n: int) -> FloatArray:
-    out = np.zeros((len(first), n))
-    out[np.arange(len(first))[:, None], first[:, None] + np.arange(vals.shape[1])] = vals
-    return out
-
-
-def tensor_grid(net_channels: FloatArray, first_u: IntArray, bu: FloatArray,
-                first_v: IntArray, bv: FloatArray) -> FloatArray:
-    """Values on the grid of the u and v samples, channel first.
+def dense_basis(first: IntArray, values: FloatArray, n: int) -> FloatArray:
+    """The 1-D basis of the samples as a dense matrix, shape (M, n).
 
     Parameters
     ----------
-    net_channels : ndarray, shape (d, n_u, n_v)
-        Control values, channel first, u unwrapped.
-    first_u, bu, first_v, bv
-        As in :func:`tensor_points`, for the Mu u samples and the Mv v samples.
+    first : ndarray of int, shape (M,)
+        Index of each sample's first non-zero basis function (unwrapped).
+    values : ndarray, shape (M, k + 1)
+        Their values (or derivatives), as :func:`~heartspline.spline.basis.local_basis`.
+    n : int
+        Number of basis functions (control points along that direction, unwrapped).
 
     Returns
     -------
-    ndarray, shape (d, Mu, Mv)
+    ndarray, shape (M, n)
+        Row m holds ``values[m]`` from column ``first[m]`` on, zeros elsewhere: the
+        grid of a net ``P`` (n, n_v) is ``B_u P B_v^T`` (see
+        :meth:`~heartspline.spline.surface.BSplineSurface.u_factor`).
     """
-    _, nu, nv = net_channels.shape
-    dense_u = _dense(first_u, bu, nu)
-    dense_v = _dense(first_v, bv, nv)
-    return np.asarray((dense_u @ net_channels) @ dense_v.T)
+    out = np.zeros((len(first), n))
+    out[np.arange(len(first))[:, None], first[:, None] + np.arange(values.shape[1])] = values
+    return out

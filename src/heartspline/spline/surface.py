@@ -13,10 +13,10 @@ from heartspline.errors import InputError
 from heartspline.spline._eval import (
     CHUNK,
     MAX_PATCH_DEGREE,
+    dense_basis,
     patch_points,
     patch_table,
     point_basis,
-    tensor_grid,
     tensor_points,
 )
 from heartspline.spline._refine import (
@@ -175,7 +175,8 @@ class BSplineSurface:
     def evaluate_grid(self, u: ArrayLike, v: ArrayLike, du: int = 0, dv: int = 0) -> FloatArray:
         """Points or partial derivatives on the grid ``u x v``, separably.
 
-        Two small dense products, ``B_u @ P @ B_v^T``, per coordinate.
+        Two small dense products, ``B_u @ P @ B_v^T``, per coordinate
+        (:meth:`u_factor` and :meth:`v_basis`).
 
         Parameters
         ----------
@@ -189,11 +190,47 @@ class BSplineSurface:
             A view of a channel-first array: ``np.moveaxis(out, -1, 0)`` gives each
             channel as a contiguous (Mu, Mv) plane.
         """
-        uu = self._u(u)
+        return np.moveaxis(self.u_factor(u, du) @ self.v_basis(v, dv).T, 0, -1)
+
+    def u_factor(self, u: ArrayLike, du: int = 0) -> FloatArray:
+        """The net contracted with the u basis, ``B_u @ P`` per channel.
+
+        Parameters
+        ----------
+        u : array_like, shape (Mu,)
+            Parameters in [0, 1] (any real if periodic).
+        du : int, optional
+            Order of the u derivative.
+
+        Returns
+        -------
+        ndarray, shape (d, Mu, nv)
+            Channel first: channel c of :meth:`evaluate_grid` is
+            ``u_factor(u, du)[c] @ v_basis(v, dv).T``, and any factor that depends on u
+            alone may be applied to these rows before that product.
+        """
+        first, values = local_basis(self._u(u), self.knots_u, self.degree_u, du)
+        net = self._unwrapped_channels
+        return np.asarray(dense_basis(first, values, net.shape[1]) @ net)
+
+    def v_basis(self, v: ArrayLike, dv: int = 0) -> FloatArray:
+        """The v basis functions (or their dv-th derivatives) at ``v``, dense.
+
+        Parameters
+        ----------
+        v : array_like, shape (Mv,)
+            Parameters in [0, 1].
+        dv : int, optional
+            Order of the v derivative.
+
+        Returns
+        -------
+        ndarray, shape (Mv, nv)
+            ``B_v``, the right-hand factor of :meth:`evaluate_grid` (see :meth:`u_factor`).
+        """
         vv = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
-        fu, bu = local_basis(uu, self.knots_u, self.degree_u, du)
-        fv, bv = local_basis(vv, self.knots_v, self.degree_v, dv)
-        return np.moveaxis(tensor_grid(self._unwrapped_channels, fu, bu, fv, bv), 0, -1)
+        first, values = local_basis(vv, self.knots_v, self.degree_v, dv)
+        return dense_basis(first, values, self.shape[1])
 
     def normals(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         """Unit normals ``S_u x S_v / |S_u x S_v|`` at scattered parameters, shape (N, 3).
