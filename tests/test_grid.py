@@ -192,13 +192,20 @@ def _models() -> list[ModelBase]:
     models = [fit(stack, kind, n_ctrl=(16, 12)) for kind in ("cylindrical", "cartesian",
                                                               "radial")]
     cyl = models[0]
-    for shift in (3e-5, 0.4):  # small (Taylor path) and large (numpy's trig) theta offsets
+
+    def edited(shift: np.ndarray) -> CylindricalModel:
         net = cyl.surface.control_points.copy()
-        net[:, :, 1] += shift * np.sin(np.arange(16))[:, None]
+        net[:, :, 1] += shift
         surf = BSplineSurface(cyl.surface.knots_u, cyl.surface.knots_v, net, 3, 3, True,
                               cyl.surface.lift_u)
-        models.append(CylindricalModel(surf, cyl.frame, True, {}))
+        return CylindricalModel(surf, cyl.frame, True, {})
+
+    row, col = np.sin(np.arange(16))[:, None], np.cos(np.arange(12))[None, :]
+    # theta offsets that depend on u alone (the fitted model's case), small and large
+    models += [edited(shift * row + 0 * col) for shift in (3e-5, 0.4)]
     models.append(fit(stack, "cylindrical", n_ctrl=(16, 12), method="paper"))  # open
+    # offsets that vary along v: small (Taylor path) and large (numpy's trig)
+    models += [edited(shift * row * col) for shift in (3e-5, 0.4)]
     return models
 
 
@@ -228,7 +235,7 @@ def _naive_model(m: ModelBase, u: np.ndarray, v: np.ndarray
     return loc @ rot + o, lu @ rot, lv @ rot
 
 
-@pytest.mark.parametrize("index", range(6))
+@pytest.mark.parametrize("index", range(8))
 def test_model_evaluation_matches_the_naive_chain_rule(index: int) -> None:
     m = _models()[index]
     rng = np.random.default_rng(20 + index)
@@ -247,7 +254,7 @@ def test_model_evaluation_matches_the_naive_chain_rule(index: int) -> None:
         np.testing.assert_allclose(got, want.reshape(70, 50, 3), rtol=0, atol=1e-12 * scale)
 
 
-@pytest.mark.parametrize("index", [0, 1, 2, 3, 4])
+@pytest.mark.parametrize("index", [0, 1, 2, 3, 4, 6, 7])
 def test_measure_on_the_grid_path_matches_scattered_quadrature(index: int) -> None:
     m = _models()[index]
     bu, bv = m.surface.breakpoints

@@ -20,6 +20,7 @@ __all__ = ["CylindricalModel"]
 TWO_PI = 2.0 * np.pi
 _TRIG_TOL = 2.0**-56  # Taylor remainder allowed in cos and sin (an eighth of an ulp of 1)
 _MAX_TERMS = 4        # per series; beyond that numpy's cos and sin are cheaper
+_ROW_TOL = 2.0**-47   # spread of a theta row taken as none (8 ulps of 2 pi)
 
 
 def _taylor_terms(bound: float) -> tuple[int, int] | None:
@@ -65,6 +66,17 @@ def _cos_sin(delta: FloatArray, c: FloatArray, s: FloatArray, terms: tuple[int, 
     return c * cos_d - s * sin_d, s * cos_d + c * sin_d
 
 
+def _angle_cos_sin(u: FloatArray, delta: FloatArray) -> tuple[FloatArray, FloatArray]:
+    r""":math:`(\cos\theta, \sin\theta)` for :math:`\theta = 2 \pi u + \delta`, one sample each.
+
+    By the sum formulas, so that the offset keeps its own digits.
+    """
+    turn = TWO_PI * u
+    c, s = np.cos(turn), np.sin(turn)
+    cd, sd = np.cos(delta), np.sin(delta)
+    return c * cd - s * sd, s * cd + c * sd
+
+
 @dataclass(frozen=True)
 class CylindricalModel(ModelBase):
     r"""Eq. 6: :math:`r(u,v)`, :math:`\theta(u,v)`, :math:`z(u,v)` over one basis.
@@ -96,6 +108,21 @@ class CylindricalModel(ModelBase):
         offset = BSplineSurface(s.knots_u, s.knots_v, net, s.degree_u, s.degree_v, True)
         return offset, float(np.abs(net[:, :, 1]).max())
 
+    @cached_property
+    def _angle_in_u(self) -> bool:
+        r"""Whether theta depends on u alone: each u row of the offset's theta net is constant.
+
+        Constant to :data:`_ROW_TOL` rad, the rounding that a fit leaves in angles its
+        data share: theta then differs from its value on the first column by no more
+        than that anywhere (convex hull), a point moves by at most r times it (7e-13 mm
+        at r = 100 mm), and :math:`\theta_v` is dropped.
+        """
+        turn = self._turn_offset
+        if turn is None:
+            return False
+        delta = turn[0].control_points[:, :, 1]
+        return bool(np.ptp(delta, axis=1).max() <= _ROW_TOL)
+
     def evaluate_grid(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         r"""World points on the grid ``u x v``, shape (Mu, Mv, 3), mm.
 
@@ -103,9 +130,13 @@ class CylindricalModel(ModelBase):
         \cos \delta - \sin 2 \pi u \sin \delta`: the turn's cosine and sine are taken once
         per u sample, and a small offset :math:`\delta` (a closed model fitted to data
         has :math:`|\delta|` at rounding level) by a few terms of its Taylor series,
-        accurate to 1e-17, instead of a cosine and a sine at every grid point.
+        accurate to 1e-17, instead of a cosine and a sine at every grid point. Where
+        theta depends on u alone (:meth:`_grid_angle_in_u`) no work per grid point is
+        left but one matrix product, straight into the result.
         """
         turn = self._turn_offset
+        if turn is not None and self._angle_in_u:
+            return self._grid_angle_in_u(turn[0], *self._params(u, v))
         terms = None if turn is None else _taylor_terms(turn[1])
         if turn is None or terms is None:
             return super().evaluate_grid(u, v)
@@ -117,15 +148,39 @@ class CylindricalModel(ModelBase):
         y *= r
         return _to_world(self.frame, (x, y, z), True)
 
+    def _grid_angle_in_u(self, offset: BSplineSurface, u: FloatArray, v: FloatArray
+                         ) -> FloatArray:
+        r""":meth:`evaluate_grid` where theta depends on u alone (:attr:`_angle_in_u`).
+
+        A world coordinate is then :math:`r (\cos\theta\, R_{0k} + \sin\theta\,
+        R_{1k}) + z R_{2k} + o_k`, whose factors of r and z depend on u alone: they
+        scale the rows of ``B_u P`` (:meth:`~BSplineSurface.u_factor`), and one product
+        with ``B_v`` per u sample writes the (Mu, Mv, 3) result.
+        """
+        left = offset.u_factor(u)  # (3, Mu, nv): r, delta, z
+        cos_t, sin_t = _angle_cos_sin(u, left[1, :, 0])
+        rot = self.frame.rotation
+        ring = np.outer(cos_t, rot[0])  # (Mu, 3): the radial direction at theta, world
+        ring += np.outer(sin_t, rot[1])
+        rows = left[0][:, :, None] * ring[:, None, :]
+        rows += left[2][:, :, None] * rot[2]
+        out = np.matmul(offset.v_basis(v), rows)
+        if self.frame.origin.any():
+            out += self.frame.origin
+        return np.asarray(out)
+
     def local_derivatives_grid(self, u: ArrayLike, v: ArrayLike
                                ) -> tuple[Components, Components, Components]:
         r"""Local points and partial derivatives on the grid ``u x v`` (see the base class).
 
         As :meth:`evaluate_grid`: the angle's cosine and sine from the turn's, taken once
         per u sample, and the small offset's series (:math:`\theta_u = 2 \pi +
-        \delta_u`, :math:`\theta_v = \delta_v`), no cosine or sine per grid point.
+        \delta_u`, :math:`\theta_v = \delta_v`), no cosine or sine per grid point; where
+        theta depends on u alone, :meth:`_derivatives_angle_in_u`.
         """
         turn = self._turn_offset
+        if turn is not None and self._angle_in_u:
+            return self._derivatives_angle_in_u(turn[0], *self._params(u, v))
         terms = None if turn is None else _taylor_terms(turn[1])
         if turn is None or terms is None:
             return super().local_derivatives_grid(u, v)
@@ -143,6 +198,26 @@ class CylindricalModel(ModelBase):
             return dr * cos_t - rdt * sin_t, dr * sin_t + rdt * cos_t, dz
 
         return (r * cos_t, r * sin_t, z), chain(ru, tu, zu), chain(rv, dv_, zv)
+
+    def _derivatives_angle_in_u(self, offset: BSplineSurface, u: FloatArray, v: FloatArray
+                                ) -> tuple[Components, Components, Components]:
+        r""":meth:`local_derivatives_grid` where theta depends on u alone.
+
+        :math:`\theta_v = 0` and :math:`\theta_u = 2 \pi + \delta_u(u)`, so the points and
+        both derivatives are products of rows that depend on u alone (those of
+        :meth:`_grid_angle_in_u`) with ``B_v`` or its derivative: three matrix
+        products, no work per grid point.
+        """
+        left, left_u = offset.u_factor(u), offset.u_factor(u, 1)  # (3, Mu, nv) each
+        cos_t, sin_t = (a[:, None] for a in _angle_cos_sin(u, left[1, :, 0]))
+        r, r_u = left[0], left_u[0]
+        r_tu = r * (left_u[1, :, :1] + TWO_PI)  # r theta_u
+        rows = np.stack([r * cos_t, r * sin_t, left[2]])
+        rows_u = np.stack([r_u * cos_t - r_tu * sin_t, r_u * sin_t + r_tu * cos_t, left_u[2]])
+        basis_v = offset.v_basis(v)
+        s, s_u = rows @ basis_v.T, rows_u @ basis_v.T
+        s_v = rows @ offset.v_basis(v, 1).T
+        return (s[0], s[1], s[2]), (s_u[0], s_u[1], s_u[2]), (s_v[0], s_v[1], s_v[2])
 
     def _to_local(self, values: FloatArray, u: FloatArray, v: FloatArray) -> Components:
         r, t, z = values
