@@ -108,6 +108,30 @@ class CylindricalModel(ModelBase):
         offset = BSplineSurface(s.knots_u, s.knots_v, net, s.degree_u, s.degree_v, True)
         return offset, float(np.abs(net[:, :, 1]).max())
 
+    def evaluate(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
+        """World points at scattered parameters.
+
+        As the base class, with the cosine and sine written over fresh rows (one
+        temporary instead of four).
+
+        Parameters
+        ----------
+        u, v : array_like, shape (N,)
+            u in [0, 1] around the axis, v in [0, 1] apex -> base.
+
+        Returns
+        -------
+        ndarray, shape (N, 3)
+            World mm.
+        """
+        uu, vv = self._params(u, v)
+        r, t, z = self.surface.evaluate(uu, vv).T  # fresh rows, channel first
+        x = np.cos(t)
+        x *= r
+        np.sin(t, out=t)
+        t *= r
+        return _to_world(self.frame, (x, t, z), True)
+
     @cached_property
     def _angle_in_u(self) -> bool:
         r"""Whether theta depends on u alone: each u row of the offset's theta net is constant.
