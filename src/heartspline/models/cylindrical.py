@@ -109,20 +109,10 @@ class CylindricalModel(ModelBase):
         return offset, float(np.abs(net[:, :, 1]).max())
 
     def evaluate(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
-        """World points at scattered parameters.
+        """World points (N, 3) at scattered parameters, as :meth:`ModelBase.evaluate`.
 
-        As the base class, with the cosine and sine written over fresh rows (one
+        The cosine and sine are written over fresh rows of the spline values (one
         temporary instead of four).
-
-        Parameters
-        ----------
-        u, v : array_like, shape (N,)
-            u in [0, 1] around the axis, v in [0, 1] apex -> base.
-
-        Returns
-        -------
-        ndarray, shape (N, 3)
-            World mm.
         """
         uu, vv = self._params(u, v)
         r, t, z = self.surface.evaluate(uu, vv).T  # fresh rows, channel first
