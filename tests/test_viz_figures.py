@@ -256,3 +256,34 @@ def test_png_holds_the_pixels_savefig_draws(tmp_path):
     ours, ref = mpimg.imread(png), mpimg.imread(tmp_path / "ref.png")
     assert ours.shape[-1] == 3 and np.all(ref[..., 3] == 1.0)
     np.testing.assert_array_equal(ours, ref[..., :3])
+
+
+@pytest.mark.parametrize("shape", [(73, 41), (10, 7), (101, 101)])
+def test_plot_facets_draws_the_pixels_of_plot_surface(shape):
+    """The vectorised per-facet colours give plot_surface's collection, pixel for pixel."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from heartspline.viz._draw import axes_3d, fixed_grid, new_figure, plot_facets
+
+    u = np.linspace(0.0, 2.0 * np.pi, shape[0])[:, None]
+    v = np.linspace(0.0, 1.0, shape[1])[None, :]
+    grid = np.stack(np.broadcast_arrays(np.cos(u) * (1 + v), np.sin(u) * (1 + v), 3 * v + 0 * u),
+                    axis=-1)
+    colours = matplotlib.colormaps["viridis"](np.random.default_rng(0).random(shape))
+    pixels = []
+    for ours in (False, True):
+        fig = new_figure((3.0, 3.0))
+        cells = fixed_grid(fig, 1, 1, left=0.1, right=0.1, bottom=0.1, top=0.1, wspace=0.0,
+                           hspace=0.0)
+        ax = axes_3d(fig, cells[0, 0], computed_zorder=False)
+        style = {"linewidth": 0.0, "antialiased": False, "shade": True, "zorder": 1}
+        if ours:
+            plot_facets(ax, grid, colours, **style)
+        else:
+            ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2], facecolors=colours,
+                            **style)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        pixels.append(np.asarray(canvas.buffer_rgba()).copy())
+    assert np.array_equal(pixels[0], pixels[1])

@@ -39,6 +39,7 @@ __all__ = [
     "intensity_label",
     "new_figure",
     "plane_labels",
+    "plot_facets",
     "save_figure",
     "side_colorbar",
     "slice_extent",
@@ -201,6 +202,67 @@ def surface_grid(model: SurfaceModel, res: tuple[int, int] = SURFACE_GRID
     u = np.linspace(0.0, 1.0, res[0])
     v = np.linspace(0.0, 1.0, res[1])
     return model.evaluate_grid(u, v), u, v
+
+
+def _patch_perimeters(grid: FloatArray, rstride: int, cstride: int) -> FloatArray:
+    """The facets of ``plot_surface``: each (rstride+1) x (cstride+1) patch's perimeter.
+
+    In its order (matplotlib's ``_array_perimeter``): the first row forward, the last
+    column, the last row backward, the first column back up; patches row by row.
+    Shape (P, 2 (rstride + cstride), 3).
+    """
+    di = np.concatenate([np.zeros(cstride, int), np.arange(rstride),
+                         np.full(cstride, rstride), np.arange(rstride, 0, -1)])
+    dj = np.concatenate([np.arange(cstride), np.full(rstride, cstride),
+                         np.arange(cstride, 0, -1), np.zeros(rstride, int)])
+    rs = np.arange(0, grid.shape[0] - 1, rstride)
+    cs = np.arange(0, grid.shape[1] - 1, cstride)
+    rows = (rs[:, None, None] + di[None, None, :]).repeat(len(cs), axis=1)
+    cols = (cs[None, :, None] + dj[None, None, :]).repeat(len(rs), axis=0)
+    return np.asarray(grid[rows, cols].reshape(len(rs) * len(cs), len(di), 3))
+
+
+def plot_facets(ax: Any, grid: FloatArray, facecolors: ArrayLike, **kwargs: Any) -> Any:
+    """``ax.plot_surface(x, y, z, facecolors=facecolors, **kwargs)``, the same collection.
+
+    matplotlib builds a surface with per-facet colours one facet at a time, and converts
+    each colour on its own; here the facets (the same polygons, in the same order, at
+    ``plot_surface``'s default 50 x 50 counts) and their colours are whole arrays. Falls
+    back to ``plot_surface`` where the strides do not tile the grid or it is not finite.
+
+    Parameters
+    ----------
+    ax : Axes3D
+    grid : ndarray, shape (Mu, Mv, 3)
+        World samples of the surface (:func:`surface_grid`).
+    facecolors : array_like, shape (Mu, Mv, 4)
+        RGBA colour of each sample; a facet takes its first corner's.
+    kwargs
+        ``shade``, ``lightsource`` and :class:`~mpl_toolkits.mplot3d.art3d.Poly3DCollection`
+        keywords, as for ``plot_surface``.
+    """
+    import matplotlib as mpl
+    from mpl_toolkits.mplot3d import art3d
+
+    rc: Any = mpl.rcParams  # a private key, unknown to its type
+    rows, cols = grid.shape[:2]
+    rstride = int(max(np.ceil(rows / 50), 1))
+    cstride = int(max(np.ceil(cols / 50), 1))
+    colours = np.asarray(facecolors, dtype=float)
+    if ((rows - 1) % rstride or (cols - 1) % cstride or not np.isfinite(grid).all()
+            or colours.shape != (rows, cols, 4) or rc["_internal.classic_mode"]):
+        return ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2],
+                               facecolors=facecolors, **kwargs)
+    had_data = ax.has_data()
+    shade = kwargs.pop("shade", True)
+    lightsource = kwargs.pop("lightsource", None)
+    colset = colours[:rows - 1:rstride, :cols - 1:cstride].reshape(-1, 4)
+    polyc = art3d.Poly3DCollection(_patch_perimeters(grid, rstride, cstride),
+                                   edgecolors=colset, facecolors=colset, shade=shade,
+                                   lightsource=lightsource, axlim_clip=False, **kwargs)
+    ax.add_collection(polyc, autolim="_datalim_only")
+    ax.auto_scale_xyz(grid[..., 0], grid[..., 1], grid[..., 2], had_data)
+    return polyc
 
 
 def equal_3d(ax: Any, pts: FloatArray) -> None:

@@ -32,6 +32,7 @@ from heartspline.viz._draw import (
     fixed_grid,
     fmt,
     new_figure,
+    plot_facets,
     save_figure,
     side_colorbar,
     surface_grid,
@@ -93,8 +94,8 @@ def fig_residual_map(model: SurfaceModel, points: ArrayLike, distances_mm: Array
     margins = {"right": 1.3, "bottom": 0.55, "top": 0.65}
     cells = fixed_grid(fig, 1, 2, left=0.15, wspace=1.2, hspace=0.0, **margins)
     ax = axes_3d(fig, cells[0, 0])
-    ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2], facecolors=cmap(norm(on_surface)),
-                    linewidth=0.0, antialiased=False, shade=False)
+    plot_facets(ax, grid, cmap(norm(on_surface)), linewidth=0.0, antialiased=False,
+                shade=False)
     equal_3d(ax, grid.reshape(-1, 3))
     ax.set_title("nearest-point distance on the surface", fontsize=10)
     ax2: Axes = fig.add_subplot(cells[0, 1])

@@ -45,6 +45,7 @@ from heartspline.viz._draw import (
     intensity_label,
     new_figure,
     plane_labels,
+    plot_facets,
     save_figure,
     side_colorbar,
     slice_extent,
@@ -126,8 +127,8 @@ def fig_local_modification(model: SurfaceModel, i: int, j: int, displacement_mm:
         colours[...] = (0.78, 0.78, 0.80, 1.0)
         if k == 1:
             colours[inside] = cmap(norm(change[inside]))
-        ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2], facecolors=colours,
-                        linewidth=0.0, antialiased=False, shade=True, zorder=1)
+        plot_facets(ax, grid, colours, linewidth=0.0, antialiased=False, shade=True,
+                    zorder=1)
         draw_net(ax, net, model.closed, color="0.25", linewidth=0.4, alpha=0.45, zorder=2)
         ax.scatter(*net_before[i, j], color="tab:red", s=30, depthshade=False, zorder=3,
                    label="control point, before")
