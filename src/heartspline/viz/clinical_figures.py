@@ -249,9 +249,11 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
             x0, y0 = left - 0.5 + 0.06 * w, top - 0.5 + 0.94 * h
             ax.plot([x0, x0 + 10.0 / dx], [y0, y0], color="white", linewidth=2.0)
             ax.text(x0, y0 - 0.03 * h, "10 mm", color="white", fontsize=7)
-    # grey levels mapped here, on the mosaic's own pixels (the gaps transparent): the
-    # colours matplotlib maps after its nearest-neighbour resampling, at less cost
-    grey = matplotlib.colormaps["gray"].with_extremes(bad=(0.0, 0.0, 0.0, 0.0))
+    # grey levels mapped here, on the mosaic's own pixels: the colours matplotlib maps
+    # after its nearest-neighbour resampling, at less cost. The gaps take the figure's
+    # colour, opaque: the pixels of transparent gaps over it, without matplotlib's
+    # premultiplied-alpha passes over the resampled image (0.18 -> 0.11 s for 40 slices).
+    grey = matplotlib.colormaps["gray"].with_extremes(bad=fig.get_facecolor())
     ax.imshow(grey(Normalize(vmin, vmax)(np.ma.masked_invalid(mosaic)), bytes=True),
               origin="upper", interpolation="none",
               extent=(-0.5, mosaic.shape[1] - 0.5, mosaic.shape[0] - 0.5, -0.5))
