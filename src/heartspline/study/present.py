@@ -18,7 +18,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -217,10 +217,39 @@ def _draw_all(drawings: Sequence[_Drawing], warnings: list[str]) -> list[Path]:
     workers finish in; the longest drawings start first. matplotlib is imported before
     the fork, so the workers share it. Without fork (Windows, macOS' default), with one
     core or on a busy machine (:func:`_workers`) the drawings run here, one after the
-    other.
+    other. Either way they run with the objects loaded before them out of the garbage
+    collector's passes (:func:`_gc_frozen`).
     """
+    with _gc_frozen():
+        results = _draw_results(drawings)
+    figs: list[Path] = []
+    for paths, notes in results:
+        figs += paths
+        warnings += notes
+    return figs
+
+
+@contextlib.contextmanager
+def _gc_frozen() -> Iterator[None]:
+    """Leave the objects that exist now out of the garbage collector's passes in the block.
+
+    The figures allocate many objects, and each full collection would scan every module,
+    array and model loaded before them again: 0.2-0.6 s of the 2.5-3 s of CPU that a
+    demo study's drawings take (measured 2026-12-17). The objects go back to the
+    collector at the end (``gc.unfreeze``); forked workers inherit the frozen state.
+    """
+    import gc
+
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
+def _draw_results(drawings: Sequence[_Drawing]) -> list[tuple[list[Path], list[str]]]:
+    """Every drawing's files and warnings, in the order of ``drawings`` (see :func:`_draw_all`)."""
     workers = _workers(len(drawings))
-    results: list[tuple[list[Path], list[str]]] | None = None
     if workers:
         import matplotlib.figure  # noqa: F401  (imported once, shared by the workers)
         import mpl_toolkits.mplot3d  # noqa: F401
@@ -232,18 +261,12 @@ def _draw_all(drawings: Sequence[_Drawing], warnings: list[str]) -> list[Path]:
                                      initargs=(os.getpid(),)) as pool:
                 order = sorted(range(len(drawings)), key=lambda i: -drawings[i].cost)
                 futures = {i: pool.submit(_draw_pending, i) for i in order}
-                results = [futures[i].result() for i in range(len(drawings))]
+                return [futures[i].result() for i in range(len(drawings))]
         except BrokenProcessPool:
-            results = None  # a worker died (out of memory, a signal): draw them here
+            pass  # a worker died (out of memory, a signal): draw them here
         finally:
             _PENDING.clear()
-    if results is None:
-        results = [_draw_one(d) for d in drawings]
-    figs: list[Path] = []
-    for paths, notes in results:
-        figs += paths
-        warnings += notes
-    return figs
+    return [_draw_one(d) for d in drawings]
 
 
 def write_fit_views(result: Any, out: Path, options: Any, geometry: Mapping[str, Any],
