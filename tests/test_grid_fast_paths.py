@@ -198,6 +198,9 @@ def test_bad_grids_are_still_refused() -> None:
     frame = AxisFrame()
     with pytest.raises(FitError, match="not a single-valued surface"):
         fit(ContourStack.from_grid(_zigzag(_grid(64, 80)), frame))
+    # interpolated, the same two layers gave 97 ml for the one layer's 148, unwarned
+    with pytest.raises(FitError, match="not a single-valued surface"):
+        fit(ContourStack.from_grid(_zigzag(_grid(64, 80)), frame), method="interpolate")
     line = np.zeros((25, 40, 3))
     line[..., 2] = np.linspace(0, 70, 25 * 40).reshape(25, 40)
     with pytest.raises(InputError, match="collinear"):

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from heartspline._threads import blas_threads_limited
 from heartspline.errors import FitError, InputError
 from heartspline.fitting.channels import assemble_model
 from heartspline.fitting.grid import interpolate_net
-from heartspline.fitting.prepare import prepare
+from heartspline.fitting.prepare import check_graph_rtz, prepare, prepare_points
 from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
@@ -85,14 +86,19 @@ def interpolate_grid(grid: ArrayLike, model: str = "cylindrical",
     A closed model also passes through the apex pole (an extra row at v = 0), so its
     net is n x (m + 1). v knots by averaging (Piegl & Tiller eq. 9.8); u knots uniform
     periodic (closed) or averaged (open). For an even degree the periodic sites are
-    shifted by half a span, where the collocation matrix is regular.
+    shifted by half a span, where the collocation matrix is regular. A closed model's
+    data are checked as a least-squares fit's are (:func:`check_graph_rtz`): a surface
+    through every point of two layers would be drawn through both.
     """
     g = np.asarray(grid, dtype=float)
     if g.ndim != 3 or g.shape[2] != 3:
         raise InputError(f"the grid must be (n, m, 3); got {g.shape}")
     n, m, _ = g.shape
     p, q = degree
-    prep = prepare(g.reshape(-1, 3), model, frame=frame, closed=closed)
+    with blas_threads_limited():
+        prep, rtz = prepare_points(g.reshape(-1, 3), model, frame, closed, None, None)
+        if closed:
+            check_graph_rtz(prep, rtz, grid_shape=(n, m))
     u = prep.u.reshape(n, m)[:, 0]
     v = prep.v.reshape(n, m)[0]
     x = prep.values.reshape(n, m, -1)
