@@ -16,11 +16,10 @@ from heartspline.fitting.prepare import (
     check_count,
     check_graph_rtz,
     check_model,
-    check_point_columns,
     data_knots,
     fit_prepared,
+    grid_local,
     knots_for,
-    local_columns,
     prepare,
     prepare_local,
     prepare_points,
@@ -177,8 +176,8 @@ def _fit_grid_stack(stack: ContourStack, model: str, degree: tuple[int, int],
     n, m = grid.shape[:2]
     ku, kv = knots_for(n_ctrl, degree, closed)
     with blas_threads_limited():  # (N, 3) @ (3, 3) products and small LAPACK calls
-        local = local_columns(stack.frame, check_point_columns(grid.reshape(-1, 3)))
-        prep, rtz = prepare_local(local, model, stack.frame, closed, False,
+        local, frame, _ = grid_local(grid, stack.frame, closed)
+        prep, rtz = prepare_local(local, model, frame, closed, False,
                                   **_stack_ends(stack, local[:, 2].reshape(n, m)),
                                   grid_shape=(n, m))
         v_cols = None if prep.layout is None else prep.layout.v_cols

@@ -9,7 +9,7 @@ from heartspline._threads import blas_threads_limited
 from heartspline.errors import FitError, InputError
 from heartspline.fitting.channels import assemble_model
 from heartspline.fitting.grid import interpolate_net
-from heartspline.fitting.prepare import check_graph_rtz, prepare, prepare_points
+from heartspline.fitting.prepare import check_graph_rtz, grid_local, prepare, prepare_local
 from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
@@ -95,8 +95,10 @@ def interpolate_grid(grid: ArrayLike, model: str = "cylindrical",
         raise InputError(f"the grid must be (n, m, 3); got {g.shape}")
     n, m, _ = g.shape
     p, q = degree
-    with blas_threads_limited():
-        prep, rtz = prepare_points(g.reshape(-1, 3), model, frame, closed, None, None)
+    with blas_threads_limited():  # the grid path of a least-squares fit, without its ends
+        local, frame, found = grid_local(g, frame, closed)
+        prep, rtz = prepare_local(local, model, frame, closed, found, None, None,
+                                  grid_shape=(n, m))
         if closed:
             check_graph_rtz(prep, rtz, grid_shape=(n, m))
     u = prep.u.reshape(n, m)[:, 0]

@@ -45,6 +45,7 @@ __all__ = [
     "data_knots",
     "default_frame",
     "fit_prepared",
+    "grid_local",
     "knots_for",
     "local_columns",
     "prepare",
@@ -125,6 +126,35 @@ def local_columns(frame: AxisFrame, q: FloatArray) -> FloatArray:
     out = np.empty_like(q)
     np.matmul(frame.rotation, q, out=out)
     return out.T
+
+
+def grid_local(grid: FloatArray, frame: AxisFrame | None, closed: bool
+               ) -> tuple[FloatArray, AxisFrame, bool]:
+    """An (n, m, 3) grid's points checked and moved into the frame, for :func:`prepare_local`.
+
+    Parameters
+    ----------
+    grid : ndarray, shape (n, m, 3)
+        World mm, angle-major.
+    frame : AxisFrame, optional
+        Long axis; default found from the points (closed) or world z (open), as in
+        :func:`prepare`.
+    closed : bool
+        Closed model or the paper's open surface.
+
+    Returns
+    -------
+    local : ndarray, shape (n m, 3)
+        Local points, each column contiguous (:func:`local_columns`).
+    frame : AxisFrame
+    found : bool
+        The frame was found from the points.
+    """
+    q = check_point_columns(grid.reshape(-1, 3))
+    found = frame is None and closed
+    if frame is None:
+        frame = find_axis(q.T) if closed else default_frame(q.T)
+    return local_columns(frame, q), frame, found
 
 
 def _as_points(points: ArrayLike) -> FloatArray:
