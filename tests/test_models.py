@@ -72,3 +72,11 @@ def test_model_derivatives_match_finite_differences(cloud: np.ndarray) -> None:
 def test_unknown_schema_is_refused() -> None:
     with pytest.raises(InputError, match="schema version 99"):
         model_from_dict({"schema_version": 99})
+
+
+@pytest.mark.parametrize("kind", ["cylindrical", "cartesian", "radial"])
+def test_no_parameters_evaluate_to_no_points(kind: str, cloud: np.ndarray) -> None:
+    model = fit_points(cloud, kind, frame=AxisFrame())
+    assert model.evaluate([], []).shape == (0, 3)
+    assert model.surface.evaluate([], []).shape == (0, model.surface.dim)
+    assert model.evaluate_grid([], [0.5]).shape == (0, 1, 3)

@@ -105,7 +105,7 @@ def patch_points(patches: tuple[FloatArray, FloatArray, FloatArray], knots_u: Fl
     sv_count = len(inv_v)
     loc_u, loc_v = uniform_domain(knots_u, p), uniform_domain(knots_v, q)
     out = np.empty((d, n))
-    chunk = min(n, CHUNK)
+    chunk = max(1, min(n, CHUNK))  # no points: no chunk, an empty result
     # monomials and weights parameter-last: every product below runs over a whole chunk
     pu, pv = np.empty((p + 1, chunk)), np.empty((q + 1, chunk))
     pu[0], pv[0] = 1.0, 1.0
