@@ -200,3 +200,28 @@ def test_sphere_truncated_above_its_equator(kind: str) -> None:
     assert np.sqrt(np.mean(err ** 2)) < 0.01 and err.max() < 0.05  # mm
     exact = np.pi * h * h * (3 * radius - h) / 3 / 1000
     assert abs(model_volume_ml(m) / exact - 1) < 2e-4
+
+
+def test_closest_points_stop_where_no_distance_gains_and_agree_with_every_step(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from heartspline.fitting import residuals
+
+    rng = np.random.default_rng(5)
+    cloud = prolate(rng.uniform(0, 2 * np.pi, 6000), rng.uniform(1, 70, 6000))
+    model = fit_points(cloud, frame=AxisFrame())
+    u, v = rng.random(3000), rng.uniform(0.05, 0.95, 3000)
+    pts = model.evaluate(u, v) + rng.normal(0, 0.2, (3000, 3))
+    calls: list[int] = []
+    real = type(model).derivatives
+
+    def counted(self: object, *args: object) -> object:
+        calls.append(1)
+        return real(self, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(type(model), "derivatives", counted)  # a frozen model: its class
+    stopped = residuals.closest_points(model, pts)[2]
+    steps = len(calls)
+    monkeypatch.setattr(residuals, "GAIN_TOL_MM", -1.0)  # every one of the 12 steps
+    full = residuals.closest_points(model, pts)[2]
+    assert steps < 12 and len(calls) == steps + 12
+    np.testing.assert_allclose(stopped, full, rtol=0, atol=1e-12)

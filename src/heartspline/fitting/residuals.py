@@ -18,7 +18,7 @@ from heartspline._typing import FloatArray
 from heartspline.errors import InputError
 from heartspline.models.base import SurfaceModel
 
-__all__ = ["closest_points", "distance", "residual_summary"]
+__all__ = ["GAIN_TOL_MM", "closest_points", "distance", "residual_summary"]
 
 
 def _as_points(points: ArrayLike) -> FloatArray:
@@ -28,6 +28,11 @@ def _as_points(points: ArrayLike) -> FloatArray:
     if not np.all(np.isfinite(p)):
         raise InputError("points contain NaN or inf; remove them first")
     return p
+
+
+GAIN_TOL_MM = 1e-10
+"""The closest-point search stops after two steps in a row in which no distance fell by
+more than this (the demo fit's distances settle within 4e-14 mm in 4 of the 12 steps)."""
 
 
 def closest_points(model: SurfaceModel, points: ArrayLike, *, iterations: int = 12,
@@ -41,7 +46,8 @@ def closest_points(model: SurfaceModel, points: ArrayLike, *, iterations: int = 
     points : array_like, shape (N, 3)
         World mm.
     iterations : int
-        Levenberg-Marquardt steps (each a full vectorised pass).
+        Most Levenberg-Marquardt steps (each a full vectorised pass); fewer where two
+        steps in a row shorten no distance by more than :data:`GAIN_TOL_MM`.
     sample : (int, int)
         Size of the (u, v) sample that seeds the search.
     chunk : int
@@ -78,6 +84,7 @@ def _project(model: SurfaceModel, p: FloatArray, u: FloatArray, v: FloatArray,
     damp = np.full(len(p), 1e-6)
     s = model.evaluate(u, v)
     err = np.sum((s - p) ** 2, axis=1)
+    still = 0  # steps in a row in which no distance fell by more than GAIN_TOL_MM
     for _ in range(iterations):
         s, su, sv = model.derivatives(u, v)
         r = s - p
@@ -96,10 +103,14 @@ def _project(model: SurfaceModel, p: FloatArray, u: FloatArray, v: FloatArray,
         vn = np.clip(v + dv, 0.0, 1.0)
         new_err = np.sum((model.evaluate(un, vn) - p) ** 2, axis=1)
         better = new_err <= err
+        gain = float((np.sqrt(err) - np.sqrt(np.minimum(new_err, err))).max(initial=0.0))
         u = np.where(better, un, u)
         v = np.where(better, vn, v)
         err = np.where(better, new_err, err)
         damp = np.where(better, damp * 0.3, damp * 10.0)
+        still = still + 1 if gain <= GAIN_TOL_MM else 0
+        if still == 2:
+            break  # two steps in a row gained nothing anywhere: converged
     return u, v, np.sqrt(err)
 
 
