@@ -19,11 +19,13 @@ from heartspline.fitting.graph import MAX_GAP_DEG, SPREAD, _cells, _neck, graph_
 from heartspline.fitting.layout import grid_layout, slice_heights
 from heartspline.fitting.parametrize import _profile, _repeat_period, _rim_fit
 from heartspline.fitting.prepare import (
+    Prepared,
     check_point_columns,
     check_points,
     cylindrical,
     data_knots,
     fit_prepared,
+    grid_local,
     knots_for,
     local_columns,
     prepare,
@@ -129,17 +131,25 @@ def test_grid_graph_measures_equal_the_cell_by_cell_loop(name: str) -> None:
     assert "open_fraction" not in without and without["neck_ratio"] == fast["neck_ratio"]
 
 
+def _grid_prepared(local_grid: np.ndarray, frame: AxisFrame
+                   ) -> tuple[Prepared, np.ndarray, np.ndarray]:
+    """A local (n, m, 3) grid moved to world and prepared as the fit's grid path does."""
+    n, m = local_grid.shape[:2]
+    world = frame.to_world(local_grid.reshape(-1, 3)).reshape(n, m, 3)
+    local = grid_local(world, frame, True)[0]  # its heights come back within rounding
+    prep, rtz = prepare_local(local, "cylindrical", frame, True, False, None, None,
+                              grid_shape=(n, m))
+    return prep, rtz, local
+
+
 @pytest.mark.parametrize("name", ["exact 25 x 40", "exact 100 x 200", "zig-zag 64 x 80"])
 def test_grid_graph_measures_from_a_known_layout_equal_the_cell_by_cell_loop(name: str
                                                                             ) -> None:
     """Grids in their slices' own frame: one height per column, so the layout is known."""
     g = GRIDS[name]()
     n, m = g.shape[:2]
-    frame = AxisFrame(origin=[0.3, -0.2, -1.0], axis=[0.02, -0.01, 1.0])
-    world = frame.to_world(g.reshape(-1, 3))  # local heights come back within rounding
-    local = local_columns(frame, check_point_columns(world))
-    prep, rtz = prepare_local(local, "cylindrical", frame, True, False, None, None,
-                              grid_shape=(n, m))
+    prep, rtz, _ = _grid_prepared(g, AxisFrame(origin=[0.3, -0.2, -1.0],
+                                               axis=[0.02, -0.01, 1.0]))
     assert prep.layout is not None and prep.layout.v_cols is not None
     naive = _naive_measures(rtz, prep.u, prep.v)
     fast = graph_measures(rtz, prep.u, prep.v, grid_shape=(n, m), layout=prep.layout)
@@ -150,15 +160,13 @@ def test_grid_graph_measures_from_a_known_layout_equal_the_cell_by_cell_loop(nam
 def test_the_layout_holds_only_what_every_row_and_column_share() -> None:
     frame = AxisFrame(origin=[2.0, -1.0, -3.0], axis=[0.05, 0.02, 1.0])
     g = _grid(30, 20)
-    local = local_columns(frame, check_point_columns(frame.to_world(g.reshape(-1, 3))))
+    prep, _, local = _grid_prepared(g, frame)
     heights = slice_heights(local[:, 2].copy(), (30, 20))
     assert heights is not None  # within rounding of the frame change
     np.testing.assert_allclose(heights, g[0, :, 2], rtol=0, atol=1e-12)
     moved = local[:, 2].copy()
     moved[5 * 20 + 7] += 1e-6  # one point of slice 7 a micrometre off: not one height
     assert slice_heights(moved, (30, 20)) is None
-    prep, _ = prepare_local(local, "cylindrical", frame, True, False, None, None,
-                            grid_shape=(30, 20))
     lay = prep.layout
     assert lay is not None and lay.separable and lay.u_rows is not None
     assert lay.v_cols is not None
@@ -175,9 +183,7 @@ def test_the_layout_holds_only_what_every_row_and_column_share() -> None:
     assert not np.array_equal(placed, kv)
     np.testing.assert_allclose(placed, data_knots(np.tile(v_cols, 30), kv, 3), rtol=0,
                                atol=1e-14)
-    oblique = _grid(36, 45, tilt=4.0).reshape(-1, 3)
-    tilted, _ = prepare_local(local_columns(frame, check_point_columns(frame.to_world(oblique))),
-                              "cylindrical", frame, True, False, None, None, grid_shape=(36, 45))
+    tilted = _grid_prepared(_grid(36, 45, tilt=4.0), frame)[0]
     assert tilted.layout is not None and tilted.layout.v_cols is None  # an oblique rim
 
 
