@@ -506,7 +506,24 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
           "0.919, ES 2.05 mm / 0.898, disc EF 25.8 % and biv-me's ES endocardium 3.30 mm "
           "from its guide points (3.75), but ES at phase 6 for the experts' 7 and a 1.5 mm "
           "blur +5.3 % in EDV (+1 % at 0.15): nearer the wall the edge follows the blur, so "
-          "0.15 stays.", ""]
+          "0.15 stays.", "",
+          "Measured 2026-12-17 (branch `track-motion`, not merged): the ED endocardium carried "
+          "phase by phase with the wall by optical flow (scikit-image's TV-L1 with its "
+          "defaults, on a crop 20 mm about each contour), and every later phase's endocardium "
+          "kept at least as wide as it on all slices but the basal one (which the valve plane "
+          "moves through). On the real cines it is what the remaining error asks for: "
+          "Sunnybrook's ES endocardium 2.08 -> 1.98 mm and Dice 0.890 -> 0.900 (mid sections "
+          "0.84-0.91 -> 0.91-0.98 of the experts'), disc EF 28.5 -> 23.7 % (experts 26.2), ES "
+          "at phase 6; biv-me's ES endocardium 3.75 -> 1.90 mm from its guide points, disc EF "
+          "62.9 -> 53.3 % (its guide points' own sections, disc-summed as hulls: 53.6 %); 0.5 s "
+          "more per phase. On the cine phantom (exact truth) it fails: the ES cavity comes out "
+          "1.25 x the truth (1.05-1.17 without it). The flow is right there; the contour is not "
+          "where the edge is: the 15 % level lies about 1 mm out in the edge's blur, and a "
+          "contour carried with the tissue keeps the *area* of that band, which at ES is a "
+          "larger share of a smaller cavity (1 + 0.1 x EDA / ESA). A blur band keeps its "
+          "thickness, not its area, while compacted trabeculae keep their area: the carried "
+          "contour needs the edge itself carried (the half-way level) and the convention's "
+          "offset added in mm, checked on the phantom and both cines, before it can be taken.", ""]
     return L
 
 
