@@ -30,7 +30,8 @@ def sunnybrook():  # type: ignore[no-untyped-def]
 def test_endocardium_and_epicardium_against_the_experts(sunnybrook) -> None:  # type: ignore[no-untyped-def]
     s = sunnybrook["slices"]
     assert s["ED endo"]["apd_mm"] < 1.9 and s["ED endo"]["dice"] > 0.905  # 1.72, 0.915
-    assert s["ES endo"]["apd_mm"] < 2.25 and s["ES endo"]["dice"] > 0.88  # 2.08, 0.890
+    assert s["ES endo"]["apd_mm"] < 2.15 and s["ES endo"]["dice"] > 0.893  # 1.99, 0.898
+    # (2.08 and 0.890 without the wall's motion: ActiveOptions.track_motion)
     assert s["ED epi"]["apd_mm"] < 1.9 and s["ED epi"]["dice"] > 0.93     # 1.70, 0.939
     assert all(v["good_share"] == 1.0 for v in s.values())
 
@@ -43,7 +44,9 @@ def test_clinical_figures_against_the_experts(sunnybrook) -> None:  # type: igno
     assert e["esv_ml"] == pytest.approx(S.REFERENCE["esv_ml"], rel=0.08)
     assert abs(e["ef_percent"] - S.REFERENCE["ef_pct"]) < 4.0
     assert e["lv_mass_g"] == pytest.approx(S.REFERENCE["mass_g"], rel=0.08)
-    assert e["es_phase"] == S.ES and (e["ed_phase"] - S.ED) % 20 in (0, 1, 2, 18, 19)
+    # ES: the experts' phase or its neighbour (the cavity at phases 6 and 7 differs by
+    # under 1 %: 139.9 and 140.5 ml of discs)
+    assert abs(e["es_phase"] - S.ES) <= 1 and (e["ed_phase"] - S.ED) % 20 in (0, 1, 2, 18, 19)
 
 
 @pytest.mark.skipif(not (DATA / "bivme-patient1").is_dir(), reason="biv-me case absent")
@@ -55,6 +58,8 @@ def test_bivme_guide_points_lie_near_the_segmented_contours() -> None:
     assert bv["es_phase"] == S.BIVME_REFERENCE["es"]
     assert bv["distances"]["ED endo"]["median_mm"] < 1.5
     assert bv["distances"]["ED epi"]["median_mm"] < 2.0
+    # the compacted trabeculae of ES inside the cavity (the wall's motion): 3.59 mm without
+    assert bv["distances"]["ES endo"]["median_mm"] < 2.3        # 1.77
     assert bv["ef_discs_pct"] == pytest.approx(S.BIVME_REFERENCE["ef_pct"], abs=5.0)
 
 

@@ -105,6 +105,11 @@ class ActiveOptions:
         Starting wall thickness of the epicardium, mm.
     convex : bool
         Close each endocardial section to its convex hull (papillary dents bridged).
+    track_motion : bool
+        In a cine, keep each later phase's endocardium at least as wide as the ED one
+        carried there by the wall's motion, on every slice but the basal one
+        (:mod:`heartspline.segment.motion`): at end-systole the compacted trabeculae
+        have the wall's grey value, and only their motion shows them inside the cavity.
     """
 
     band_mm: float = 6.0
@@ -127,6 +132,7 @@ class ActiveOptions:
     max_radius_mm: float = 80.0
     init_thickness_mm: float = 6.0
     convex: bool = True
+    track_motion: bool = True
 
 
 @dataclass(frozen=True)

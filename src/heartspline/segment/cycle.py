@@ -4,7 +4,9 @@
 the endocardium and the epicardium at end-diastole from that localisation
 (:mod:`~heartspline.segment.active`), then both surfaces of every other phase, each
 initialised with the converged surfaces of the phase next to it towards ED (forwards and
-backwards round the cycle) and held within the ED endocardium. Every phase is checked:
+backwards round the cycle), held within the ED endocardium and kept at least as wide as
+the ED endocardium carried there by the wall's motion (:mod:`~heartspline.segment.motion`:
+the compacted trabeculae of end-systole lie inside it). Every phase is checked:
 an evolution that did not converge, a surface that leaves the field of view, a cavity
 volume that jumps from its neighbour's by more than one frame can change
 (:func:`max_phase_change`). A phase that fails is reported and left out of the ED/ES
@@ -31,6 +33,8 @@ from heartspline.imaging.beat import MIN_BEAT_CORRELATION, beats_with, summed_ar
 from heartspline.imaging.volume import Volume
 from heartspline.io.contours import SunnybrookCase
 from heartspline.segment.active import ActiveOptions, Evolution, evolve_endo, evolve_epi
+from heartspline.segment.field import SplineField
+from heartspline.segment.motion import carry_contours, radii_on_rays
 from heartspline.segment.polar import PolarSlices, sample_polar
 
 if TYPE_CHECKING:
@@ -90,6 +94,9 @@ class PhaseResult:
     capped_basal : bool
         Whether the basal section opened into the outflow tract or the atrium and was
         closed no wider than the section below (:data:`MAX_BASAL_GROWTH`).
+    widened_rays : int
+        Rays on which the endocardium was widened to the ED one carried by the wall's
+        motion (:func:`_widened_to`).
     """
 
     phase: int
@@ -100,6 +107,7 @@ class PhaseResult:
     seconds: float = 0.0
     slices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     capped_basal: bool = False
+    widened_rays: int = 0
 
     @property
     def ok(self) -> bool:
@@ -291,6 +299,30 @@ def _common_change(a: PhaseResult, b: PhaseResult) -> float:
     return float(abs(area_b - area_a) / max(area_a, area_b, 1e-9))
 
 
+def _widened_to(carried: dict[int, FloatArray], endo: Evolution, polar: PolarSlices,
+                heights_mm: FloatArray, o: ActiveOptions, bound_mm: FloatArray
+                ) -> tuple[Evolution, int]:
+    """The endocardium widened to the carried ED endocardium where that lies outside it.
+
+    On every slice but the basal one (apex first, the last): the valve plane moves through
+    it, which an in-plane flow cannot follow. Within ``bound_mm``; the widened radii are
+    projected on the endocardium's field, as the converged ones are. Returns the new
+    evolution and the number of rays widened.
+    """
+    wide = radii_on_rays(polar, carried)
+    wide[-1] = np.nan
+    hi = np.minimum(bound_mm, polar.max_radius_mm)
+    wide = np.where(np.isfinite(wide), np.minimum(wide, hi), endo.radius)
+    n = int(np.count_nonzero(wide > endo.radius))
+    if n == 0:
+        return endo, 0
+    fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=o.n_theta,
+                              z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
+    c = fld.project(np.maximum(endo.radius, wide))
+    r = np.clip(fld.values(c), o.min_radius_mm, hi)
+    return Evolution(r, c, endo.iterations, endo.converged, endo.history, endo.meta), n
+
+
 def _disc_volume_ml(polar: PolarSlices, radius: FloatArray, step_mm: float) -> float:
     """Sum of the contours' polygon areas times the slice step, ml."""
     return float(np.sum(_areas_mm2(radius)) * step_mm / 1e3)
@@ -389,16 +421,26 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
             endo = evolve_endo(pol, heights[keep], np.minimum(start, bound), o, bound_mm=bound,
                                edge_levels=edge)
             capped = True
+        widened = 0
+        if init is not None and o.track_motion:
+            tracked[t] = carry_contours(cine, init.phase, t, tracked[init.phase])
+            endo, widened = _widened_to(tracked[t], endo, pol, heights[keep], o, bound)
         thick = (None if init is None else
                  _matching(init.epi.radius - init.endo.radius, init.slices, pol.slices))
         epi = evolve_epi(pol, heights[keep], endo.radius, o, init_thickness_mm=thick)
         probs = _problems(endo, pol, "endocardium") + _problems(epi, pol, "epicardium")
         return PhaseResult(t, endo, epi, _disc_volume_ml(pol, endo.radius, step), probs,
-                           time.perf_counter() - s, pol.slices, capped), pol
+                           time.perf_counter() - s, pol.slices, capped, widened), pol
 
     results: dict[int, PhaseResult] = {}
     polars: dict[int, PolarSlices] = {}
+    # the ED endocardium, carried by the wall's motion to each phase in turn (ActiveOptions
+    # .track_motion): {phase: {slice: (N, 3) world mm}}
+    tracked: dict[int, dict[int, FloatArray]] = {}
     results[ed], polars[ed] = run(ed, None)
+    tracked[ed] = {int(k): p for k, p in zip(polars[ed].slices,
+                                             polars[ed].points(results[ed].endo.radius),
+                                             strict=True)}
     if not results[ed].ok:
         raise FitError("the active surface failed at end-diastole (phase "
                        f"{ed}): {'; '.join(results[ed].problems)}; expected a short-axis "
@@ -444,6 +486,7 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
                             "problems": r.problems, "seconds": r.seconds,
                             "slices": [int(k) for k in r.slices],
                             "capped_basal_section": r.capped_basal,
+                            "rays_widened_by_motion": r.widened_rays,
                             "endo_iterations": r.endo.iterations,
                             "endo_converged": r.endo.converged,
                             "epi_iterations": r.epi.iterations,
