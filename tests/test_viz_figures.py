@@ -258,6 +258,23 @@ def test_png_holds_the_pixels_savefig_draws(tmp_path):
     np.testing.assert_array_equal(ours, ref[..., :3])
 
 
+def test_png_bytes_decode_to_the_canvas_pixels_at_the_figure_resolution():
+    """Our Up-filtered PNG: PIL reads back the RGB of the canvas exactly, and its dpi."""
+    import io
+
+    from PIL import Image
+
+    from heartspline.viz._draw import DPI, png_bytes
+
+    rng = np.random.default_rng(3)
+    rgba = rng.integers(0, 256, (37, 53, 4), dtype=np.uint8)
+    rgba[10:20] = 255  # uniform rows, as the figures' white margins
+    im = Image.open(io.BytesIO(png_bytes(rgba, DPI)))
+    assert im.mode == "RGB" and im.size == (53, 37)
+    assert im.info["dpi"] == pytest.approx((DPI, DPI), abs=0.01)  # whole pixels per metre
+    np.testing.assert_array_equal(np.asarray(im), rgba[..., :3])
+
+
 @pytest.mark.parametrize("shape", [(73, 41), (10, 7), (101, 101)])
 def test_plot_facets_draws_the_pixels_of_plot_surface(shape):
     """The vectorised per-facet colours give plot_surface's collection, pixel for pixel."""

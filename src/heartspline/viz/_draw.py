@@ -27,6 +27,7 @@ __all__ = [
     "DPI",
     "MAX_SCATTER",
     "PNG_COMPRESSION",
+    "PNG_FILTER_UP",
     "RASTER_ABOVE",
     "SURFACE_GRID",
     "axes_3d",
@@ -40,6 +41,7 @@ __all__ = [
     "new_figure",
     "plane_labels",
     "plot_facets",
+    "png_bytes",
     "save_figure",
     "side_colorbar",
     "slice_extent",
@@ -58,6 +60,11 @@ RASTER_ABOVE = 1000
 #: zlib level of the PNGs: 1 writes them 3-4 times faster than the default 6, 10-15 %
 #: larger.
 PNG_COMPRESSION = 1
+#: PNG filter type of every row (2, "Up": the byte above subtracted). One fixed filter
+#: instead of PIL's choice per row among all five: PIL tries each on every row, which
+#: costs more than the compression itself; "Up" turns the figures' uniform areas into
+#: zeros and keeps the files within 1 % of PIL's.
+PNG_FILTER_UP = 2
 #: u samples (closing the seam) x v samples of a 3-D surface plot.
 SURFACE_GRID = (73, 41)
 
@@ -150,13 +157,13 @@ def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     Each format is drawn once, straight through its canvas (``savefig`` draws a figure
     with a layout engine twice per format): the PNG first, which computes the layout,
     kept for the SVG. The PNG is opaque RGB at :data:`PNG_COMPRESSION` (the same pixels
-    as ``savefig``'s RGBA at zlib level 6, written in a third of the time); collections
-    of more than :data:`RASTER_ABOVE` elements are images inside the SVG.
+    as ``savefig``'s RGBA at zlib level 6, written in a sixth of the time,
+    :func:`png_bytes`); collections of more than :data:`RASTER_ABOVE` elements are
+    images inside the SVG.
     """
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.backends.backend_svg import FigureCanvasSVG
-    from PIL import Image
 
     base = Path(path)
     if base.suffix.lower() in (".png", ".svg"):
@@ -166,16 +173,49 @@ def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "heartspline"}):
         agg = FigureCanvasAgg(fig)
         agg.draw()
-        rgba = np.asarray(agg.buffer_rgba())
-        rgb = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0,
-                               1).convert("RGB")  # in C: twice as fast as a strided copy
-        atomic_write(png, lambda tmp: rgb.save(tmp, format="png", dpi=(DPI, DPI),
-                                               compress_level=PNG_COMPRESSION))
+        data = png_bytes(np.asarray(agg.buffer_rgba()), DPI)
+        atomic_write(png, lambda tmp: tmp.write_bytes(data))
         fig.set_layout_engine("none")
         _rasterize_heavy(fig)
         atomic_write(svg, lambda tmp: FigureCanvasSVG(fig).print_svg(
             tmp, metadata={"Date": None}))
     return [png, svg]
+
+
+def _png_chunk(tag: bytes, data: bytes) -> bytes:
+    import struct
+    import zlib
+
+    return (struct.pack(">I", len(data)) + tag + data
+            + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
+
+
+def png_bytes(rgba: np.ndarray, dpi: float = DPI) -> bytes:
+    """An (H, W, 4) uint8 canvas as the bytes of an opaque 8-bit RGB PNG (alpha dropped).
+
+    Every row filtered with :data:`PNG_FILTER_UP`, one zlib stream at
+    :data:`PNG_COMPRESSION`, the resolution in a ``pHYs`` chunk (as PIL writes it). The
+    same pixels as PIL's PNG of the image at the same level, in less than half the time.
+    """
+    import struct
+    import zlib
+
+    from PIL import Image
+
+    h, w = rgba.shape[:2]
+    # RGBA -> RGB in C: twice as fast as a strided numpy copy
+    rgb = np.asarray(Image.frombuffer("RGBA", (w, h), np.ascontiguousarray(rgba), "raw",
+                                      "RGBA", 0, 1).convert("RGB")).reshape(h, 3 * w)
+    raw = np.empty((h, 3 * w + 1), dtype=np.uint8)
+    raw[:, 0] = PNG_FILTER_UP
+    raw[0, 1:] = rgb[0]
+    np.subtract(rgb[1:], rgb[:-1], out=raw[1:, 1:])  # modulo 256, as PNG defines it
+    ppm = int(dpi / 0.0254 + 0.5)
+    return (b"\x89PNG\r\n\x1a\n"
+            + _png_chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+            + _png_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1))
+            + _png_chunk(b"IDAT", zlib.compress(raw.data, PNG_COMPRESSION))
+            + _png_chunk(b"IEND", b""))
 
 
 def check_points(points: ArrayLike, what: str = "points") -> FloatArray:
