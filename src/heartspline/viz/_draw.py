@@ -30,6 +30,7 @@ __all__ = [
     "PNG_FILTER_UP",
     "RASTER_ABOVE",
     "SURFACE_GRID",
+    "TITLE_Y",
     "axes_3d",
     "check_3d",
     "check_points",
@@ -65,6 +66,12 @@ PNG_COMPRESSION = 1
 #: costs more than the compression itself; "Up" turns the figures' uniform areas into
 #: zeros and keeps the files within 1 % of PIL's.
 PNG_FILTER_UP = 2
+#: Height of a 2-D axes' title (``set_title(..., y=TITLE_Y)``), in axes units: where
+#: matplotlib puts the title of an axes whose x ticks are at the bottom. Given, the title
+#: stays there without matplotlib's search for tick labels it might overlap, which
+#: measures every tick label of the axes on each draw (0.05-0.1 s of a figure of a few
+#: axes) only to find none. Not for 3-D axes: matplotlib lifts their titles above the box.
+TITLE_Y = 1.0
 #: u samples (closing the seam) x v samples of a 3-D surface plot.
 SURFACE_GRID = (73, 41)
 

@@ -26,6 +26,7 @@ from heartspline.errors import InputError
 from heartspline.geometry.cylindrical import theta_of
 from heartspline.models.base import SurfaceModel
 from heartspline.viz._draw import (
+    TITLE_Y,
     axes_3d,
     check_points,
     equal_3d,
@@ -102,7 +103,7 @@ def fig_residual_map(model: SurfaceModel, points: ArrayLike, distances_mm: Array
     mesh = ax2.pcolormesh(tb, zb, rms.T, cmap=cmap, norm=norm)
     ax2.set_xlabel("theta around the long axis (degrees)")
     ax2.set_ylabel("height on the long axis (mm)")
-    ax2.set_title("RMS distance per (theta, height) bin", fontsize=10)
+    ax2.set_title("RMS distance per (theta, height) bin", fontsize=10, y=TITLE_Y)
     side_colorbar(fig, mesh, label="point-to-surface distance (mm)", shrink=0.85, **margins)
     fig.suptitle(f"Residuals of the {model.kind} model: RMS "
                  f"{float(np.sqrt(np.mean(d**2))):.3g} mm, max {float(d.max()):.3g} mm, "
@@ -188,7 +189,7 @@ def fig_error_by_height(errors: Mapping[str, tuple[ArrayLike, ArrayLike]], path:
     ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    ax.set_title("apex (left) to base (right)", fontsize=9)
+    ax.set_title("apex (left) to base (right)", fontsize=9, y=TITLE_Y)
     axc.set_xlabel("height on the long axis (mm)")
     axc.set_ylabel("points per bin")
     fig.suptitle("Fit error by height — Sec. 4.3: is the cylindrical model closer at the "

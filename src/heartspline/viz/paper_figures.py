@@ -36,6 +36,7 @@ from heartspline.viz._common import (
 )
 from heartspline.viz._draw import (
     MAX_SCATTER,
+    TITLE_Y,
     axes_3d,
     check_3d,
     check_points,
@@ -151,7 +152,7 @@ def fig_local_modification(model: SurfaceModel, i: int, j: int, displacement_mm:
     ax2.set_xlabel("u (around the long axis)")
     ax2.set_ylabel("v (apex -> base)")
     ax2.set_title(f"|ΔS| over (u, v); affected rectangle [{u0:.3g}, {u1:.3g}) x "
-                  f"[{v0:.3g}, {v1:.3g})", fontsize=9)
+                  f"[{v0:.3g}, {v1:.3g})", fontsize=9, y=TITLE_Y)
     ax2.text(0.02, 0.02, f"max |ΔS| inside: {max_in:.3g} mm\nmax |ΔS| outside: {max_out:.3g} mm",
              transform=ax2.transAxes, fontsize=9, color="white", va="bottom",
              bbox={"facecolor": "black", "alpha": 0.5, "linewidth": 0})
@@ -218,7 +219,8 @@ def fig_roi(volume: Volume, mask: ArrayLike, slices: Sequence[int], path: str | 
                                    (rows_any[-1] - rows_any[0] + 1) * fy, fill=False,
                                    edgecolor="gold", linestyle="--", linewidth=1.0))
         z = float(volume.index_to_world([k, 0, 0])[2])
-        ax.set_title(f"slice {k} (z = {z:.1f} mm), {int(m[k].sum())} voxels", fontsize=9)
+        ax.set_title(f"slice {k} (z = {z:.1f} mm), {int(m[k].sum())} voxels", fontsize=9,
+                     y=TITLE_Y)
         ax.set_xlabel(xl)
         ax.set_ylabel(yl)
     side_colorbar(fig, img, label=intensity_label(volume), **margins)
