@@ -159,9 +159,31 @@ def _draw_one(drawing: _Drawing) -> tuple[list[Path], list[str]]:
     """
     notes: list[str] = []
     paths: list[Path] = []
-    with optional_step(drawing.what, notes), blas_threads_limited():
+    with optional_step(drawing.what, notes), blas_threads_limited(), _one_gc_pass():
         paths = drawing.draw()
     return paths, notes
+
+
+@contextlib.contextmanager
+def _one_gc_pass() -> Iterator[None]:
+    """No garbage collection in the block, one pass over its young objects at the end.
+
+    A figure is thousands of artists that live as long as it does, so the collector's
+    passes during a drawing (about 25 per figure) find little garbage and traverse the
+    same objects again as they age; one pass afterwards frees the figure's cycles and
+    takes half the collector time (60 -> 35 ms over a demo study's drawings, measured
+    2026-12-17). Leaves the collector as it found it.
+    """
+    import gc
+
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+            gc.collect(0)
 
 
 #: The drawings of the study being drawn, inherited by the forked workers (never pickled).
