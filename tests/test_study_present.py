@@ -93,3 +93,17 @@ def test_drawing_workers_end_with_a_killed_study(tmp_path):
     while any(alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(alive(w) for w in workers)
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_a_drawing_runs_without_collector_passes_and_leaves_the_collector_as_it_was(enabled):
+    import gc
+
+    seen = []
+    was = gc.isenabled()
+    (gc.enable if enabled else gc.disable)()
+    try:
+        present._draw_one(present._Drawing("figure", lambda: seen.append(gc.isenabled()) or []))
+        assert seen == [False] and gc.isenabled() is enabled
+    finally:
+        (gc.enable if was else gc.disable)()
