@@ -79,7 +79,7 @@ class _Drawing:
 
     what: str
     draw: Callable[[], list[Path]]
-    cost: float = 1.0  # CPU time relative to Fig. 9 (measured), longest drawn first
+    cost: float = 1.0  # CPU time relative to Fig. 9 (measured 2026-12-17), longest first
 
 
 def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], name: str,
@@ -99,18 +99,18 @@ def _paper_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any], n
                 mask = np.asarray(volume.data > float(thr))
                 k = np.linspace(0, volume.shape[0] - 1, 6)[1:-1].round().astype(int)
                 return figures.fig_roi(volume, mask, list(k), figdir / "fig04_roi")
-            out.append(_Drawing("figure 4 (ROI)", roi, 1.6))
+            out.append(_Drawing("figure 4 (ROI)", roi, 1.75))
         out.append(_Drawing("figure 9 (slice fit)", partial(
             figures.fig_slice_fit, volume, stack, model, stack.n_slices // 2,
             figdir / "fig09_slice_fit")))
     out.append(_Drawing("figure 5 (point cloud)", partial(
-        figures.fig_point_cloud, sample, figdir / "fig05_point_cloud"), 0.95))
+        figures.fig_point_cloud, sample, figdir / "fig05_point_cloud"), 1.05))
     number = {"cartesian": "fig10", "cylindrical": "fig11"}
     shown = {options.model: model, **{k: models[f"{k}_{name}"] for k in options.compare}}
     for kind, m in shown.items():
         out.append(_Drawing(f"the {kind} surface figure", partial(
             figures.fig_surface, m, figdir / f"{number.get(kind, 'fig')}_{kind}_surface",
-            title=f"{kind} B-spline surface ({name})"), 0.6))
+            title=f"{kind} B-spline surface ({name})"), 0.7))
     return out
 
 
@@ -127,7 +127,7 @@ def _clinical_figures(models: Mapping[str, ModelBase], stacks: Mapping[str, Any]
         out.append(_Drawing("the slice overlays", partial(
             figures.fig_slice_overlays, volume, fitted, figdir / "overlays",
             contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
-            title=_overlay_title(metrics)), 2.8))
+            title=_overlay_title(metrics)), 2.6))
     if "regional" in metrics:
         out.append(_Drawing("the bull's-eye", partial(
             figures.fig_bullseye,
@@ -317,7 +317,7 @@ def write_fit_views(result: Any, out: Path, options: Any, geometry: Mapping[str,
                                   figdir, options, sample, dist)
     drawings.append(_Drawing("the 3-D viewer", lambda: [write_viewer(
         out / "viewer.html", shown, points=sample, residuals_mm=dist,
-        title="heartspline model")], 0.5))
+        title="heartspline model")], 1.05))  # with plotly's import in its worker
     figs = _draw_all(drawings, result.warnings)
     viewer = [f for f in figs if f.name == "viewer.html"]
     if viewer:
@@ -364,7 +364,7 @@ def write_ef_views(out: Path, metrics: Mapping[str, Any], phases: Mapping[str, A
         drawings.append(_Drawing(f"the {label} overlays", partial(
             figures.fig_slice_overlays, volume, models, figdir / f"overlays_{label.lower()}",
             contours={k: s for k, s in stacks.items() if isinstance(s, ContourStack)},
-            title=f"fitted surfaces at {label}"), 2.8))
+            title=f"fitted surfaces at {label}"), 2.6))
     figs = _draw_all(drawings, warnings)
     headline = {k: v for k, v in metrics.items() if not isinstance(v, dict | list)}
     per: dict[str, Any] = {}
