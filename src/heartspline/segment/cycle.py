@@ -341,8 +341,8 @@ def _problems(ev: Evolution, polar: PolarSlices, what: str) -> list[str]:
 
 
 def segment_cine(cine: Volume, seed: ArrayLike | None = None,
-                 options: ActiveOptions | None = None, *, n_angles: int = 96,
-                 phases: list[int] | None = None) -> ActiveSegmentation:
+                 options: ActiveOptions | None = None, *, n_angles: int = 96
+                 ) -> ActiveSegmentation:
     """Segment the LV endocardium and epicardium of every phase, ED first.
 
     Parameters
@@ -354,8 +354,6 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
     options : ActiveOptions, optional
     n_angles : int
         Rays per slice.
-    phases : list of int, optional
-        Only these phases (ED is always segmented first); default every phase.
 
     Returns
     -------
@@ -387,9 +385,9 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
     step = float(np.median(np.diff(heights))) if len(heights) > 1 else cine.spacing[0]
     n_t = cine.n_phases
     ed = int(loc.ed_phase)
-    wanted = list(range(n_t)) if phases is None else sorted({*phases, ed})
 
-    def run(t: int, init: PhaseResult | None) -> tuple[PhaseResult, PolarSlices]:
+    def run(t: int, init: PhaseResult | None, frame_step: int = 1
+            ) -> tuple[PhaseResult, PolarSlices]:
         s = time.perf_counter()
         polar = sample_polar(_smoothed(cine.phase(t)), centres, slices, n_angles=n_angles,
                              max_radius_mm=o.max_radius_mm)
@@ -423,7 +421,12 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
             capped = True
         widened = 0
         if init is not None and o.track_motion:
-            tracked[t] = carry_contours(cine, init.phase, t, tracked[init.phase])
+            # frame by frame, through a failed phase on the way
+            carried, p = tracked[init.phase], init.phase
+            while p != t:
+                q = (p + frame_step) % n_t
+                carried, p = carry_contours(cine, p, q, carried), q
+            tracked[t] = carried
             endo, widened = _widened_to(tracked[t], endo, pol, heights[keep], o, bound)
         thick = (None if init is None else
                  _matching(init.epi.radius - init.endo.radius, init.slices, pol.slices))
@@ -451,15 +454,15 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
         prev = results[ed]
         for i in range(1, count + 1):
             t = (ed + direction * i) % n_t
-            if t not in wanted:
-                continue
-            r, polars[t] = run(t, prev)
+            r, polars[t] = run(t, prev, direction)
             change = _common_change(prev, r)
-            if change > max_change:
+            frames = ((t - prev.phase) * direction) % n_t   # > 1 past a failed phase
+            allowed = 1.0 - (1.0 - max_change) ** frames
+            if change > allowed:
                 r.problems.append(f"the cavity changed by {100 * change:.0f} % from phase "
                                   f"{prev.phase} on the slices both hold (at most "
-                                  f"{100 * max_change:.0f} % expected at {n_t} frames "
-                                  "per cycle)")
+                                  f"{100 * allowed:.0f} % expected over {frames} frame(s) "
+                                  f"at {n_t} frames per cycle)")
             results[t] = r
             if r.ok:
                 prev = r
