@@ -351,3 +351,22 @@ def test_the_edge_level_of_each_slice_places_its_edge() -> None:
     with pytest.raises(InputError, match="one level per slice"):
         evolve_endo(pol, 10.0 * np.arange(3), np.full((3, 32), 12.0), opts,
                     edge_levels=[0.15, 0.5])
+
+
+def test_a_phase_after_a_failed_one_is_held_to_the_change_of_its_frames() -> None:
+    """k frames from the last phase that passed, 1 - (1 - c)^k of change is allowed."""
+    from heartspline.segment.active import Evolution
+    from heartspline.segment.cycle import PhaseResult, _change_problems, max_phase_change
+
+    def phase(t: int, radius: float) -> PhaseResult:
+        ev = Evolution(np.full((3, 16), radius), np.zeros(1), 1, True)
+        return PhaseResult(t, ev, ev, 0.0, slices=np.arange(3))
+
+    c = max_phase_change(20)
+    last, shrunk = phase(5, 20.0), 20.0 * np.sqrt(1 - 1.5 * c)   # its area 1.5 c smaller
+    one = _change_problems(last, phase(6, shrunk), 1, 20)
+    assert len(one) == 1 and "over 1 frame(s)" in one[0]
+    assert not _change_problems(last, phase(7, shrunk), 1, 20)       # two frames on
+    assert not _change_problems(last, phase(3, shrunk), -1, 20)      # two frames back
+    assert _change_problems(last, phase(4, shrunk), -1, 20)          # one frame back
+    assert "over 6 frame(s)" in _change_problems(last, phase(19, 0.3 * shrunk), -1, 20)[0]

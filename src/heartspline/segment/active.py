@@ -106,10 +106,11 @@ class ActiveOptions:
     convex : bool
         Close each endocardial section to its convex hull (papillary dents bridged).
     track_motion : bool
-        In a cine, keep each later phase's endocardium at least as wide as the ED one
-        carried there by the wall's motion, on every slice but the basal one
-        (:mod:`heartspline.segment.motion`): at end-systole the compacted trabeculae
-        have the wall's grey value, and only their motion shows them inside the cavity.
+        In a cine, carry the ED surfaces to each later phase with the wall's motion
+        (:mod:`heartspline.segment.motion`) and keep that phase's endocardium at least as
+        wide as the carried one, its epicardium within the carried one plus a margin, on
+        every slice but the basal one: at end-systole the compacted trabeculae have the
+        wall's grey value, and only their motion shows them inside the cavity.
     """
 
     band_mm: float = 6.0
@@ -309,7 +310,8 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
 
 def evolve_epi(polar: PolarSlices, heights_mm: FloatArray, endo_radius: FloatArray,
                options: ActiveOptions | None = None, *,
-               init_thickness_mm: float | FloatArray | None = None) -> Evolution:
+               init_thickness_mm: float | FloatArray | None = None,
+               max_radius_mm: FloatArray | None = None) -> Evolution:
     """Evolve the epicardium as ``endo_radius + t`` with the thickness field ``t``.
 
     Parameters
@@ -323,6 +325,9 @@ def evolve_epi(polar: PolarSlices, heights_mm: FloatArray, endo_radius: FloatArr
     options : ActiveOptions, optional
     init_thickness_mm : float or ndarray, shape (K, M), optional
         Starting wall thickness, mm (default ``ActiveOptions.init_thickness_mm``).
+    max_radius_mm : ndarray, shape (K, M), optional
+        Largest epicardial radius of each ray (``inf`` where free), mm; the thickness
+        stays within ``ActiveOptions``' range whatever it says.
 
     Returns
     -------
@@ -357,7 +362,9 @@ def evolve_epi(polar: PolarSlices, heights_mm: FloatArray, endo_radius: FloatArr
 
     t0 = np.broadcast_to(o.init_thickness_mm if init_thickness_mm is None
                          else init_thickness_mm, endo_radius.shape)
-    t, c, n, ok, hist = _run(fld, fld.project(t0), force, o, o.min_thickness_mm,
-                             o.max_thickness_mm)
+    hi_t = (o.max_thickness_mm if max_radius_mm is None else
+            np.clip(max_radius_mm - endo_radius, o.min_thickness_mm, o.max_thickness_mm))
+    t, c, n, ok, hist = _run(fld, fld.project(np.minimum(t0, hi_t)), force, o,
+                             o.min_thickness_mm, hi_t)
     return Evolution(endo_radius + t, c, n, ok, hist,
                      {"myo_mean": myo.tolist(), "myo_spread": spread.tolist()})

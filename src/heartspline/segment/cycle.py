@@ -4,12 +4,14 @@
 the endocardium and the epicardium at end-diastole from that localisation
 (:mod:`~heartspline.segment.active`), then both surfaces of every other phase, each
 initialised with the converged surfaces of the phase next to it towards ED (forwards and
-backwards round the cycle), held within the ED endocardium and kept at least as wide as
-the ED endocardium carried there by the wall's motion (:mod:`~heartspline.segment.motion`:
-the compacted trabeculae of end-systole lie inside it). Every phase is checked:
-an evolution that did not converge, a surface that leaves the field of view, a cavity
-volume that jumps from its neighbour's by more than one frame can change
-(:func:`max_phase_change`). A phase that fails is reported and left out of the ED/ES
+backwards round the cycle), held within the ED endocardium, and held to the ED surfaces
+carried there by the wall's motion (:mod:`~heartspline.segment.motion`): the endocardium
+at least as wide as the carried one, to within the field's smoothing (the compacted
+trabeculae of end-systole lie inside it), the epicardium within the carried one plus
+:data:`ED_MARGIN_MM`. Every phase is checked: an evolution that did not converge, a
+surface that leaves the field of view, a cavity volume that differs from the last passed
+phase's by more than the frames between them can change (:func:`max_phase_change` a
+frame). A phase that fails is reported and left out of the ED/ES
 choice; when more than ``MAX_FAILED_SHARE`` of the phases fail the segmentation is refused
 (:class:`~heartspline.errors.FitError`), never a number.
 
@@ -65,7 +67,9 @@ LOCATED_SCALE = 1.25
 LOCATED_MARGIN_MM = 3.0
 #: A later phase's endocardium stays within the end-diastolic one plus this margin, mm:
 #: the cavity is largest at ED, and a basal section that opens into the outflow tract or
-#: the atrium as the valve plane descends in systole cannot leak past it.
+#: the atrium as the valve plane descends in systole cannot leak past it. Its epicardium
+#: stays within the ED one carried there by the wall's motion plus the same margin
+#: (``ActiveOptions.track_motion``; the basal slice excepted).
 ED_MARGIN_MM = 2.0
 #: Fewest slices of an LV segmentation.
 MIN_SLICES = 3
@@ -95,8 +99,8 @@ class PhaseResult:
         Whether the basal section opened into the outflow tract or the atrium and was
         closed no wider than the section below (:data:`MAX_BASAL_GROWTH`).
     widened_rays : int
-        Rays on which the endocardium was widened to the ED one carried by the wall's
-        motion (:func:`_widened_to`).
+        Rays on which the ED endocardium carried by the wall's motion lay outside the
+        evolved one (:func:`_widened_to`; counted before the field's projection).
     """
 
     phase: int
@@ -299,20 +303,30 @@ def _common_change(a: PhaseResult, b: PhaseResult) -> float:
     return float(abs(area_b - area_a) / max(area_a, area_b, 1e-9))
 
 
+def _off_base(radius: FloatArray, fill: float) -> FloatArray:
+    """``radius`` (K, M, apex first) with its basal slice and its NaN set to ``fill``.
+
+    The motion is in-plane, and the valve plane moves through the basal slice, which is
+    not carried.
+    """
+    out = np.where(np.isfinite(radius), radius, fill)
+    out[-1] = fill
+    return out
+
+
 def _widened_to(carried: dict[int, FloatArray], endo: Evolution, polar: PolarSlices,
                 heights_mm: FloatArray, o: ActiveOptions, bound_mm: FloatArray
                 ) -> tuple[Evolution, int]:
     """The endocardium widened to the carried ED endocardium where that lies outside it.
 
-    On every slice but the basal one (apex first, the last): the valve plane moves through
-    it, which an in-plane flow cannot follow. Within ``bound_mm``; the widened radii are
-    projected on the endocardium's field, as the converged ones are. Returns the new
-    evolution and the number of rays widened.
+    On every slice but the basal one (:func:`_off_base`) and within ``bound_mm``; the
+    widened radii are projected on the endocardium's field, as the converged ones are, so
+    the result is as wide as the carried one to within the field's smoothing (on the cine
+    phantom a ray or two in 864 fall short by up to 0.5 mm). Returns the new evolution
+    and the number of rays the carried endocardium lay outside.
     """
-    wide = radii_on_rays(polar, carried)
-    wide[-1] = np.nan
     hi = np.minimum(bound_mm, polar.max_radius_mm)
-    wide = np.where(np.isfinite(wide), np.minimum(wide, hi), endo.radius)
+    wide = np.minimum(_off_base(radii_on_rays(polar, carried), 0.0), hi)
     n = int(np.count_nonzero(wide > endo.radius))
     if n == 0:
         return endo, 0
@@ -321,6 +335,24 @@ def _widened_to(carried: dict[int, FloatArray], endo: Evolution, polar: PolarSli
     c = fld.project(np.maximum(endo.radius, wide))
     r = np.clip(fld.values(c), o.min_radius_mm, hi)
     return Evolution(r, c, endo.iterations, endo.converged, endo.history, endo.meta), n
+
+
+def _change_problems(last: PhaseResult, r: PhaseResult, direction: int, n_t: int
+                     ) -> list[str]:
+    """Why phase ``r``'s cavity is too far from that of ``last``, the last phase that passed.
+
+    ``r`` lies ``k`` frames from ``last`` in ``direction`` (more than one past a failed
+    phase), over which the cavity can change by :math:`1 - (1 - c)^k`, ``c`` the change of
+    one frame (:func:`max_phase_change`).
+    """
+    change = _common_change(last, r)
+    frames = ((r.phase - last.phase) * direction) % n_t
+    allowed = 1.0 - (1.0 - max_phase_change(n_t)) ** frames
+    if change <= allowed:
+        return []
+    return [f"the cavity changed by {100 * change:.0f} % from phase {last.phase} on the "
+            f"slices both hold (at most {100 * allowed:.0f} % expected over {frames} "
+            f"frame(s) at {n_t} frames per cycle)"]
 
 
 def _disc_volume_ml(polar: PolarSlices, radius: FloatArray, step_mm: float) -> float:
@@ -419,50 +451,46 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
             endo = evolve_endo(pol, heights[keep], np.minimum(start, bound), o, bound_mm=bound,
                                edge_levels=edge)
             capped = True
-        widened = 0
+        widened, epi_bound = 0, None
         if init is not None and o.track_motion:
-            # frame by frame, through a failed phase on the way
-            carried, p = tracked[init.phase], init.phase
-            while p != t:
-                q = (p + frame_step) % n_t
-                carried, p = carry_contours(cine, p, q, carried), q
-            tracked[t] = carried
-            endo, widened = _widened_to(tracked[t], endo, pol, heights[keep], o, bound)
+            # from the frame before, whether its phase passed or not; n endocardial
+            # points, then n epicardial ones per slice
+            before, n = (t - frame_step) % n_t, len(pol.angles)
+            walls[t] = carry_contours(cine, before, t, walls[before])
+            endo, widened = _widened_to({k: w[:n] for k, w in walls[t].items()}, endo, pol,
+                                        heights[keep], o, bound)
+            epi_bound = _off_base(radii_on_rays(pol, {k: w[n:] for k, w in walls[t].items()})
+                                  + ED_MARGIN_MM, np.inf)
         thick = (None if init is None else
                  _matching(init.epi.radius - init.endo.radius, init.slices, pol.slices))
-        epi = evolve_epi(pol, heights[keep], endo.radius, o, init_thickness_mm=thick)
+        epi = evolve_epi(pol, heights[keep], endo.radius, o, init_thickness_mm=thick,
+                         max_radius_mm=epi_bound)
         probs = _problems(endo, pol, "endocardium") + _problems(epi, pol, "epicardium")
         return PhaseResult(t, endo, epi, _disc_volume_ml(pol, endo.radius, step), probs,
                            time.perf_counter() - s, pol.slices, capped, widened), pol
 
     results: dict[int, PhaseResult] = {}
     polars: dict[int, PolarSlices] = {}
-    # the ED endocardium, carried by the wall's motion to each phase in turn (ActiveOptions
-    # .track_motion): {phase: {slice: (N, 3) world mm}}
-    tracked: dict[int, dict[int, FloatArray]] = {}
+    # the ED endocardium and epicardium, carried by the wall's motion to each phase in
+    # turn (ActiveOptions.track_motion), the basal slice left out (_off_base):
+    # {phase: {slice: (2 M, 3) world mm}}
+    walls: dict[int, dict[int, FloatArray]] = {}
     results[ed], polars[ed] = run(ed, None)
-    tracked[ed] = {int(k): p for k, p in zip(polars[ed].slices,
-                                             polars[ed].points(results[ed].endo.radius),
-                                             strict=True)}
+    ed_walls = np.concatenate([polars[ed].points(results[ed].endo.radius),
+                               polars[ed].points(results[ed].epi.radius)], axis=1)
+    walls[ed] = {int(k): w for k, w in zip(polars[ed].slices[:-1], ed_walls[:-1],
+                                           strict=True)}
     if not results[ed].ok:
         raise FitError("the active surface failed at end-diastole (phase "
                        f"{ed}): {'; '.join(results[ed].problems)}; expected a short-axis "
                        "cine with the LV inside the field of view")
     half = n_t // 2
-    max_change = max_phase_change(n_t)
     for direction, count in ((1, half), (-1, n_t - 1 - half)):
         prev = results[ed]
         for i in range(1, count + 1):
             t = (ed + direction * i) % n_t
             r, polars[t] = run(t, prev, direction)
-            change = _common_change(prev, r)
-            frames = ((t - prev.phase) * direction) % n_t   # > 1 past a failed phase
-            allowed = 1.0 - (1.0 - max_change) ** frames
-            if change > allowed:
-                r.problems.append(f"the cavity changed by {100 * change:.0f} % from phase "
-                                  f"{prev.phase} on the slices both hold (at most "
-                                  f"{100 * allowed:.0f} % expected over {frames} frame(s) "
-                                  f"at {n_t} frames per cycle)")
+            r.problems.extend(_change_problems(prev, r, direction, n_t))
             results[t] = r
             if r.ok:
                 prev = r

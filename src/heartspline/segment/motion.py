@@ -6,16 +6,18 @@ inside the smooth endocardium that an expert draws (Sunnybrook SC-HF-I-1's mid s
 0.84-0.91 of the experts' at ES, biv-me's ES guide points 4-6 mm outside). Their motion
 tells them apart: the endocardial edge found at end-diastole, where blood still lies
 between them, is carried with the tissue from phase to phase (:func:`carry_contours`) and
-marks where the wall's inner border has gone.
+marks where the wall's inner border has gone; the ED epicardium, carried the same way,
+where its outer border has gone (:mod:`heartspline.segment.cycle` holds each later
+phase's epicardium within it plus a margin).
 
 The flow is scikit-image's iterative Lucas-Kanade (``skimage.registration.
-optical_flow_ilk``) on a crop about each contour, with a window of :data:`WINDOW_MM`:
-narrower than the wall, whose inner border moves further than its outer one. On the cine
-phantom (:mod:`heartspline.phantom.cine`) its exact ED edge, carried over the 8 phases to
-ES (6-8 mm of motion), lands within 0.15 mm of the exact ES edge with windows of 4.5-6 mm;
-0.26 mm at 7.5 mm, 0.3-0.7 mm at 10.5 mm, and 0.8-1.0 mm with the TV-L1 flow
-(``optical_flow_tvl1``) at its defaults, whose regularisation averages the edge's motion
-with the wall's (measured 2026-12-17).
+optical_flow_ilk``) on a crop about each contour, its window of radius
+:data:`WINDOW_RADIUS_MM`. On the cine phantom (:mod:`heartspline.phantom.cine`) its exact
+ED edge, carried over the 8 phases to ES (6-8 mm of motion), lands with a median error
+within 0.15 mm of the exact ES edge and 90 % of its points within 0.5 mm at radii of 4.5
+and 6 mm; medians of 0.03-0.26 mm at 7.5 mm, 0.3-0.7 mm at 10.5 mm, and 0.8-1.0 mm with
+the TV-L1 flow (``optical_flow_tvl1``) at its defaults, whose regularisation averages the
+edge's motion with that of the tissue about it (measured 2026-12-17).
 
 The flow lies in the image plane: a slice through the base, which the valve plane
 crosses as it descends in systole, shows other tissue at each phase, so the carried
@@ -33,16 +35,16 @@ from heartspline.geometry.rays import ray_polygon_distance
 from heartspline.imaging.volume import Volume
 from heartspline.segment.polar import PolarSlices
 
-__all__ = ["CROP_MARGIN_MM", "WINDOW_MM", "carry_contours", "carry_points", "radii_on_rays"]
+__all__ = ["CROP_MARGIN_MM", "WINDOW_RADIUS_MM", "carry_contours", "carry_points", "radii_on_rays"]
 
 #: Margin of the image crop about a contour for its flow, mm: the wall and the tissue
 #: about it. Twice as wide gave the same ES volumes to 0.1 ml on the two real cines, in
 #: 1.6 times the time.
 CROP_MARGIN_MM = 20.0
 
-#: Half-width of the Lucas-Kanade window, mm (rounded to whole pixels; the module
-#: docstring for why).
-WINDOW_MM = 6.0
+#: Radius of the Lucas-Kanade window, mm (rounded to whole pixels; the module docstring
+#: for why).
+WINDOW_RADIUS_MM = 6.0
 
 
 def carry_points(image_from: np.ndarray, image_to: np.ndarray, rows_cols: FloatArray,
@@ -57,7 +59,7 @@ def carry_points(image_from: np.ndarray, image_to: np.ndarray, rows_cols: FloatA
         Points of ``image_from``, (row, column) index units.
     spacing_mm : (float, float)
         Row and column spacing, mm (the crop's margin is :data:`CROP_MARGIN_MM`, the
-        flow's window :data:`WINDOW_MM`).
+        flow's window radius :data:`WINDOW_RADIUS_MM`).
 
     Returns
     -------
@@ -72,8 +74,11 @@ def carry_points(image_from: np.ndarray, image_to: np.ndarray, rows_cols: FloatA
     hi = np.minimum(np.ceil(pts.max(axis=0)).astype(int) + margin + 1, image_from.shape)
     a = np.asarray(image_from[lo[0]:hi[0], lo[1]:hi[1]], dtype=np.float32)
     b = np.asarray(image_to[lo[0]:hi[0], lo[1]:hi[1]], dtype=np.float32)
-    radius = max(1, round(WINDOW_MM / float(np.mean(spacing_mm))))
-    flow = optical_flow_ilk(a, b, radius=radius)     # a(p) ~ b(p + flow(p))
+    # skimage leaves out pixels whose 2 x 2 system has a determinant below an absolute
+    # 1e-14: on unit grey levels a flow does not depend on how the scanner scaled them
+    scale = float(np.percentile(np.abs(a), 99)) or 1.0
+    radius = max(1, round(WINDOW_RADIUS_MM / float(np.mean(spacing_mm))))
+    flow = optical_flow_ilk(a / scale, b / scale, radius=radius)  # a(p) ~ b(p + flow(p))
     local = pts - lo
     moved = np.stack([ndimage.map_coordinates(flow[c], [local[:, 0], local[:, 1]], order=1,
                                               mode="nearest") for c in range(2)], axis=1)
