@@ -449,12 +449,13 @@ def mass_consistency(ed_g: float | None, es_g: float | None) -> list[str]:
     if abs(change) <= MASS_AGREEMENT:
         return []
     likely = ("the ES endocardium lies inside the trabeculae and papillary muscles (ESV too "
-              "small, EF too high)" if change > 0 else
+              "small, EF too high) or the ES epicardium outside the wall (ESV and EF "
+              "unaffected)" if change > 0 else
               "the ES endocardium or epicardium cuts into the wall (ESV too large, EF too low)")
     return [f"the LV mass is {es_g:.1f} g at ES against {ed_g:.1f} g at ED "
             f"({100 * change:+.0f} %; heart muscle is nearly incompressible, so they should "
-            f"agree within {100 * MASS_AGREEMENT:.0f} %): probably {likely}, or an "
-            "epicardium is off; check the ES contours (es/ figures) before using ESV and EF"]
+            f"agree within {100 * MASS_AGREEMENT:.0f} %): probably {likely}; check the ES "
+            "contours (es/ figures) before using ESV and EF"]
 
 
 def roundness(points: FloatArray) -> float:

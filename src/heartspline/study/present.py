@@ -169,10 +169,10 @@ def _one_gc_pass() -> Iterator[None]:
     """No garbage collection in the block, one pass over its young objects at the end.
 
     A figure is thousands of artists that live as long as it does, so the collector's
-    passes during a drawing (about 25 per figure) find little garbage and traverse the
-    same objects again as they age; one pass afterwards frees the figure's cycles and
-    takes half the collector time (60 -> 35 ms over a demo study's drawings, measured
-    2026-12-17). Leaves the collector as it found it.
+    passes during a drawing (about 25 per figure, 190 over a demo study's drawings) find
+    little garbage and traverse the same objects again as they age; one pass afterwards
+    frees the figure's cycles in less collector time (56-93 -> 40-43 ms over a demo
+    study's drawings, measured 2026-12-17). Leaves the collector as it found it.
     """
     import gc
 
@@ -240,7 +240,8 @@ def _draw_all(drawings: Sequence[_Drawing], warnings: list[str]) -> list[Path]:
     the fork, so the workers share it. Without fork (Windows, macOS' default), with one
     core or on a busy machine (:func:`_workers`) the drawings run here, one after the
     other. Either way they run with the objects loaded before them out of the garbage
-    collector's passes (:func:`_gc_frozen`).
+    collector's passes (:func:`_gc_frozen`), and each without passes until it ends
+    (:func:`_one_gc_pass`).
     """
     with _gc_frozen():
         results = _draw_results(drawings)

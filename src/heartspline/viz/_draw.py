@@ -27,7 +27,6 @@ __all__ = [
     "DPI",
     "MAX_SCATTER",
     "PNG_COMPRESSION",
-    "PNG_FILTER_UP",
     "RASTER_ABOVE",
     "SURFACE_GRID",
     "TITLE_Y",
@@ -65,7 +64,7 @@ PNG_COMPRESSION = 1
 #: instead of PIL's choice per row among all five: PIL tries each on every row, which
 #: costs more than the compression itself; "Up" turns the figures' uniform areas into
 #: zeros and keeps the files within 1 % of PIL's.
-PNG_FILTER_UP = 2
+_PNG_FILTER_UP = 2
 #: Height of a 2-D axes' title (``set_title(..., y=TITLE_Y)``), in axes units: where
 #: matplotlib puts the title of an axes whose x ticks are at the bottom. Given, the title
 #: stays there without matplotlib's search for tick labels it might overlap, which
@@ -200,7 +199,7 @@ def _png_chunk(tag: bytes, data: bytes) -> bytes:
 def png_bytes(rgba: np.ndarray, dpi: float = DPI) -> bytes:
     """An (H, W, 4) uint8 canvas as the bytes of an opaque 8-bit RGB PNG (alpha dropped).
 
-    Every row filtered with :data:`PNG_FILTER_UP`, one zlib stream at
+    Every row filtered with filter type 2 (``_PNG_FILTER_UP``), one zlib stream at
     :data:`PNG_COMPRESSION`, the resolution in a ``pHYs`` chunk (as PIL writes it). The
     same pixels as PIL's PNG of the image at the same level, in less than half the time.
     """
@@ -214,7 +213,7 @@ def png_bytes(rgba: np.ndarray, dpi: float = DPI) -> bytes:
     rgb = np.asarray(Image.frombuffer("RGBA", (w, h), np.ascontiguousarray(rgba), "raw",
                                       "RGBA", 0, 1).convert("RGB")).reshape(h, 3 * w)
     raw = np.empty((h, 3 * w + 1), dtype=np.uint8)
-    raw[:, 0] = PNG_FILTER_UP
+    raw[:, 0] = _PNG_FILTER_UP
     raw[0, 1:] = rgb[0]
     np.subtract(rgb[1:], rgb[:-1], out=raw[1:, 1:])  # modulo 256, as PNG defines it
     ppm = int(dpi / 0.0254 + 0.5)
