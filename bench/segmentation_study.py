@@ -442,7 +442,8 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
          "grey level along each contour between the wall (0) and the blood (1), medians "
          "(`grey_levels` in this script; the active surface puts its edge at "
          "`edge_level` 0.15 of the slice's blood-wall contrast, then closes the convex "
-         "hull).", "",
+         "hull; after ED it is widened to the ED endocardium carried by the wall's motion, "
+         "below the basal slice).", "",
          "| slice | ED area ratio | ED level expert / auto | ES area ratio | "
          "ES level expert / auto |", "|---|---|---|---|---|"]
     for z in sorted(rows["ED endo"]):
