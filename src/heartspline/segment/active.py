@@ -50,8 +50,8 @@ from heartspline.geometry.rays import ray_polygon_distance
 from heartspline.segment.field import SplineField
 from heartspline.segment.polar import PolarSlices
 
-__all__ = ["ActiveOptions", "Evolution", "convex_radius", "evolve_endo", "evolve_epi",
-           "ring_levels"]
+__all__ = ["ActiveOptions", "Evolution", "convex_radius", "endo_field", "evolve_endo",
+           "evolve_epi", "ring_levels", "widened"]
 
 
 @dataclass(frozen=True)
@@ -277,8 +277,7 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     Evolution
     """
     o = options or ActiveOptions()
-    fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=o.n_theta,
-                              z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
+    fld = endo_field(heights_mm, len(polar.angles), o)
     blood, wall = _slice_means(polar, init_radius) if levels is None else levels
     g_contrast = polarity * (blood - wall)
     level = (np.full(len(blood), o.edge_level) if edge_levels is None
@@ -302,10 +301,28 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     hi = polar.max_radius_mm if bound_mm is None else np.minimum(bound_mm, polar.max_radius_mm)
     r, c, n, ok, hist = _run(fld, fld.project(np.minimum(init_radius, hi)), force, o,
                              o.min_radius_mm, hi)
-    if o.convex:
-        c = fld.project(np.maximum(r, convex_radius(polar.angles, r)))
-        r = np.clip(fld.values(c), o.min_radius_mm, hi)
-    return Evolution(r, c, n, ok, hist, {"blood_mean": blood.tolist(), "wall_mean": wall.tolist()})
+    ev = Evolution(r, c, n, ok, hist, {"blood_mean": blood.tolist(), "wall_mean": wall.tolist()})
+    return widened(ev, fld, convex_radius(polar.angles, r), hi, o) if o.convex else ev
+
+
+def endo_field(heights_mm: FloatArray, n_rays: int, options: ActiveOptions) -> SplineField:
+    """The endocardium's radius field on slices at ``heights_mm`` with ``n_rays`` rays."""
+    return SplineField.on_grid(heights_mm, n_rays, n_theta=options.n_theta,
+                               z_spacing_mm=options.z_spacing_mm, smoothing=options.smoothing)
+
+
+def widened(ev: Evolution, fld: SplineField, lower_mm: FloatArray, hi_mm: FloatArray | float,
+            options: ActiveOptions) -> Evolution:
+    """``ev`` widened to at least ``lower_mm`` (K, M) on each ray, projected on ``fld``.
+
+    The widened radii are projected on the field as the converged ones are, then held
+    within ``[options.min_radius_mm, hi_mm]``: as wide as ``lower_mm`` to within the
+    field's smoothing. Used for each section's convex hull and, in a cine, for the ED
+    endocardium carried by the wall's motion (:mod:`heartspline.segment.cycle`).
+    """
+    c = fld.project(np.maximum(ev.radius, lower_mm))
+    r = np.clip(fld.values(c), options.min_radius_mm, hi_mm)
+    return Evolution(r, c, ev.iterations, ev.converged, ev.history, ev.meta)
 
 
 def evolve_epi(polar: PolarSlices, heights_mm: FloatArray, endo_radius: FloatArray,

@@ -34,8 +34,14 @@ from heartspline.errors import FitError, InputError
 from heartspline.imaging.beat import MIN_BEAT_CORRELATION, beats_with, summed_area
 from heartspline.imaging.volume import Volume
 from heartspline.io.contours import SunnybrookCase
-from heartspline.segment.active import ActiveOptions, Evolution, evolve_endo, evolve_epi
-from heartspline.segment.field import SplineField
+from heartspline.segment.active import (
+    ActiveOptions,
+    Evolution,
+    endo_field,
+    evolve_endo,
+    evolve_epi,
+    widened,
+)
 from heartspline.segment.motion import carry_contours, radii_on_rays
 from heartspline.segment.polar import PolarSlices, sample_polar
 
@@ -319,10 +325,9 @@ def _widened_to(carried: dict[int, FloatArray], endo: Evolution, polar: PolarSli
                 ) -> tuple[Evolution, int]:
     """The endocardium widened to the carried ED endocardium where that lies outside it.
 
-    On every slice but the basal one (:func:`_off_base`) and within ``bound_mm``; the
-    widened radii are projected on the endocardium's field, as the converged ones are, so
-    the result is as wide as the carried one to within the field's smoothing (on the cine
-    phantom a ray or two in 864 fall short by up to 0.5 mm). Returns the new evolution
+    On every slice but the basal one (:func:`_off_base`) and within ``bound_mm``
+    (:func:`~heartspline.segment.active.widened`: to within the field's smoothing; on the
+    cine phantom a ray or two in 864 fall short by up to 0.5 mm). Returns the new evolution
     and the number of rays the carried endocardium lay outside.
     """
     hi = np.minimum(bound_mm, polar.max_radius_mm)
@@ -330,11 +335,7 @@ def _widened_to(carried: dict[int, FloatArray], endo: Evolution, polar: PolarSli
     n = int(np.count_nonzero(wide > endo.radius))
     if n == 0:
         return endo, 0
-    fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=o.n_theta,
-                              z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
-    c = fld.project(np.maximum(endo.radius, wide))
-    r = np.clip(fld.values(c), o.min_radius_mm, hi)
-    return Evolution(r, c, endo.iterations, endo.converged, endo.history, endo.meta), n
+    return widened(endo, endo_field(heights_mm, len(polar.angles), o), wide, hi, o), n
 
 
 def _change_problems(last: PhaseResult, r: PhaseResult, direction: int, n_t: int
