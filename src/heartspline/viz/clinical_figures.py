@@ -209,6 +209,8 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
     from matplotlib.lines import Line2D
     from matplotlib.transforms import Bbox, TransformedBbox
 
+    from heartspline.viz._pixel_image import add_pixel_image
+
     ncol = min(len(ks), 4) if len(ks) <= 12 else int(np.ceil(np.sqrt(len(ks))))
     nrow = -(-len(ks) // ncol)
     width, height = 2.7 * ncol + 0.4, 2.7 * nrow + 1.2
@@ -251,12 +253,12 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
             ax.text(x0, y0 - 0.03 * h, "10 mm", color="white", fontsize=7)
     # grey levels mapped here, on the mosaic's own pixels: the colours matplotlib maps
     # after its nearest-neighbour resampling, at less cost. The gaps take the figure's
-    # colour, opaque: the pixels of transparent gaps over it, without matplotlib's
-    # premultiplied-alpha passes over the resampled image (0.18 -> 0.11 s for 40 slices).
+    # colour, opaque, and the mosaic is drawn by index at the canvas's pixels
+    # (viz._pixel_image: the pixels of imshow, without its float passes over the
+    # resampled image, 0.67 -> 0.37 s for this figure of the demo study).
     grey = matplotlib.colormaps["gray"].with_extremes(bad=fig.get_facecolor())
-    ax.imshow(grey(Normalize(vmin, vmax)(np.ma.masked_invalid(mosaic)), bytes=True),
-              origin="upper", interpolation="none",
-              extent=(-0.5, mosaic.shape[1] - 0.5, mosaic.shape[0] - 0.5, -0.5))
+    add_pixel_image(ax, grey(Normalize(vmin, vmax)(np.ma.masked_invalid(mosaic)), bytes=True),
+                    (-0.5, mosaic.shape[1] - 0.5, mosaic.shape[0] - 0.5, -0.5))
     ax.set_xlim(-0.5, mosaic.shape[1] - 0.5)
     ax.set_ylim(mosaic.shape[0] - 0.5, -0.5)
     ax.set_axis_off()
