@@ -110,6 +110,24 @@ def test_cycle_volumes_and_ef_against_the_analytic_areas(phantom, segmented) -> 
     assert 100 * (edv - esv) / edv == pytest.approx(phantom.truth["ef_percent"], abs=3.0)
 
 
+def test_a_dilated_thin_walled_ventricle_beside_the_lung_keeps_its_ef() -> None:
+    """A failing, dilated LV (basal radius 34 -> 31 mm, wall 5-6 mm, EF 17 %) with the lung
+    behind its thin wall: the dark Otsu class holds the lung, and its mean alone put the
+    edge level below the myocardium's grey, so that the endocardium sank into the wall
+    over systole (ESV +27 %, EF 4 %, ES two phases early). With the myocardium's own grey
+    next to the surface the cavity keeps the bias of the normal phantom at ED and ES."""
+    ph = cine_lv_phantom(a_ed_mm=34.0, a_es_mm=31.0, wall_mm=20.0)
+    rep = segment_cine(ph.volume).report["phases"]
+    es = ph.truth["es_phase"]
+    vols = {t: p["volume_discs_ml"] for t, p in rep.items()}
+    assert abs(min(vols, key=vols.__getitem__) - es) <= 1
+    for t in (0, es):
+        truth = ph.endo_area_mm2[t, rep[t]["slices"]].sum() * 10.0 / 1e3
+        assert 1.03 <= rep[t]["volume_discs_ml"] / truth <= 1.12
+    edv, esv = vols[0], vols[es]
+    assert 100 * (edv - esv) / edv == pytest.approx(ph.truth["ef_percent"], abs=2.5)
+
+
 def test_epicardium_against_the_analytic_areas(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
     from heartspline.analysis.baselines import polygon_area_mm2
 

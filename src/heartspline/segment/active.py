@@ -17,9 +17,15 @@ over :math:`[r, r + b]`; the force
 
 is positive (the surface grows) where the grey value :math:`I` at the surface looks like
 the inside. It is blended with the same force against the slice's global blood and
-myocardium means (``global_weight``), which keeps a ray from following a dark papillary
-muscle or the bright fat beyond a thin wall. The blood pool is bright in both cine SSFP
-MRI and contrast CT (``polarity=+1``).
+myocardium levels (``global_weight``), which keeps a ray from following a dark papillary
+muscle or the bright fat beyond a thin wall: the edge lies at ``edge_level`` between them.
+A first evolution takes them from the two Otsu classes near the surface; its dark class
+holds the lung beside a thin wall as well, which lowers the level below the myocardium's
+own grey, so that the wall looks like the inside. The evolution therefore runs once more
+with the myocardium's level measured where the first one stopped: the median grey 1 to
+``1 + min_thickness_mm`` mm outside it (:func:`_myocardium_ring`, as the epicardium's
+wall estimate). The blood pool is bright in both cine SSFP MRI and contrast CT
+(``polarity=+1``).
 
 **Epicardium.** The wall thickness :math:`t(\theta, z) \ge t_{min}` is a second field,
 :math:`r_{epi} = r_{endo} + t`: a ray grows while its grey value at the surface looks like
@@ -38,6 +44,7 @@ converged, and its iterations and step history are recorded in :class:`Evolution
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -265,9 +272,11 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     bound_mm : ndarray, shape (K, M), optional
         Largest radius of each ray (the end-diastolic surface, for a later phase).
     levels : (ndarray, ndarray), optional
-        The inside and outside grey levels of each slice, (K,) each; default the two
-        Otsu classes about ``init_radius`` (:func:`_slice_means`), or see
-        :func:`ring_levels`.
+        The inside and outside grey levels of each slice, (K,) each, for one evolution.
+        Default: two evolutions, the first with the two Otsu classes about
+        ``init_radius`` (:func:`_slice_means`), the second from where it stopped with the
+        myocardium's grey next to it as the outside level (:func:`_myocardium_ring`; the
+        module docstring says why). See also :func:`ring_levels`.
     edge_levels : array_like, shape (K,), optional
         Where on each slice the edge lies between those levels (0 the outside, 1 the
         inside); default ``options.edge_level`` on every slice.
@@ -279,30 +288,55 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     o = options or ActiveOptions()
     fld = endo_field(heights_mm, len(polar.angles), o)
     blood, wall = _slice_means(polar, init_radius) if levels is None else levels
-    g_contrast = polarity * (blood - wall)
     level = (np.full(len(blood), o.edge_level) if edge_levels is None
              else np.asarray(edge_levels, dtype=float))
     if level.shape != blood.shape:
         raise InputError(f"edge_levels must hold one level per slice ({len(blood)}); got "
                          f"shape {level.shape}")
-    g_mid = wall + level * (blood - wall)
-    eps = 0.25 * np.abs(g_contrast)[:, None]
     b = o.band_mm
 
-    def force(r: FloatArray) -> FloatArray:
-        i0 = polar.value_at(r)
-        u = polar.band_mean(r - b, r)
-        v = polar.band_mean(r, r + b)
-        local = _normalised(polarity * (2 * i0 - u - v) / 2, polarity * (u - v) / 2, eps)
-        glob = np.clip(polarity * (i0 - g_mid[:, None]) / (0.5 * g_contrast[:, None]), -1, 1)
-        g = (1 - o.global_weight) * local + o.global_weight * glob
-        return np.where(polar.leaves_image(r), -1.0, g)
+    def force_between(blood: FloatArray, wall: FloatArray) -> Callable[[FloatArray], FloatArray]:
+        g_contrast = polarity * (blood - wall)
+        g_mid = wall + level * (blood - wall)
+        eps = 0.25 * np.abs(g_contrast)[:, None]
+
+        def force(r: FloatArray) -> FloatArray:
+            i0 = polar.value_at(r)
+            u = polar.band_mean(r - b, r)
+            v = polar.band_mean(r, r + b)
+            local = _normalised(polarity * (2 * i0 - u - v) / 2, polarity * (u - v) / 2, eps)
+            glob = np.clip(polarity * (i0 - g_mid[:, None]) / (0.5 * g_contrast[:, None]),
+                           -1, 1)
+            g = (1 - o.global_weight) * local + o.global_weight * glob
+            return np.where(polar.leaves_image(r), -1.0, g)
+        return force
 
     hi = polar.max_radius_mm if bound_mm is None else np.minimum(bound_mm, polar.max_radius_mm)
-    r, c, n, ok, hist = _run(fld, fld.project(np.minimum(init_radius, hi)), force, o,
-                             o.min_radius_mm, hi)
+    r, c, n, ok, hist = _run(fld, fld.project(np.minimum(init_radius, hi)),
+                             force_between(blood, wall), o, o.min_radius_mm, hi)
+    if levels is None:          # again, against the myocardium next to where it stopped
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)     # a slice without a ring
+            near = np.nanmedian(_myocardium_ring(polar, r, o), axis=1)
+        # kept where it is a wall: at least half the first contrast below the blood
+        wall = np.where(np.isfinite(near) & (polarity * (blood - near)
+                                             > 0.5 * polarity * (blood - wall)), near, wall)
+        r, c, n_again, ok, more = _run(fld, c, force_between(blood, wall), o,
+                                       o.min_radius_mm, hi)
+        n, hist = n + n_again, hist + more
     ev = Evolution(r, c, n, ok, hist, {"blood_mean": blood.tolist(), "wall_mean": wall.tolist()})
     return widened(ev, fld, convex_radius(polar.angles, r), hi, o) if o.convex else ev
+
+
+def _myocardium_ring(polar: PolarSlices, radius: FloatArray, o: ActiveOptions) -> FloatArray:
+    """Samples 1 to ``1 + min_thickness_mm`` mm outside ``radius``, (K, M * S), NaN elsewhere.
+
+    Just outside an endocardium lies the myocardium, whatever lies beyond a thin wall.
+    """
+    s = polar.radii_mm[None, None, :]
+    ring = (s > radius[..., None] + 1.0) & (s < radius[..., None]
+                                            + o.min_thickness_mm + 1.0) & polar.inside
+    return np.where(ring, polar.values, np.nan).reshape(len(polar.values), -1)
 
 
 def endo_field(heights_mm: FloatArray, n_rays: int, options: ActiveOptions) -> SplineField:
@@ -354,10 +388,7 @@ def evolve_epi(polar: PolarSlices, heights_mm: FloatArray, endo_radius: FloatArr
     o = options or ActiveOptions()
     fld = SplineField.on_grid(heights_mm, len(polar.angles), n_theta=max(4, o.n_theta // 2),
                               z_spacing_mm=o.z_spacing_mm, smoothing=o.smoothing)
-    s = polar.radii_mm[None, None, :]
-    ring = (s > endo_radius[..., None] + 1.0) & (s < endo_radius[..., None]
-                                                 + o.min_thickness_mm + 1.0) & polar.inside
-    vals = np.where(ring, polar.values, np.nan).reshape(len(polar.values), -1)
+    vals = _myocardium_ring(polar, endo_radius, o)
     myo = np.nanmedian(vals, axis=1)
     spread = 1.4826 * np.nanmedian(np.abs(vals - myo[:, None]), axis=1)
     blood, _ = _slice_means(polar, endo_radius)
