@@ -24,6 +24,8 @@ Not a test (``tests/test_segment_realdata.py`` asserts bounds on the same number
    against the active surface started from it (:func:`heartspline.segment.refine.refine_stack`),
    on the artificial heart (levels 1-3), the LV at ED and ES and the oblique LV, with
    noise 0, 15 and 30 HU.
+5. *Kinds of heart* (exact truth): cine phantoms of a normal, hypertrophic, dilated,
+   hyperdynamic, small and noisy LV (``HEART_KINDS``), disc EDV, ESV and EF.
 
 Usage::
 
@@ -421,6 +423,72 @@ def phantom_study() -> list[dict[str, Any]]:
     return rows
 
 
+#: Cine phantoms of the kinds of LV a study meets (``phantom.cine.cine_lv_phantom``'s
+#: basal blood-pool radius at ED and ES, the wall parameter w, the grid), exact truth.
+HEART_KINDS: dict[str, dict[str, float]] = {
+    "normal (the default phantom)": {},
+    "hypertrophic (thick wall, small cavity)": {"a_ed_mm": 22.0, "a_es_mm": 12.0,
+                                                "wall_mm": 28.0},
+    "dilated, failing (wall 5-6 mm beside the lung)": {"a_ed_mm": 34.0, "a_es_mm": 31.0,
+                                                       "wall_mm": 20.0},
+    "hyperdynamic (ES cavity nearly closed)": {"a_ed_mm": 26.0, "a_es_mm": 9.0,
+                                               "wall_mm": 24.0},
+    "small (a child's: 1 mm pixels, 6 mm slices)": {"a_ed_mm": 16.0, "a_es_mm": 11.0,
+                                                     "wall_mm": 13.0, "pixel_mm": 1.0,
+                                                     "slice_step_mm": 6.0},
+    "noisy (noise 30 instead of 10)": {"noise": 30.0},
+}
+
+
+def kinds_study() -> list[dict[str, Any]]:
+    """Disc EDV, ESV and EF of the active surface on each cine phantom of HEART_KINDS."""
+    from heartspline.phantom.cine import cine_lv_phantom
+
+    rows = []
+    for name, kw in HEART_KINDS.items():
+        ph = cine_lv_phantom(**kw)
+        seg = segment_cine(ph.volume)
+        vols = {int(t): p["volume_discs_ml"] for t, p in seg.report["phases"].items()
+                if p["ok"]}
+        ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+        rows.append({"kind": name, "truth": ph.truth, "ed": ed, "es": es, "edv": vols[ed],
+                     "esv": vols[es], "ef": 100 * (vols[ed] - vols[es]) / vols[ed],
+                     "failed": seg.report["failed_phases"]})
+    return rows
+
+
+def _kinds_lines(rows: list[dict[str, Any]]) -> list[str]:
+    L = ["## Kinds of heart: cine phantoms with exact truth", "",
+         "`phantom.cine.cine_lv_phantom` (blood pool, myocardium of constant section area, "
+         "papillary muscles, right ventricle, lung, fat, coil shading, Rician noise) with "
+         "the parameters of `HEART_KINDS` in this script, segmented with the same defaults; "
+         "disc volumes against the analytic ones. The phantom's edges are steps without the "
+         "trabecular band of a real LV, so the 15 % level rule (`docs/conventions.md`) puts "
+         "every endocardium about 1 mm outside them: the cavities come out large by the "
+         "share that millimetre is of each, more at ES and in small hearts, and the EF a "
+         "little low.", "",
+         "| kind | EDV (ml) auto / truth | ESV (ml) auto / truth | EF (%) auto / truth | "
+         "EF error (points) | ES phase auto / truth | failed phases |",
+         "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        t = r["truth"]
+        L.append(f"| {r['kind']} | {r['edv']:.1f} / {t['edv_ml']:.1f} "
+                 f"({100 * (r['edv'] / t['edv_ml'] - 1):+.1f} %) | {r['esv']:.1f} / "
+                 f"{t['esv_ml']:.1f} ({100 * (r['esv'] / t['esv_ml'] - 1):+.1f} %) | "
+                 f"{r['ef']:.1f} / {t['ef_percent']:.1f} | {r['ef'] - t['ef_percent']:+.1f} | "
+                 f"{r['es']} / {t['es_phase']} | {len(r['failed'])} |")
+    L += ["", "Before the endocardium's second evolution against the myocardium's own grey "
+          "(`segment.active.evolve_endo`), the dilated LV's level lay below its wall's grey "
+          "(the slice's dark class held the lung behind the thin wall): its endocardium sank "
+          "into the wall over systole, ESV +27.0 %, EF 4.1 % for 16.9 %, ES at phase 6, "
+          "with no warning; the others moved by under 2 points of EF (measured 2026-12-17). "
+          "On Sunnybrook it moved the ED endocardium from 1.72 mm / 0.915 to 1.66 mm / "
+          "0.919 and the ES phase from 6 to the experts' 7; on biv-me the ES endocardium "
+          "from 2.26 to 2.08 mm from its guide points and the ED epicardium from 1.54 to "
+          "1.67 mm.", ""]
+    return L
+
+
 def _f(x: Any, nd: int = 2) -> str:
     return "—" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{nd}f}"
 
@@ -535,7 +603,8 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
 
 def report(sb: dict[str, Any], bv: dict[str, Any] | None,
            phantoms: list[dict[str, Any]] | None = None,
-           otherwise: list[dict[str, Any]] | None = None) -> str:
+           otherwise: list[dict[str, Any]] | None = None,
+           kinds: list[dict[str, Any]] | None = None) -> str:
     """The markdown of docs/accuracy_segmentation.md."""
     load = os.getloadavg()
     L = ["# Segmentation from the images alone: the active surface against experts",
@@ -602,6 +671,8 @@ def report(sb: dict[str, Any], bv: dict[str, Any] | None,
               f"{_wall_line(bv['wall_ml'], bv['ed_phase'], bv['es_phase'])}.", ""]
     if otherwise:
         L += _otherwise_lines(otherwise)
+    if kinds:
+        L += _kinds_lines(kinds)
     if phantoms:
         L += ["## CT phantoms: the paper's pipeline and the active surface started from it", "",
               "Model volume (cylindrical, 16 x 12) against the exact truth; the active surface "
@@ -661,7 +732,7 @@ def main() -> None:
         sys.exit(f"{args.data / SUNNYBROOK} not found: give --data")
     sb = sunnybrook_study(args.data)
     bv = bivme_study(args.data) if (args.data / BIVME).is_dir() else None
-    text = report(sb, bv, phantom_study(), otherwise_study(args.data))
+    text = report(sb, bv, phantom_study(), otherwise_study(args.data), kinds_study())
     with atomic_open(args.out) as fh:
         fh.write(text + "\n")
     if args.json:

@@ -29,10 +29,10 @@ def sunnybrook():  # type: ignore[no-untyped-def]
 
 def test_endocardium_and_epicardium_against_the_experts(sunnybrook) -> None:  # type: ignore[no-untyped-def]
     s = sunnybrook["slices"]
-    assert s["ED endo"]["apd_mm"] < 1.9 and s["ED endo"]["dice"] > 0.905  # 1.72, 0.915
+    assert s["ED endo"]["apd_mm"] < 1.85 and s["ED endo"]["dice"] > 0.91  # 1.66, 0.919
     assert s["ES endo"]["apd_mm"] < 2.15 and s["ES endo"]["dice"] > 0.893  # 1.99, 0.898
     # (2.08 and 0.890 without the wall's motion: ActiveOptions.track_motion)
-    assert s["ED epi"]["apd_mm"] < 1.9 and s["ED epi"]["dice"] > 0.93     # 1.70, 0.939
+    assert s["ED epi"]["apd_mm"] < 1.9 and s["ED epi"]["dice"] > 0.93     # 1.71, 0.940
     assert all(v["good_share"] == 1.0 for v in s.values())
 
 
@@ -59,7 +59,7 @@ def test_bivme_guide_points_lie_near_the_segmented_contours() -> None:
     assert bv["distances"]["ED endo"]["median_mm"] < 1.5
     assert bv["distances"]["ED epi"]["median_mm"] < 2.0
     # the compacted trabeculae of ES inside the cavity (the wall's motion): 3.59 mm without
-    assert bv["distances"]["ES endo"]["median_mm"] < 2.3        # 1.77
+    assert bv["distances"]["ES endo"]["median_mm"] < 2.0        # 1.55
     assert bv["ef_discs_pct"] == pytest.approx(S.BIVME_REFERENCE["ef_pct"], abs=5.0)
 
 
