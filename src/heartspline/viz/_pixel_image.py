@@ -5,10 +5,14 @@ resamples it at the output size, divides by alpha and converts it back to bytes:
 passes of 16 bytes per *output* pixel. For a figure-sized mosaic of slices (2123 x 1914
 pixels in the demo study's overlays) that is 0.3 s of its 0.67 s. Nearest-neighbour
 sampling of an opaque image needs none of it: :class:`PixelImage` picks each output
-pixel's source pixel by index arithmetic and hands the bytes to the renderer
-(``RendererBase.draw_image``), the same pixels as ``imshow(..., interpolation="none")``
-(held equal in the tests). Vector canvases (SVG) get the image at its own resolution, as
-``imshow`` gives them, through a matplotlib ``AxesImage``.
+pixel's source pixel by index arithmetic (the pixel whose area holds the output pixel's
+centre) and hands the bytes to the renderer (``RendererBase.draw_image``). That is what
+``imshow(..., interpolation="none")`` draws, pixel for pixel, except at ties: where an
+edge of the image or of a source pixel falls exactly on an output pixel's centre,
+matplotlib's fixed-point resampling may take the neighbour, so that one row or column of
+output pixels differs (both are nearest-neighbour images; the tests hold both cases).
+Vector canvases (SVG, PDF) get the image at its own resolution, as ``imshow`` gives them,
+through a matplotlib ``AxesImage``.
 
 matplotlib is imported at the top: import this module where a figure is drawn.
 """
@@ -18,7 +22,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from matplotlib.artist import Artist
+from matplotlib.artist import Artist, allow_rasterization
 from matplotlib.image import AxesImage
 
 __all__ = ["PixelImage", "add_pixel_image"]
@@ -36,6 +40,12 @@ class PixelImage(Artist):
     extent : tuple of float
         (left, right, bottom, top) in data coordinates, as ``imshow``'s with
         ``origin="upper"``.
+
+    Notes
+    -----
+    Always clipped to the axes (``set_clip_on`` is not honoured); the artist's alpha and
+    filters are not applied (the pixels are opaque); it sets no data limits, so give the
+    axes their limits (:func:`add_pixel_image` sets the equal aspect ``imshow`` sets).
     """
 
     def __init__(self, ax: Any, rgba: np.ndarray, extent: tuple[float, float, float, float]
@@ -54,6 +64,7 @@ class PixelImage(Artist):
         self._vector.set_transform(ax.transData)
         self._vector.set_clip_path(ax.patch)
 
+    @allow_rasterization
     def draw(self, renderer: Any) -> None:
         """Draw the image: resampled here on raster canvases, whole on vector ones."""
         if not self.get_visible():

@@ -254,8 +254,8 @@ def fig_slice_overlays(volume: Volume, models: Mapping[str, SurfaceModel],
     # grey levels mapped here, on the mosaic's own pixels: the colours matplotlib maps
     # after its nearest-neighbour resampling, at less cost. The gaps take the figure's
     # colour, opaque, and the mosaic is drawn by index at the canvas's pixels
-    # (viz._pixel_image: the pixels of imshow, without its float passes over the
-    # resampled image, 0.67 -> 0.37 s for this figure of the demo study).
+    # (viz._pixel_image: imshow's nearest-neighbour pixels without its float passes over
+    # the resampled image, 0.67 -> 0.39 s of CPU for this figure of the demo study).
     grey = matplotlib.colormaps["gray"].with_extremes(bad=fig.get_facecolor())
     add_pixel_image(ax, grey(Normalize(vmin, vmax)(np.ma.masked_invalid(mosaic)), bytes=True),
                     (-0.5, mosaic.shape[1] - 0.5, mosaic.shape[0] - 0.5, -0.5))
