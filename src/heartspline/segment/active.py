@@ -24,7 +24,8 @@ holds the lung beside a thin wall as well, which lowers the level below the myoc
 own grey, so that the wall looks like the inside. The evolution therefore runs once more
 with the myocardium's level measured where the first one stopped: the median grey 1 to
 ``1 + min_thickness_mm`` mm outside it (:func:`_myocardium_ring`, as the epicardium's
-wall estimate). The blood pool is bright in both cine SSFP MRI and contrast CT
+wall estimate), where that lies below half-way from the dark class's mean to the blood.
+The blood pool is bright in both cine SSFP MRI and contrast CT
 (``polarity=+1``).
 
 **Epicardium.** The wall thickness :math:`t(\theta, z) \ge t_{min}` is a second field,
@@ -154,9 +155,11 @@ class Evolution:
     control : ndarray
         Control values of the field (radius, or thickness for the epicardium).
     iterations : int
-        Iterations run.
+        Iterations run (the endocardium's two evolutions together, each limited to
+        ``max_iter``: :func:`evolve_endo`).
     converged : bool
-        Whether the step fell below the tolerance before ``max_iter``.
+        Whether the step fell below the tolerance before ``max_iter`` (in the last
+        evolution).
     history : list of float
         Largest radius change of each iteration, mm.
     meta : dict
@@ -275,8 +278,9 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
         The inside and outside grey levels of each slice, (K,) each, for one evolution.
         Default: two evolutions, the first with the two Otsu classes about
         ``init_radius`` (:func:`_slice_means`), the second from where it stopped with the
-        myocardium's grey next to it as the outside level (:func:`_myocardium_ring`; the
-        module docstring says why). See also :func:`ring_levels`.
+        myocardium's grey next to it as the outside level (:func:`_myocardium_ring`, on the
+        slices where it lies below half-way to the blood, :func:`_a_wall`; the module
+        docstring says why). See also :func:`ring_levels`.
     edge_levels : array_like, shape (K,), optional
         Where on each slice the edge lies between those levels (0 the outside, 1 the
         inside); default ``options.edge_level`` on every slice.
@@ -284,6 +288,8 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     Returns
     -------
     Evolution
+        ``meta``: ``blood_mean`` and ``wall_mean`` (the first levels), ``wall_level`` (the
+        outside level of the last evolution).
     """
     o = options or ActiveOptions()
     fld = endo_field(heights_mm, len(polar.angles), o)
@@ -314,18 +320,34 @@ def evolve_endo(polar: PolarSlices, heights_mm: FloatArray, init_radius: FloatAr
     hi = polar.max_radius_mm if bound_mm is None else np.minimum(bound_mm, polar.max_radius_mm)
     r, c, n, ok, hist = _run(fld, fld.project(np.minimum(init_radius, hi)),
                              force_between(blood, wall), o, o.min_radius_mm, hi)
+    first_wall = wall
     if levels is None:          # again, against the myocardium next to where it stopped
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)     # a slice without a ring
             near = np.nanmedian(_myocardium_ring(polar, r, o), axis=1)
-        # kept where it is a wall: at least half the first contrast below the blood
-        wall = np.where(np.isfinite(near) & (polarity * (blood - near)
-                                             > 0.5 * polarity * (blood - wall)), near, wall)
+        wall = np.where(_a_wall(near, blood, wall, polarity), near, wall)
         r, c, n_again, ok, more = _run(fld, c, force_between(blood, wall), o,
                                        o.min_radius_mm, hi)
         n, hist = n + n_again, hist + more
-    ev = Evolution(r, c, n, ok, hist, {"blood_mean": blood.tolist(), "wall_mean": wall.tolist()})
+    ev = Evolution(r, c, n, ok, hist, {"blood_mean": blood.tolist(),
+                                       "wall_mean": first_wall.tolist(),
+                                       "wall_level": wall.tolist()})
     return widened(ev, fld, convex_radius(polar.angles, r), hi, o) if o.convex else ev
+
+
+def _a_wall(near: FloatArray, blood: FloatArray, dark: FloatArray, polarity: float
+            ) -> np.ndarray:
+    """Which slices' ring level ``near`` can stand for their myocardium, (K,) bool.
+
+    Where it exists and lies below half-way from the dark class's mean ``dark`` to the
+    blood: a first surface that stopped in the blood pool or passed into bright fat has
+    no wall next to it. It may lie below ``dark``: the dark class also holds partial
+    volume and trabeculae brighter than the compact wall (on Sunnybrook's cine a floor
+    at ``dark`` moved the ED endocardium from 1.66 to 1.73 mm from the experts' and the
+    ES one from 1.99 to 2.02 mm).
+    """
+    contrast = polarity * (blood - dark)
+    return np.asarray(np.isfinite(near) & (polarity * (blood - near) > 0.5 * contrast))
 
 
 def _myocardium_ring(polar: PolarSlices, radius: FloatArray, o: ActiveOptions) -> FloatArray:
