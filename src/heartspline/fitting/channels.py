@@ -28,7 +28,7 @@ TWO_PI = 2.0 * np.pi
 
 def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
                   param: MeridianParametrization, closed: bool,
-                  heights: FloatArray | None = None
+                  heights: FloatArray | None = None, u: FloatArray | None = None
                   ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[RowRules, ...]]:
     """Parameters (u, v), values (N, d) and row rules (apex, base) for one model kind.
 
@@ -51,8 +51,10 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
     heights : ndarray, shape (m,), optional
         The points are an angle-major grid whose column j lies at height ``heights[j]``
         (see :meth:`MeridianParametrization.uv`).
+    u : ndarray, shape (N,), optional
+        The points' u = theta / 2 pi, where the caller has it already.
     """
-    u, v = param.uv(rtz, heights)
+    u, v = param.uv(rtz, heights, u)
     top_z: PoleRule = param.z_base if param.base_known else "free"
     free: tuple[RowRules, ...] = (("free", "free"),) * 3
     rules: tuple[RowRules, ...]

@@ -243,18 +243,23 @@ def _grid_layers_and_spread(g: _GridCells, rho: FloatArray, extent: float
     :math:`R_i` the row's sum over the block's columns, likewise in v, and
     :math:`\sum (u - \bar u)(v - \bar v) = 0`. A block can hold a layer gap only where
     its radius range exceeds the threshold; no block can when twice the largest
-    deviation of a radius from its block's mean is below the smallest threshold.
+    deviation of a radius from its block's mean is below the smallest threshold. The
+    per-point products reuse the deviations' grid (no further temporaries of its size).
     """
     cu, cv = g.count_u[g.occ_u], g.count_v[g.occ_v]
     n_occ = np.outer(cu, cv).astype(float)
     row_sums = np.add.reduceat(rho, g.cols, axis=1)            # (n, occupied v)
     mean_r = np.add.reduceat(row_sums, g.rows, axis=0) / n_occ  # (occupied u, occupied v)
-    centred = rho - np.repeat(np.repeat(mean_r, cu, axis=0), cv, axis=1)
+    # every point's block mean, then its deviation from it, in place
+    centred = np.repeat(np.repeat(mean_r, cu, axis=0), cv, axis=1)
+    np.subtract(rho, centred, out=centred)
+    scratch = centred  # for the per-point products once the deviations are summed
     # layers
     size = g.full(n_occ, 0.0)
     threshold = g.full(np.maximum(2.0 * extent, 0.2 * mean_r), np.inf)
     layers = (0.0, 0.0)
-    if 2.0 * float(np.abs(centred).max(initial=0.0)) > float(threshold.min()):
+    if 2.0 * max(float(centred.max(initial=0.0)), -float(centred.min(initial=0.0))) > float(
+            threshold.min()):
         hi = np.maximum.reduceat(np.maximum.reduceat(rho, g.cols, axis=1), g.rows, axis=0)
         lo = np.minimum.reduceat(np.minimum.reduceat(rho, g.cols, axis=1), g.rows, axis=0)
         maybe = (size >= 2 * _SIDE) & (g.full(hi - lo, 0.0) > threshold)
@@ -263,13 +268,15 @@ def _grid_layers_and_spread(g: _GridCells, rho: FloatArray, extent: float
             layers = _layer_gaps(cell[pick], rho[pick], size.ravel().astype(np.intp),
                                  threshold.ravel(), maybe.ravel(), rho.size)
     # spread: the plane fit of every block from separable sums
+    rr = np.add.reduceat(np.add.reduceat(np.square(centred, out=scratch), g.cols, axis=1),
+                         g.rows, axis=0)
     du = g.u - np.repeat(np.add.reduceat(g.u, g.rows) / cu, cu)    # (n,) u minus block mean
     dv = g.v - np.repeat(np.add.reduceat(g.v, g.cols) / cv, cv)    # (m,)
     g00 = np.add.reduceat(du * du, g.rows)[:, None] * cv[None, :].astype(float)
     g11 = cu[:, None].astype(float) * np.add.reduceat(dv * dv, g.cols)[None, :]
     b0 = np.add.reduceat(du[:, None] * row_sums, g.rows, axis=0)
-    b1 = np.add.reduceat(np.add.reduceat(rho * dv, g.cols, axis=1), g.rows, axis=0)
-    rr = np.add.reduceat(np.add.reduceat(centred * centred, g.cols, axis=1), g.rows, axis=0)
+    b1 = np.add.reduceat(np.add.reduceat(np.multiply(rho, dv, out=scratch), g.cols, axis=1),
+                         g.rows, axis=0)
     scatter = _plane_scatter(n_occ.ravel(), mean_r.ravel(), g00.ravel(),
                              np.zeros(n_occ.size), g11.ravel(), b0.ravel(), b1.ravel(),
                              rr.ravel())
@@ -340,20 +347,28 @@ def _band_radii(band: IntArray, rho: FloatArray, n_bands: int) -> FloatArray:
 def _grid_band_radii(g: _GridCells, rho: FloatArray) -> FloatArray:
     """:func:`_band_radii` on block cells: a band is a range of columns of rho (n, m).
 
-    Each band's two order statistics by a ``partition`` of its slices' values, which
-    are contiguous in the transposed grid (no sort).
+    The bands' slices, gathered from the transposed grid as one row per band and padded
+    with +inf to the widest band (which leaves their low order statistics alone), are
+    partitioned at once at the largest rank any band needs; the values below it are
+    then sorted, and each band's two order statistics read off (no sort of the grid).
     """
-    cols = np.concatenate([[0], np.cumsum(g.count_v)])
-    size = np.diff(cols) * rho.shape[0]
+    cv = g.count_v
+    size = cv * rho.shape[0]
     keep = size >= _MIN_BAND
+    if not keep.any():
+        return np.zeros(0)
     lo, hi, t = _ranks(size[keep], 0.1)
-    by_slice = rho.T.copy()  # a scratch copy: each band is partitioned in place
-    ab = np.empty((2, int(keep.sum())))
-    for k, (a, b, i, j) in enumerate(zip(cols[:-1][keep], cols[1:][keep], lo, hi, strict=True)):
-        part = by_slice[a:b].reshape(-1)
-        part.partition((i, j))
-        ab[0, k], ab[1, k] = part[i], part[j]
-    return _lerp(ab[0], ab[1], t)
+    width = int(cv[keep].max())
+    steps = np.arange(width)
+    slices = np.minimum(((np.cumsum(cv) - cv)[keep])[:, None] + steps, rho.shape[1] - 1)
+    bands = rho.T[slices]                           # (bands, width, n), a copy
+    bands[steps >= cv[keep][:, None]] = np.inf      # the narrower bands' padding
+    flat = bands.reshape(len(slices), -1)
+    k = int(hi.max())
+    flat.partition(k, axis=1)
+    low = np.sort(flat[:, :k + 1], axis=1)
+    which = np.arange(len(slices))
+    return _lerp(low[which, lo], low[which, hi], t)
 
 
 def _neck(low: FloatArray) -> float:
@@ -401,7 +416,9 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
     """
     rho, theta, z = rtz[:, 0], rtz[:, 1], rtz[:, 2]
     nu, nv = _cells(len(rho))
-    extent = (float(z.max() - z.min()) + float(rho.mean())) / nv
+    z_lo, z_hi = ((float(z.min()), float(z.max())) if layout is None or layout.z_range is None
+                  else layout.z_range)
+    extent = (z_hi - z_lo + float(rho.mean())) / nv
     grid = None
     if grid_shape is not None and len(rho) >= _GRID_MIN_POINTS:
         grid = _grid_cells(u.reshape(grid_shape), v.reshape(grid_shape), nu, nv, layout)

@@ -230,16 +230,157 @@ def fit_grid_unlimited(u: FloatArray, v: FloatArray, values: FloatArray, knots_u
 
 
 DENSE_SITES = 400
-"""Largest clamped collocation system solved by its cached inverse (else banded LU)."""
+"""Largest clamped collocation system factorised densely (else banded LU, one call)."""
+BLOCK_ROWS = 32
+"""Rows per diagonal block of :class:`_BandedInverse`: larger blocks cost more flops,
+smaller ones more products (either way far less than the dense inverse's product)."""
+
+
+@dataclass(frozen=True)
+class _BandedInverse:
+    r"""``A^-1 X`` for a (cyclic) banded collocation matrix A, many right-hand sides at once.
+
+    The dense inverse costs :math:`N^2` per right-hand side; A has at most l + w + 1
+    non-zeros a row (l below the diagonal, w above, both at most :data:`BLOCK_ROWS`). Its
+    diagonal blocks of about :data:`BLOCK_ROWS` rows are eliminated in order (block LU:
+    :math:`U_0 = A_{00}`, :math:`L_k = A_{k,k-1} U_{k-1}^{-1}`,
+    :math:`U_k = A_{kk} - L_k A_{k-1,k}`); :math:`A_{k,k-1}` is zero but for its top-right
+    l x l corner, so :math:`L_k` is zero but for its first l rows, and
+    :math:`A_{k-1,k}` is zero but for its bottom-left w x w corner. A solve is then a
+    product with every :math:`U_k^{-1}` and a few rows' corrections: about
+    :math:`N (b + l + w)` per right-hand side for blocks of b rows, one product per
+    block and step.
+
+    A cyclic matrix (periodic u) is first rolled by ``roll`` columns, so that its band
+    lies about the diagonal but for its corners, and bordered: its last s = max(l, w)
+    rows and columns (which hold the corners) are eliminated through the Schur
+    complement :math:`S = A_{22} - A_{21} A_{11}^{-1} A_{12}` of the banded rest
+    :math:`A_{11}`.
+    """
+
+    bounds: tuple[tuple[int, int], ...]  # the blocks of A_11, [start, end)
+    lower: int
+    upper: int
+    low: tuple[FloatArray, ...]          # L_k's first l rows, k >= 1
+    up: tuple[FloatArray, ...]           # A_{k,k+1}'s bottom-left corner, (w, w), k < K - 1
+    inv: tuple[FloatArray, ...]          # U_k^-1
+    border: int = 0
+    a21: FloatArray | None = None        # (s, N - s)
+    g: FloatArray | None = None          # A_11^-1 A_12, (N - s, s)
+    schur_inv: FloatArray | None = None  # S^-1, (s, s)
+    roll: int = 0
+
+    def solve(self, x: FloatArray) -> FloatArray:
+        """``A^-1 x`` for x of shape (N, R), in x's memory order."""
+        s = self.border
+        if not s:
+            return self._inner(x)
+        assert self.a21 is not None and self.g is not None and self.schur_inv is not None
+        y1 = self._inner(x[:-s])
+        z = np.empty_like(x)
+        z[-s:] = self.schur_inv @ (x[-s:] - self.a21 @ y1)
+        np.subtract(y1, self.g @ z[-s:], out=z[:-s])
+        return np.roll(z, self.roll, axis=0) if self.roll else z
+
+    def _inner(self, x: FloatArray) -> FloatArray:
+        """The block LU solve of :math:`A_{11}` (the whole matrix when not bordered)."""
+        y = np.array(x, dtype=float, order="K")
+        b, lo, w = self.bounds, self.lower, self.upper
+        for k in range(1, len(b)):
+            start, (prev, end) = b[k][0], b[k - 1]
+            y[start:start + lo] -= self.low[k - 1] @ y[prev:end]
+        z = np.empty_like(y)
+        start, end = b[-1]
+        np.matmul(self.inv[-1], y[start:end], out=z[start:end])
+        for k in range(len(b) - 2, -1, -1):
+            start, end = b[k]
+            y[end - w:end] -= self.up[k] @ z[end:end + w]
+            np.matmul(self.inv[k], y[start:end], out=z[start:end])
+        return z
+
+
+def _band_widths(b: FloatArray, cyclic: bool) -> tuple[int, int]:
+    """Lower and upper bandwidth of a square matrix (offsets modulo its size when cyclic)."""
+    rows, cols = np.nonzero(b)
+    d = cols - rows
+    if cyclic:
+        d = (d + len(b) // 2) % len(b) - len(b) // 2
+    return int(max(0, -d.min(initial=0))), int(max(0, d.max(initial=0)))
+
+
+def _block_lu(a: FloatArray, lower: int, upper: int) -> _BandedInverse:
+    """Block LU of a banded matrix (:class:`_BandedInverse`); LinAlgError if a block is singular."""
+    n = len(a)
+    size = max(BLOCK_ROWS, lower, upper, 1)
+    starts = list(range(0, n, size))
+    if len(starts) > 1 and n - starts[-1] < max(lower, upper):
+        starts.pop()  # a last block narrower than the band joins its neighbour
+    bounds = tuple(zip(starts, [*starts[1:], n], strict=True))
+    low: list[FloatArray] = []
+    up: list[FloatArray] = []
+    inv: list[FloatArray] = []
+    for k, (start, end) in enumerate(bounds):
+        akk = a[start:end, start:end].copy()
+        if k:
+            prev, stop = bounds[k - 1]
+            lk = a[start:start + lower, prev:stop] @ inv[-1]
+            akk[:lower] -= lk @ a[prev:stop, start:end]
+            low.append(_frozen(lk))
+            up.append(_frozen(a[stop - upper:stop, start:start + upper].copy()))
+        inv.append(_frozen(np.asarray(np.linalg.inv(akk), dtype=float)))
+    return _BandedInverse(bounds, lower, upper, tuple(low), tuple(up), tuple(inv))
+
+
+def _banded_inverse(b: FloatArray, degree: int, periodic: bool) -> _BandedInverse | None:
+    """:class:`_BandedInverse` of a square collocation matrix, or None where it does not pay.
+
+    None where the matrix is small (at most four blocks: there the dense product is as
+    fast), where its band is wider than a
+    block (a cyclic one whose rows do not follow its columns), or where the elimination,
+    which pivots within blocks only, does not reproduce seeded right-hand sides to 1e-12:
+    the dense inverse serves then.
+    """
+    n = len(b)
+    if n <= 4 * BLOCK_ROWS:
+        return None
+    roll = 0
+    if periodic:  # roll the columns so that row 0's support centres on the diagonal
+        cols = np.flatnonzero(b[0])
+        start = int(cols[np.argmax(np.diff(cols, append=cols[0] + n))] + 1) % n \
+            if cols[-1] - cols[0] > degree else int(cols[0])  # the support's first column
+        roll = (start + degree // 2) % n
+        b = np.roll(b, -roll, axis=1)
+    lower, upper = _band_widths(b, periodic)
+    s = max(lower, upper) if periodic else 0
+    if max(lower, upper) > BLOCK_ROWS:
+        return None
+    try:
+        inner = _block_lu(b[:n - s, :n - s], lower, upper)
+        if s:
+            a21 = b[n - s:, :n - s].copy()
+            g = inner.solve(b[:n - s, n - s:])
+            schur = np.asarray(np.linalg.inv(b[n - s:, n - s:] - a21 @ g), dtype=float)
+            inner = _BandedInverse(inner.bounds, lower, upper, inner.low, inner.up, inner.inv,
+                                   s, _frozen(a21), _frozen(g), _frozen(schur), roll)
+    except np.linalg.LinAlgError:
+        return None
+    rhs = np.random.default_rng(0).uniform(-1.0, 1.0, (n, 4))
+    if not np.abs(np.roll(b, roll, axis=1) @ inner.solve(rhs) - rhs).max() <= 1e-12:
+        return None
+    return inner
 
 
 @lru_cache(maxsize=32)
-def _collocation_inverse(x: bytes, knots: bytes, degree: int, periodic: bool) -> FloatArray:
-    """Inverse of a collocation matrix, once per sites and knots (cyclic banded or banded).
+def _collocation_solver(x: bytes, knots: bytes, degree: int, periodic: bool
+                        ) -> _BandedInverse | FloatArray:
+    """A collocation system's solver, once per sites and knots: banded, else its inverse.
 
-    Raises ``numpy.linalg.LinAlgError`` when it is singular (repeated sites).
+    Raises ``numpy.linalg.LinAlgError`` when the matrix is singular (repeated sites).
     """
     b = _dense_basis(np.frombuffer(x), np.frombuffer(knots), degree, periodic)
+    banded = _banded_inverse(b, degree, periodic)
+    if banded is not None:
+        return banded
     return _frozen(np.asarray(np.linalg.inv(b), dtype=float))
 
 
@@ -311,14 +452,16 @@ def _solve_collocation(x: FloatArray, knots: FloatArray, degree: int, periodic: 
     """``B^-1 rhs`` (rhs (len(x), k)), or ``rhs B^-T`` (rhs (k, len(x))) when ``right``.
 
     B is the collocation matrix of the sites x (cyclic banded when periodic): by its
-    cached inverse up to :data:`DENSE_SITES` sites (and always when periodic), else by
-    banded LU.
+    cached :class:`_BandedInverse` (or inverse, where that does not pay) up to
+    :data:`DENSE_SITES` sites (and always when periodic), else by banded LU.
     """
     if periodic or len(x) <= DENSE_SITES:
-        inv = _collocation_inverse(np.ascontiguousarray(x, float).tobytes(),
-                                   np.ascontiguousarray(knots, float).tobytes(), degree,
-                                   periodic)
-        return np.asarray(rhs @ inv.T if right else inv @ rhs)
+        solver = _collocation_solver(np.ascontiguousarray(x, float).tobytes(),
+                                     np.ascontiguousarray(knots, float).tobytes(), degree,
+                                     periodic)
+        if isinstance(solver, _BandedInverse):
+            return solver.solve(rhs.T).T if right else solver.solve(rhs)
+        return np.asarray(rhs @ solver.T if right else solver @ rhs)
     if right:
         return np.ascontiguousarray(_banded_solve(x, knots, degree, rhs.T).T)
     return _banded_solve(x, knots, degree, rhs)

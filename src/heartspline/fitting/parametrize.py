@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike
 
 from heartspline._typing import FloatArray, IntArray
 from heartspline.errors import FitError, InputError
+from heartspline.fitting.layout import GridScan
 
 __all__ = ["MeridianParametrization", "meridian_parametrization"]
 
@@ -109,23 +110,26 @@ class MeridianParametrization:
             return np.full(t.shape, self.z_base)
         return _fourier(self.rim, t)
 
-    def uv(self, rtz: FloatArray, heights: FloatArray | None = None
-           ) -> tuple[FloatArray, FloatArray]:
+    def uv(self, rtz: FloatArray, heights: FloatArray | None = None,
+           u: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
         """(u, v) for cylindrical local points, shape (N, 3) (r, theta, z).
 
         v is the meridian arc length of the point's height over that of its meridian's
         rim (see the module docstring), in [0, 1]. ``heights`` (m,): the points are an
         angle-major grid whose column j lies at height ``heights[j]`` (see
         :func:`heartspline.fitting.layout.slice_heights`); below a plane rim v is then
-        found once per column.
+        found once per column. ``u`` (N,): the points' u, theta / 2 pi, where the caller
+        has it already (:class:`~heartspline.fitting.layout.GridScan`).
         """
+        if u is None:
+            u = rtz[:, 1] / TWO_PI
         if heights is not None and self.rim is None:
-            return rtz[:, 1] / TWO_PI, np.tile(self._v_of_z(heights), len(rtz) // len(heights))
+            return u, np.tile(self._v_of_z(heights), len(rtz) // len(heights))
         v = self.v_of_z(rtz[:, 2])
         if self.rim is not None:
             top = self.v_of_z(self.z_rim(rtz[:, 1]))
             v = np.clip(v / np.maximum(top, 1e-12), 0.0, 1.0)
-        return rtz[:, 1] / TWO_PI, v
+        return u, v
 
 
 def _repeat_period(z: FloatArray) -> int | None:
@@ -151,8 +155,7 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
                              z_apex: float | None = None, pole: bool = True,
                              z_base: float | None = None, *,
                              grid_shape: tuple[int, int] | None = None,
-                             slice_heights: FloatArray | None = None
-                             ) -> MeridianParametrization:
+                             scan: GridScan | None = None) -> MeridianParametrization:
     """Build the arc-length parametrisation of v from cylindrical local points.
 
     Parameters
@@ -175,9 +178,10 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
         (column) keeps one height to 1e-6 mm, its slices are found column by column
         instead of point by point (the same profile). Without it, heights that repeat
         exactly with some period m (a flattened grid's) are taken as such a grid.
-    slice_heights : ndarray, shape (m,), optional
-        With ``grid_shape``: every column j of the grid lies at this height
-        (:func:`heartspline.fitting.layout.slice_heights`), so no column is checked.
+    scan : GridScan, optional
+        With ``grid_shape``: what the grid's rows and columns hold
+        (:func:`heartspline.fitting.layout.scan_grid`): its height range, and where every
+        column j lies at one height, those heights (so no column is checked).
 
     Returns
     -------
@@ -187,14 +191,15 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     r = rtz[:, 0]
     if len(z) < 4:
         raise FitError(f"a surface needs at least 4 points; got {len(z)}")
-    z_lo, z_hi = float(z.min()), float(z.max())
+    z_lo, z_hi = (float(z.min()), float(z.max())) if scan is None else scan.z_range
     if z_hi - z_lo <= 1e-9 * max(1.0, abs(z_hi)):
         raise InputError("all points lie in one plane perpendicular to the axis (one slice); "
                          "a surface needs points on at least two slices")
     if grid_shape is None:  # heights that repeat exactly: a flattened grid's
         period = _repeat_period(z)
         grid_shape = None if period is None else (len(z) // period, period)
-    zc, rc, r2c, top_edge = _profile(z, r, n_bins, grid_shape, slice_heights)
+    zc, rc, r2c, top_edge = _profile(z, r, n_bins, grid_shape,
+                                     None if scan is None else scan.heights)
     ok = np.isfinite(rc)
     zc, rc, r2c = zc[ok], rc[ok], r2c[ok]
     if not pole:
@@ -218,7 +223,7 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
     zs, rs = zs[keep], rs[keep]
     seg = np.hypot(np.diff(zs), np.diff(rs))
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    rim = _rim_fit(rtz, zs[0], grid_shape, slice_heights) if pole and z_base is None else None
+    rim = _rim_fit(rtz, zs[0], grid_shape, scan) if pole and z_base is None else None
     return MeridianParametrization(zs, s / s[-1], pole, z_base is not None, rim)
 
 
@@ -230,7 +235,7 @@ def _fourier(coef: FloatArray, theta: FloatArray) -> FloatArray:
 
 
 def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None = None,
-             heights: FloatArray | None = None) -> FloatArray | None:
+             scan: GridScan | None = None) -> FloatArray | None:
     """Fourier coefficients of the rim height from the highest datum of each sector.
 
     The turn is cut into sectors (about 30 points each, 8 to 90 of them); the highest
@@ -244,18 +249,19 @@ def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None 
     On an angle-major n x m grid (``grid_shape``) whose every column has one height,
     the occupied sectors and those of the highest columns follow from a few angles
     per row (:func:`_flat_grid_rim`), without looking at the points one by one
-    (``heights``, shape (m,): the columns' heights, each column keeping one).
+    (``scan``: the grid's :class:`~heartspline.fitting.layout.GridScan`, its rows' angles
+    and its columns' heights).
     """
     theta, z = rtz[:, 1], rtz[:, 2]
     n_sec = min(max(len(z) // 30, 8), 90)
-    z_top = float(z.max())
+    z_top = float(z.max()) if scan is None else scan.z_range[1]
     height = z_top - z_apex
     # Every sector's highest datum lies at most at z_top; when every occupied sector
     # holds one within 0.5e-6 x height of it, their spread is below the 1e-6 x height
     # of a flat rim (the test below), found without ranking any sector.
     z_high = z_top - 0.5e-6 * height
     if grid_shape is not None and _flat_grid_rim(theta.reshape(grid_shape),
-                                                 z.reshape(grid_shape), n_sec, z_high, heights):
+                                                 z.reshape(grid_shape), n_sec, z_high, scan):
         return None
     sec = np.minimum((theta / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
     high = z > z_high
@@ -283,25 +289,33 @@ def _rim_fit(rtz: FloatArray, z_apex: float, grid_shape: tuple[int, int] | None 
 
 
 def _flat_grid_rim(theta: FloatArray, z: FloatArray, n_sec: int, z_high: float,
-                   heights: FloatArray | None = None) -> bool:
+                   scan: GridScan | None = None) -> bool:
     """Whether a grid's highest columns hold a datum above ``z_high`` in every occupied sector.
 
-    For an (n, m) grid whose every column has one height (checked unless ``heights``,
-    the columns' heights, are given). The sector index is monotone
+    For an (n, m) grid whose every column has one height (checked unless ``scan`` gives
+    the columns' heights, or says that they keep none). The sector index is monotone
     in the angle, so the sectors of a row are those from its smallest to its largest
     angle's: the occupied sectors follow from two angles per row, where no row spans
-    more than two sectors (else False: the caller looks at every point).
+    more than two sectors (else False: the caller looks at every point). ``scan``
+    holds the rows' smallest and largest u = theta / 2 pi already (the same sectors:
+    dividing by 2 pi keeps the order).
     """
-    high = (z[0] if heights is None else heights) > z_high
-    if not high.any() or (heights is None
-                          and not np.array_equal(z.max(axis=0), z.min(axis=0))):
+    if scan is not None and scan.heights is None:
+        return False  # some column keeps no one height
+    high = (z[0] if scan is None else scan.heights) > z_high
+    if not high.any() or (scan is None and not np.array_equal(z.max(axis=0), z.min(axis=0))):
         return False
-    first = np.minimum((theta.min(axis=1) / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
-    last = np.minimum((theta.max(axis=1) / TWO_PI * n_sec).astype(np.intp), n_sec - 1)
+    if scan is None:
+        low, top = theta.min(axis=1) / TWO_PI, theta.max(axis=1) / TWO_PI
+        at_top = theta[:, high] / TWO_PI
+    else:
+        low, top, at_top = scan.u_low, scan.u_high, scan.u.reshape(theta.shape)[:, high]
+    first = np.minimum((low * n_sec).astype(np.intp), n_sec - 1)
+    last = np.minimum((top * n_sec).astype(np.intp), n_sec - 1)
     if np.any(last - first > 1):
         return False
     covered = np.zeros(n_sec, dtype=bool)
-    covered[np.minimum((theta[:, high] / TWO_PI * n_sec).astype(np.intp), n_sec - 1)] = True
+    covered[np.minimum((at_top * n_sec).astype(np.intp), n_sec - 1)] = True
     return bool(covered[first].all() and covered[last].all())
 
 

@@ -23,7 +23,7 @@ from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
 from heartspline.fitting.graph import check_single_valued
 from heartspline.fitting.grid import fit_grid_unlimited
-from heartspline.fitting.layout import GridLayout, grid_layout, slice_heights
+from heartspline.fitting.layout import GridLayout, grid_layout, scan_grid
 from heartspline.fitting.lsq import fit_scattered
 from heartspline.fitting.parametrize import MeridianParametrization, meridian_parametrization
 from heartspline.geometry.cylindrical import theta_of
@@ -252,7 +252,8 @@ def cylindrical(local: FloatArray) -> FloatArray:
     out = np.empty((3, len(local)))
     r, t = out[0], out[1]
     np.multiply(x, x, out=r)
-    r += y * y
+    np.multiply(y, y, out=t)  # scratch: the angles overwrite it next
+    r += t
     np.sqrt(r, out=r)
     theta_of(x, y, out=t)  # eq. 5's [0, 2 pi), into the buffer
     out[2] = local[:, 2]
@@ -267,20 +268,23 @@ def prepare_local(local: FloatArray, model: str, frame: AxisFrame, closed: bool,
     For callers that run it inside their own one-thread block (:func:`prepare`, the
     grid path of :func:`heartspline.fitting.api.fit`). ``grid_shape`` declares an
     angle-major n x m grid (see
-    :func:`~heartspline.fitting.parametrize.meridian_parametrization`); its
-    :class:`~heartspline.fitting.layout.GridLayout` is then found once and kept in
-    ``Prepared.layout``.
+    :func:`~heartspline.fitting.parametrize.meridian_parametrization`); its rows and
+    columns are looked at once (:func:`~heartspline.fitting.layout.scan_grid`) and its
+    :class:`~heartspline.fitting.layout.GridLayout` kept in ``Prepared.layout``.
     """
     rtz = cylindrical(local)
-    heights = None if grid_shape is None else slice_heights(rtz[:, 2], grid_shape)
+    scan = None if grid_shape is None else scan_grid(rtz, grid_shape)
+    heights = None if scan is None else scan.heights
     param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
                                      z_base=z_base if closed else None, grid_shape=grid_shape,
-                                     slice_heights=heights)
-    u, v, values, pole = data_channels(model, local, rtz, param, closed, heights)
+                                     scan=scan)
+    u, v, values, pole = data_channels(model, local, rtz, param, closed, heights,
+                                       None if scan is None else scan.u)
     layout = None
     if grid_shape is not None:
         by_column = heights is not None and (param.rim is None or model == "radial")
-        layout = grid_layout(grid_shape, u, v[:grid_shape[1]].copy() if by_column else None)
+        layout = grid_layout(grid_shape, u, v[:grid_shape[1]].copy() if by_column else None,
+                             scan)
     return Prepared(model, closed, frame, param, u, v, values, pole, len(local), found,
                     layout), rtz
 
