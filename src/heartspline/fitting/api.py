@@ -206,11 +206,13 @@ def _stack_ends(stack: ContourStack, z: FloatArray) -> dict[str, float | None]:
     if ext:
         return {"z_apex": ext.get("z_apex_mm"), "z_base": ext.get("z_base_mm")}
     spacing = stack.meta.get("slice_spacing_mm")
+    if not stack.native_slices or (spacing is not None and spacing < SPARSE_SPACING_MM):
+        return {"z_apex": None, "z_base": None}
     heights = np.sort(z.mean(axis=0))
     if spacing is None and len(heights) >= 2:
         steps = np.sort(heights[1:] - heights[:-1])  # their median, as numpy.median
         half = len(steps) // 2
         spacing = float(steps[half] if len(steps) % 2 else 0.5 * (steps[half - 1] + steps[half]))
-    if not stack.native_slices or spacing is None or spacing < SPARSE_SPACING_MM:
+    if spacing is None or spacing < SPARSE_SPACING_MM:
         return {"z_apex": None, "z_base": None}
     return {"z_apex": float(heights[0] - 0.5 * spacing), "z_base": float(heights[-1])}

@@ -152,7 +152,8 @@ class _GridCells:
     """Cells of an n x m grid that are blocks of whole rows (angles) x columns (slices).
 
     Row i has the parameter ``u[i]`` and cell ``iu[i]``, column j ``v[j]`` and ``iv[j]``,
-    both non-decreasing; ``rows`` and ``cols`` start the occupied cells' blocks.
+    both non-decreasing; ``count_u`` and ``count_v`` are the rows (columns) in each u
+    (v) cell; ``rows`` and ``cols`` start the occupied cells' blocks.
     """
 
     u: FloatArray
@@ -161,20 +162,12 @@ class _GridCells:
     iv: IntArray
     nu: int
     nv: int
+    count_u: IntArray
+    count_v: IntArray
     rows: IntArray
     cols: IntArray
     occ_u: IntArray
     occ_v: IntArray
-
-    @property
-    def count_u(self) -> IntArray:
-        """Rows in each u cell, shape (nu,)."""
-        return np.bincount(self.iu, minlength=self.nu)
-
-    @property
-    def count_v(self) -> IntArray:
-        """Columns in each v cell, shape (nv,)."""
-        return np.bincount(self.iv, minlength=self.nv)
 
     def full(self, part: FloatArray, fill: float) -> FloatArray:
         """An (occupied u, occupied v) array placed in the (nu, nv) cells."""
@@ -225,12 +218,13 @@ def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int,
     iu = np.minimum((u_lo * nu).astype(np.intp), nu - 1)
     iv = np.minimum((v_lo * nv).astype(np.intp), nv - 1)
     if (not np.array_equal(iu, np.minimum((u_hi * nu).astype(np.intp), nu - 1))
-            or not np.array_equal(iv, np.minimum((v_hi * nv).astype(np.intp), nv - 1))
+            or (v_hi is not v_lo
+                and not np.array_equal(iv, np.minimum((v_hi * nv).astype(np.intp), nv - 1)))
             or (iu[1:] < iu[:-1]).any() or (iv[1:] < iv[:-1]).any()):
         return None
     cu, cv = np.bincount(iu, minlength=nu), np.bincount(iv, minlength=nv)
     occ_u, occ_v = np.flatnonzero(cu), np.flatnonzero(cv)
-    return _GridCells(u_first, v_first, iu, iv, nu, nv, np.cumsum(cu[occ_u]) - cu[occ_u],
+    return _GridCells(u_first, v_first, iu, iv, nu, nv, cu, cv, np.cumsum(cu[occ_u]) - cu[occ_u],
                       np.cumsum(cv[occ_v]) - cv[occ_v], occ_u, occ_v)
 
 

@@ -124,7 +124,9 @@ class MeridianParametrization:
         if u is None:
             u = rtz[:, 1] / TWO_PI
         if heights is not None and self.rim is None:
-            return u, np.tile(self._v_of_z(heights), len(rtz) // len(heights))
+            v = np.empty(len(rtz))  # every row the columns' v (one write, no np.tile)
+            v.reshape(-1, len(heights))[:] = self._v_of_z(heights)
+            return u, v
         v = self.v_of_z(rtz[:, 2])
         if self.rim is not None:
             top = self.v_of_z(self.z_rim(rtz[:, 1]))

@@ -175,9 +175,28 @@ def _refuse_degenerate(q: FloatArray, mean: FloatArray, cov: FloatArray) -> None
                              f"{int(np.flatnonzero(bad)[0])}); remove them first")
         centred = q - mean[:, None]
         cov = centred @ centred.T / q.shape[1]
+    if _clearly_spread(cov):
+        return
     spread = np.sqrt(np.abs(np.linalg.eigvalsh(cov)))[::-1]
     if spread[1] <= 1e-7 * max(spread[0], 1e-300):
         raise InputError("the points are collinear (or all coincide): they span no surface")
+
+
+def _clearly_spread(cov: FloatArray) -> bool:
+    r"""Whether a 3 x 3 covariance is far from collinear, without its eigenvalues.
+
+    For eigenvalues :math:`\lambda_1 \ge \lambda_2 \ge \lambda_3 \ge 0`, the sum of the
+    principal 2 x 2 minors :math:`c_2 = \lambda_1 \lambda_2 + \lambda_1 \lambda_3 + \lambda_2
+    \lambda_3 \le 3 \lambda_1 \lambda_2` and the trace :math:`T \ge \lambda_1`, so
+    :math:`\lambda_2 / \lambda_1 \ge c_2 / (3 T^2)`. Where that bound exceeds 1e-12 (a
+    spread ratio of 1e-6, against the 1e-7 refused, far above the rounding of
+    :math:`c_2`), the set is not collinear; otherwise the eigenvalues decide.
+    """
+    c = cov
+    trace = float(c[0, 0] + c[1, 1] + c[2, 2])
+    minors = float(c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0] + c[0, 0] * c[2, 2]
+                   - c[0, 2] * c[2, 0] + c[1, 1] * c[2, 2] - c[1, 2] * c[2, 1])
+    return trace > 0.0 and minors > 3e-12 * trace * trace
 
 
 def default_frame(points: FloatArray) -> AxisFrame:
