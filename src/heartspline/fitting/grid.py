@@ -26,7 +26,8 @@ from heartspline.fitting.lsq import PoleRule, RowRules
 from heartspline.spline.basis import basis_values, find_spans
 from heartspline.spline.knots import n_basis
 
-__all__ = ["DENSE_SITES", "fit_grid", "fit_grid_unlimited", "interpolate_net"]
+__all__ = ["BLOCK_ROWS", "DENSE_SITES", "fit_grid", "fit_grid_unlimited", "interpolate_net",
+           "interpolate_rows"]
 
 
 def _dense_basis(x: FloatArray, knots: FloatArray, degree: int, periodic: bool) -> FloatArray:
@@ -270,33 +271,32 @@ class _BandedInverse:
     schur_inv: FloatArray | None = None  # S^-1, (s, s)
     roll: int = 0
 
-    def solve(self, x: FloatArray) -> FloatArray:
-        """``A^-1 x`` for x of shape (N, R), in x's memory order."""
+    def solve(self, x: FloatArray, overwrite: bool = False) -> FloatArray:
+        """``A^-1 x`` for x of shape (N, R); in x itself where ``overwrite`` (and not rolled)."""
+        y = x if overwrite else np.array(x, dtype=float, order="K")
         s = self.border
         if not s:
-            return self._inner(x)
+            self._inner(y)
+            return y
         assert self.a21 is not None and self.g is not None and self.schur_inv is not None
-        y1 = self._inner(x[:-s])
-        z = np.empty_like(x)
-        z[-s:] = self.schur_inv @ (x[-s:] - self.a21 @ y1)
-        np.subtract(y1, self.g @ z[-s:], out=z[:-s])
-        return np.roll(z, self.roll, axis=0) if self.roll else z
+        y1 = self._inner(y[:-s])
+        y[-s:] = self.schur_inv @ (y[-s:] - self.a21 @ y1)
+        y1 -= self.g @ y[-s:]
+        return np.roll(y, self.roll, axis=0) if self.roll else y
 
-    def _inner(self, x: FloatArray) -> FloatArray:
-        """The block LU solve of :math:`A_{11}` (the whole matrix when not bordered)."""
-        y = np.array(x, dtype=float, order="K")
+    def _inner(self, y: FloatArray) -> FloatArray:
+        """The block LU solve of :math:`A_{11}` (the whole matrix when not bordered), in place."""
         b, lo, w = self.bounds, self.lower, self.upper
         for k in range(1, len(b)):
             start, (prev, end) = b[k][0], b[k - 1]
             y[start:start + lo] -= self.low[k - 1] @ y[prev:end]
-        z = np.empty_like(y)
         start, end = b[-1]
-        np.matmul(self.inv[-1], y[start:end], out=z[start:end])
+        y[start:end] = self.inv[-1] @ y[start:end]  # a block's worth of scratch at a time
         for k in range(len(b) - 2, -1, -1):
             start, end = b[k]
-            y[end - w:end] -= self.up[k] @ z[end:end + w]
-            np.matmul(self.inv[k], y[start:end], out=z[start:end])
-        return z
+            y[end - w:end] -= self.up[k] @ y[end:end + w]
+            y[start:end] = self.inv[k] @ y[start:end]
+        return y
 
 
 def _band_widths(b: FloatArray, cyclic: bool) -> tuple[int, int]:
@@ -422,45 +422,63 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
 
     Notes
     -----
-    Solved one direction at a time, along v then along u, each by the cached inverse of
-    its collocation matrix: a matrix product per direction, where banded LU would run
-    one right-hand side (of n d or m d) after another, at a small fraction of the
-    processor's speed (0.7 ms against 0.25 ms for 201 slices by 300 columns). A clamped
-    direction of more than :data:`DENSE_SITES` sites (a cubic cost in the inverse) is
-    solved by banded LU. Small dense work only, in one BLAS thread.
+    Solved one direction at a time, along v then along u, every channel at once (the
+    values laid out angle, channel, slice): each direction by the block LU of its banded
+    collocation matrix (:class:`_BandedInverse`), or for a short one (at most
+    4 x :data:`BLOCK_ROWS` sites) by the product with its inverse; both cached per
+    sites and knots. Banded LU of one right-hand side (of n d or m d) after another
+    would run at a small fraction of the processor's speed (0.7 ms against 0.25 ms for
+    201 slices by 300 columns). A clamped direction of more than :data:`DENSE_SITES`
+    sites is solved by banded LU. Small dense work only, in one BLAS thread.
 
     Raises
     ------
     numpy.linalg.LinAlgError
         A collocation matrix is singular (repeated sites).
     """
+    rows = np.array(np.asarray(values, dtype=float).transpose(0, 2, 1), order="C")
+    return interpolate_rows(u, v, rows, knots_u, knots_v, degree, periodic_u)
+
+
+def interpolate_rows(u: FloatArray, v: FloatArray, rows: FloatArray, knots_u: FloatArray,
+                     knots_v: FloatArray, degree: tuple[int, int], periodic_u: bool
+                     ) -> FloatArray:
+    """:func:`interpolate_net` of values laid out (n, d, m), C-ordered; ``rows`` is overwritten.
+
+    For callers that build the values in that layout themselves
+    (:func:`heartspline.fitting.paper.interpolate_grid`): no copy of them is made.
+    Returns the net, shape (n, m, d).
+    """
     p, q = degree
-    n, m, d = values.shape
+    n, d, m = rows.shape
     with blas_threads_limited():
-        planes = np.ascontiguousarray(values.transpose(2, 0, 1))  # (d, n, m), channel first
         # along v: every data row of every channel at once, X B_v^-T
-        rows = _solve_collocation(v, knots_v, q, False, planes.reshape(d * n, m), right=True)
-        rows = rows.reshape(d, n, m)
+        along = _solve_collocation(v, knots_v, q, False, rows.reshape(n * d, m), right=True,
+                                   overwrite=True)
+        # along u: every column of every channel at once, B_u^-1 Y
+        across = _solve_collocation(u, knots_u, p, periodic_u, along.reshape(n, d * m),
+                                    overwrite=True)
         net = np.empty((n, m, d))
-        for c in range(d):  # along u: B_u^-1 Y, channel by channel
-            net[:, :, c] = _solve_collocation(u, knots_u, p, periodic_u, rows[c])
+        net[...] = across.reshape(n, d, m).transpose(0, 2, 1)
     return net
 
 
 def _solve_collocation(x: FloatArray, knots: FloatArray, degree: int, periodic: bool,
-                       rhs: FloatArray, right: bool = False) -> FloatArray:
+                       rhs: FloatArray, right: bool = False, overwrite: bool = False
+                       ) -> FloatArray:
     """``B^-1 rhs`` (rhs (len(x), k)), or ``rhs B^-T`` (rhs (k, len(x))) when ``right``.
 
     B is the collocation matrix of the sites x (cyclic banded when periodic): by its
     cached :class:`_BandedInverse` (or inverse, where that does not pay) up to
     :data:`DENSE_SITES` sites (and always when periodic), else by banded LU.
+    ``overwrite``: rhs may be overwritten (the result may then be rhs itself).
     """
     if periodic or len(x) <= DENSE_SITES:
         solver = _collocation_solver(np.ascontiguousarray(x, float).tobytes(),
                                      np.ascontiguousarray(knots, float).tobytes(), degree,
                                      periodic)
         if isinstance(solver, _BandedInverse):
-            return solver.solve(rhs.T).T if right else solver.solve(rhs)
+            return solver.solve(rhs.T, overwrite).T if right else solver.solve(rhs, overwrite)
         return np.asarray(rhs @ solver.T if right else solver @ rhs)
     if right:
         return np.ascontiguousarray(_banded_solve(x, knots, degree, rhs.T).T)

@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike
 from heartspline._threads import blas_threads_limited
 from heartspline.errors import FitError, InputError
 from heartspline.fitting.channels import assemble_model
-from heartspline.fitting.grid import interpolate_net
+from heartspline.fitting.grid import interpolate_rows
 from heartspline.fitting.prepare import check_graph_rtz, grid_local, prepare, prepare_local
 from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame
@@ -111,25 +111,25 @@ def interpolate_grid(grid: ArrayLike, model: str = "cylindrical",
                              "periodic grid with an odd degree only; use degree 3")
         u = np.mod(u, 1.0) + shift
         # The pole row: fixed values where the rules give them, the axis point (x = y = 0)
-        # for shared Cartesian coordinates, no theta offset. Built channel first, the
-        # layout interpolate_net solves in (one copy of the values, not three).
+        # for shared Cartesian coordinates, no theta offset. Built angle, channel, slice:
+        # the layout interpolate_rows solves in (one copy of the values).
         pole = np.array([float(rules[0]) if not isinstance(rules[0], str) else 0.0
                          for rules in prep.pole])
-        planes = np.empty((len(pole), n, m + 1))
-        planes[:, :, 0] = pole[:, None]
-        planes[:, :, 1:] = np.moveaxis(x, -1, 0)
+        rows = np.empty((n, len(pole), m + 1))
+        rows[:, :, 0] = pole
+        rows[:, :, 1:] = x.transpose(0, 2, 1)
         if prep.kind == "cylindrical" and shift:
-            planes[1, :, 1:] -= 2.0 * np.pi * shift  # theta offset from the shifted turn
-        x = planes.transpose(1, 2, 0)
+            rows[:, 1, 1:] -= 2.0 * np.pi * shift  # theta offset from the shifted turn
         v = np.concatenate([[0.0], v])
         ku = periodic_uniform(n, p)
     else:
+        rows = np.array(x.transpose(0, 2, 1), order="C")
         ku = averaging(u, n, p)
     if np.any(np.diff(v) <= 0):
         raise InputError("interpolation needs slices at distinct heights, ordered apex -> base")
     kv = averaging(v, len(v), q)
     try:
-        net3 = interpolate_net(np.mod(u, 1.0) if closed else u, v, x, ku, kv, (p, q), closed)
+        net3 = interpolate_rows(np.mod(u, 1.0) if closed else u, v, rows, ku, kv, (p, q), closed)
     except np.linalg.LinAlgError:
         raise FitError("the interpolation system is singular: repeated angles or heights in "
                        "the grid; remove duplicate points") from None
