@@ -437,7 +437,8 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
         A collocation matrix is singular (repeated sites).
     """
     rows = np.array(np.asarray(values, dtype=float).transpose(0, 2, 1), order="C")
-    return interpolate_rows(u, v, rows, knots_u, knots_v, degree, periodic_u)
+    with blas_threads_limited():
+        return interpolate_rows(u, v, rows, knots_u, knots_v, degree, periodic_u)
 
 
 def interpolate_rows(u: FloatArray, v: FloatArray, rows: FloatArray, knots_u: FloatArray,
@@ -445,21 +446,20 @@ def interpolate_rows(u: FloatArray, v: FloatArray, rows: FloatArray, knots_u: Fl
                      ) -> FloatArray:
     """:func:`interpolate_net` of values laid out (n, d, m), C-ordered; ``rows`` is overwritten.
 
-    For callers that build the values in that layout themselves
-    (:func:`heartspline.fitting.paper.interpolate_grid`): no copy of them is made.
-    Returns the net, shape (n, m, d).
+    For callers that build the values in that layout themselves and run it inside their
+    own one-thread block (:func:`heartspline.fitting.paper.interpolate_grid`): no copy
+    of the values is made. Returns the net, shape (n, m, d).
     """
     p, q = degree
     n, d, m = rows.shape
-    with blas_threads_limited():
-        # along v: every data row of every channel at once, X B_v^-T
-        along = _solve_collocation(v, knots_v, q, False, rows.reshape(n * d, m), right=True,
-                                   overwrite=True)
-        # along u: every column of every channel at once, B_u^-1 Y
-        across = _solve_collocation(u, knots_u, p, periodic_u, along.reshape(n, d * m),
-                                    overwrite=True)
-        net = np.empty((n, m, d))
-        net[...] = across.reshape(n, d, m).transpose(0, 2, 1)
+    # along v: every data row of every channel at once, X B_v^-T
+    along = _solve_collocation(v, knots_v, q, False, rows.reshape(n * d, m), right=True,
+                               overwrite=True)
+    # along u: every column of every channel at once, B_u^-1 Y
+    across = _solve_collocation(u, knots_u, p, periodic_u, along.reshape(n, d * m),
+                                overwrite=True)
+    net = np.empty((n, m, d))
+    net[...] = across.reshape(n, d, m).transpose(0, 2, 1)
     return net
 
 

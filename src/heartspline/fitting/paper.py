@@ -9,7 +9,13 @@ from heartspline._threads import blas_threads_limited
 from heartspline.errors import FitError, InputError
 from heartspline.fitting.channels import assemble_model
 from heartspline.fitting.grid import interpolate_rows
-from heartspline.fitting.prepare import check_graph_rtz, grid_local, prepare, prepare_local
+from heartspline.fitting.prepare import (
+    Prepared,
+    check_graph_rtz,
+    grid_local,
+    prepare,
+    prepare_local,
+)
 from heartspline.geometry.cylindrical import to_cylindrical
 from heartspline.geometry.frames import AxisFrame
 from heartspline.models import ModelBase
@@ -101,6 +107,15 @@ def interpolate_grid(grid: ArrayLike, model: str = "cylindrical",
                                   grid_shape=(n, m))
         if closed:
             check_graph_rtz(prep, rtz, grid_shape=(n, m))
+        del local, rtz
+        return _interpolate_prepared(prep, (n, m), (p, q), closed)
+
+
+def _interpolate_prepared(prep: Prepared, shape: tuple[int, int], degree: tuple[int, int],
+                          closed: bool) -> ModelBase:
+    """:func:`interpolate_grid` of the prepared (n, m) grid, in the caller's one-thread block."""
+    n, m = shape
+    p, q = degree
     u = prep.u.reshape(n, m)[:, 0]
     v = prep.v.reshape(n, m)[0]
     x = prep.values.reshape(n, m, -1)
