@@ -412,7 +412,7 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
     nu, nv = _cells(len(rho))
     z_lo, z_hi = ((float(z.min()), float(z.max())) if layout is None or layout.z_range is None
                   else layout.z_range)
-    extent = (z_hi - z_lo + float(rho.mean())) / nv
+    extent = (z_hi - z_lo + float(rho.sum()) / len(rho)) / nv  # the mean, without np.mean
     grid = None
     if grid_shape is not None and len(rho) >= _GRID_MIN_POINTS:
         grid = _grid_cells(u.reshape(grid_shape), v.reshape(grid_shape), nu, nv, layout)

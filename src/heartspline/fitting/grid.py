@@ -71,6 +71,7 @@ class _VSolver:
     """
 
     free: np.ndarray          # (nv,) bool: columns solved for
+    free_cols: slice          # the same columns (all but the end rows that a rule fixes)
     fixed: tuple[int, ...]    # columns fixed to a value (the rule's)
     shared: int | None        # the column tied to one shared value, if any
     a: FloatArray             # (n_free, Mv)
@@ -128,7 +129,10 @@ def _v_solver(v: bytes, knots: bytes, degree: int, scale: float,
         w = _frozen(wq[:mv].copy())
         s = _frozen(-(stacked[:, fixed].T @ wq)) if fixed else _frozen(np.zeros(0))
         g = _frozen(pinv @ b0)
-    return _VSolver(_frozen(free), tuple(fixed), shared, _frozen(pinv[:, :mv].copy()),
+    solved = np.flatnonzero(free)  # contiguous: only the end rows are ever fixed
+    cols = slice(int(solved[0]), int(solved[-1]) + 1) if len(solved) else slice(0, 0)
+    return _VSolver(_frozen(free), cols, tuple(fixed),
+                    shared, _frozen(pinv[:, :mv].copy()),
                     _frozen(np.ascontiguousarray(h)), w, s, g)
 
 
@@ -206,26 +210,30 @@ def fit_grid_unlimited(u: FloatArray, v: FloatArray, values: FloatArray, knots_u
     scale = float(np.sqrt(smoothing * mv * nu))
     nv = n_basis(knots_v, q)
     out = np.empty((nu, nv, d))
-    rows = []
+    v_key = v.tobytes()
+    free_cols: list[tuple[int, slice]] = []
+    ys = []
     for ch, rules in enumerate(pole):
-        sol = _v_solver(v.tobytes(), kv, q, scale, (_rule_kind(rules[0]),
-                                                    _rule_kind(rules[1])), smoothing == 0)
+        sol = _v_solver(v_key, kv, q, scale, (_rule_kind(rules[0]), _rule_kind(rules[1])),
+                        smoothing == 0)
         x = values[:, :, ch]
         y = x @ sol.a.T
         vals = np.array([float(rules[0 if c == 0 else 1]) for c in sol.fixed])
         if sol.fixed:
             y += vals @ sol.h
-            out[:, list(sol.fixed), ch] = vals
+            for col, val in zip(sol.fixed, vals, strict=True):
+                out[:, col, ch] = val
         if sol.shared is not None:
             assert sol.w is not None and sol.s is not None and sol.g is not None
             a = float(x.mean(axis=0) @ sol.w + vals @ sol.s)
             out[:, sol.shared, ch] = a
             y -= a * sol.g
-        rows.append((ch, sol.free, y))
-    sols = pinv_u @ np.hstack([y for _, _, y in rows])
+        free_cols.append((ch, sol.free_cols))
+        ys.append(y)
+    sols = pinv_u @ np.hstack(ys)
     start = 0
-    for ch, free, y in rows:
-        out[:, free, ch] = sols[:, start:start + y.shape[1]]
+    for (ch, cols), y in zip(free_cols, ys, strict=True):
+        out[:, cols, ch] = sols[:, start:start + y.shape[1]]
         start += y.shape[1]
     return out
 

@@ -75,6 +75,8 @@ class GridScan:
         Each column's lowest and highest height, mm.
     heights : ndarray, shape (m,), optional
         The columns' heights where every column keeps one (:func:`slice_heights`).
+    z_range : (float, float)
+        The lowest and the highest height of the grid, mm (its own extremes).
     """
 
     u: FloatArray
@@ -83,11 +85,7 @@ class GridScan:
     z_low: FloatArray
     z_high: FloatArray
     heights: FloatArray | None
-
-    @property
-    def z_range(self) -> tuple[float, float]:
-        """The lowest and the highest height of the grid, mm (its own extremes)."""
-        return float(self.z_low.min()), float(self.z_high.max())
+    z_range: tuple[float, float]
 
 
 def scan_grid(rtz: FloatArray, shape: tuple[int, int]) -> GridScan:
@@ -102,7 +100,7 @@ def scan_grid(rtz: FloatArray, shape: tuple[int, int]) -> GridScan:
     z = rtz[:, 2].reshape(shape)
     z_low, z_high = z.min(axis=0), z.max(axis=0)
     return GridScan(u, ug.min(axis=1), ug.max(axis=1), z_low, z_high,
-                    _kept_heights(z, z_low, z_high))
+                    _kept_heights(z, z_low, z_high), (float(z_low.min()), float(z_high.max())))
 
 
 def _kept_heights(grid: FloatArray, low: FloatArray, high: FloatArray) -> FloatArray | None:
