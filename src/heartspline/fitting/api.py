@@ -179,7 +179,8 @@ def _fit_grid_stack(stack: ContourStack, model: str, degree: tuple[int, int],
         local, frame, _ = grid_local(grid, stack.frame, closed)
         prep, rtz = prepare_local(local, model, frame, closed, False,
                                   **_stack_ends(stack, local[:, 2].reshape(n, m)),
-                                  grid_shape=(n, m))
+                                  grid_shape=(n, m), reuse_local=True)
+        del local  # its memory holds a cylindrical model's values now
         v_cols = None if prep.layout is None else prep.layout.v_cols
         # where every column shares one v, its m values have the same shares as all n m
         placed = data_knots(prep.v if v_cols is None else v_cols, kv, degree[1])

@@ -28,7 +28,8 @@ TWO_PI = 2.0 * np.pi
 
 def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
                   param: MeridianParametrization, closed: bool,
-                  heights: FloatArray | None = None, u: FloatArray | None = None
+                  heights: FloatArray | None = None, u: FloatArray | None = None,
+                  reuse_local: bool = False
                   ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[RowRules, ...]]:
     """Parameters (u, v), values (N, d) and row rules (apex, base) for one model kind.
 
@@ -53,6 +54,10 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
         (see :meth:`MeridianParametrization.uv`).
     u : ndarray, shape (N,), optional
         The points' u = theta / 2 pi, where the caller has it already.
+    reuse_local : bool
+        The caller is done with ``local``: a cylindrical model's values may be written
+        into its memory where its columns are contiguous (its heights are already the
+        values' third column), instead of into a new (N, 3) buffer.
     """
     u, v = param.uv(rtz, heights, u)
     top_z: PoleRule = param.z_base if param.base_known else "free"
@@ -65,14 +70,16 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
         # Closed: spline the offset of theta from the linear turn 2 pi u; it is periodic.
         # One (3, N) buffer, filled row by row (no temporaries, no column_stack), handed
         # back as (N, 3) columns, Fortran-ordered like the Cartesian model's local points.
-        buf = np.empty((3, len(u)))
+        own = reuse_local and local.T.flags.c_contiguous
+        buf = local.T if own else np.empty((3, len(u)))
         buf[0] = rtz[:, 0]
         if closed:
             np.multiply(u, TWO_PI, out=buf[1])
             np.subtract(rtz[:, 1], buf[1], out=buf[1])
         else:
             buf[1] = rtz[:, 1]
-        buf[2] = rtz[:, 2]
+        if not own:  # local's heights are rtz's (both are the frame's z)
+            buf[2] = rtz[:, 2]
         vals = buf.T
         rules = ((0.0, "free"), ("free", "free"), (param.z_apex, top_z))
         return u, v, vals, rules if closed else free

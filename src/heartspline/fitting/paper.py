@@ -104,7 +104,7 @@ def interpolate_grid(grid: ArrayLike, model: str = "cylindrical",
     with blas_threads_limited():  # the grid path of a least-squares fit, without its ends
         local, frame, found = grid_local(g, frame, closed)
         prep, rtz = prepare_local(local, model, frame, closed, found, None, None,
-                                  grid_shape=(n, m))
+                                  grid_shape=(n, m), reuse_local=True)
         if closed:
             check_graph_rtz(prep, rtz, grid_shape=(n, m))
         del local, rtz

@@ -250,7 +250,7 @@ def prepare_points(points: ArrayLike, model: str, frame: AxisFrame | None, close
     if frame is None:
         frame = find_axis(p) if closed else default_frame(p)
     local = frame.to_local(p) if q is None else local_columns(frame, q)
-    return prepare_local(local, model, frame, closed, found, z_apex, z_base)
+    return prepare_local(local, model, frame, closed, found, z_apex, z_base, reuse_local=True)
 
 
 def check_model(model: str) -> None:
@@ -281,7 +281,8 @@ def cylindrical(local: FloatArray) -> FloatArray:
 
 def prepare_local(local: FloatArray, model: str, frame: AxisFrame, closed: bool, found: bool,
                   z_apex: float | None, z_base: float | None,
-                  grid_shape: tuple[int, int] | None = None) -> tuple[Prepared, FloatArray]:
+                  grid_shape: tuple[int, int] | None = None, reuse_local: bool = False
+                  ) -> tuple[Prepared, FloatArray]:
     """:func:`prepare` of points already checked and in the frame; also their (r, theta, z).
 
     For callers that run it inside their own one-thread block (:func:`prepare`, the
@@ -290,6 +291,8 @@ def prepare_local(local: FloatArray, model: str, frame: AxisFrame, closed: bool,
     :func:`~heartspline.fitting.parametrize.meridian_parametrization`); its rows and
     columns are looked at once (:func:`~heartspline.fitting.layout.scan_grid`) and its
     :class:`~heartspline.fitting.layout.GridLayout` kept in ``Prepared.layout``.
+    ``reuse_local``: the caller is done with ``local``, whose memory may then hold the
+    values (:func:`~heartspline.fitting.channels.data_channels`).
     """
     rtz = cylindrical(local)
     scan = None if grid_shape is None else scan_grid(rtz, grid_shape)
@@ -298,7 +301,7 @@ def prepare_local(local: FloatArray, model: str, frame: AxisFrame, closed: bool,
                                      z_base=z_base if closed else None, grid_shape=grid_shape,
                                      scan=scan)
     u, v, values, pole = data_channels(model, local, rtz, param, closed, heights,
-                                       None if scan is None else scan.u)
+                                       None if scan is None else scan.u, reuse_local)
     layout = None
     if grid_shape is not None:
         by_column = heights is not None and (param.rim is None or model == "radial")
