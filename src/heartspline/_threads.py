@@ -5,7 +5,7 @@ points) go to OpenBLAS, whose thread pool costs far more than it gains on them w
 the cores are busy: on the 2-core test machine the frame changes of one phantom
 extraction took 150-200 ms with the default threads under load and 6 ms in one thread.
 :func:`one_blas_thread` limits every loaded BLAS to one thread for the duration of a
-call (about 10 us to enter once the controller exists; 15 ms to build it, once).
+call (about 8 us to enter and leave once the controller exists; 15 ms to build it, once).
 
 The systems of a fit are small too (a few hundred unknowns, tiny per-cell Gram
 products): a 192 x 192 Cholesky took 105 ms with the default threads under load and
@@ -33,11 +33,33 @@ def _controller() -> Any:
     return ThreadpoolController()
 
 
+@cache
+def _blas_libraries() -> tuple[Any, ...]:
+    """The BLAS libraries' threadpoolctl controllers (those of :func:`_controller`)."""
+    return tuple(_controller().select(user_api="blas").lib_controllers)
+
+
 @contextmanager
 def blas_threads_limited() -> Iterator[None]:
-    """Limit every loaded BLAS to one thread inside the block."""
-    with _controller().limit(limits=1, user_api="blas"):
+    """Limit every loaded BLAS to one thread inside the block.
+
+    What ``ThreadpoolController.limit(limits=1, user_api="blas")`` does, through each
+    library's own thread-count calls: ``limit`` surveys every library (its full info)
+    on each entry, which cost half of an entry and exit (16 us against 8 us measured;
+    several times that when its code is out of cache, as after other work).
+    """
+    changed = []
+    for lib in _blas_libraries():
+        threads = lib.get_num_threads()
+        if threads != 1:
+            lib.set_num_threads(1)
+            changed.append((lib, threads))
+    try:
         yield
+    finally:
+        for lib, threads in reversed(changed):
+            if threads is not None:
+                lib.set_num_threads(threads)
 
 
 def one_blas_thread(func: Callable[_P, _R]) -> Callable[_P, _R]:
