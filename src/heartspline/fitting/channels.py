@@ -98,8 +98,14 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
 def assemble_model(kind: str, net: FloatArray, knots_u: FloatArray, knots_v: FloatArray,
                    degree: tuple[int, int], closed: bool, frame: AxisFrame,
                    param: MeridianParametrization, info: dict[str, Any]) -> ModelBase:
-    """Turn a fitted control net (nu, nv, d) into a model of the given kind."""
+    """Turn a fitted control net (nu, nv, d) into a model of the given kind.
+
+    The model's net is C-ordered whatever the layout of ``net`` (a copy only where it
+    is not; a cylindrical model's net is always a new array, its theta lifted).
+    """
     p, q = degree
+    if kind != "cylindrical":
+        net = np.ascontiguousarray(net)
     if kind == "cartesian":
         surf = BSplineSurface(knots_u, knots_v, net, p, q, periodic_u=closed)
         return CartesianModel(surf, frame, closed, info)

@@ -446,7 +446,8 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
     """
     rows = np.array(np.asarray(values, dtype=float).transpose(0, 2, 1), order="C")
     with blas_threads_limited():
-        return interpolate_rows(u, v, rows, knots_u, knots_v, degree, periodic_u)
+        return np.ascontiguousarray(interpolate_rows(u, v, rows, knots_u, knots_v, degree,
+                                                     periodic_u))
 
 
 def interpolate_rows(u: FloatArray, v: FloatArray, rows: FloatArray, knots_u: FloatArray,
@@ -456,7 +457,8 @@ def interpolate_rows(u: FloatArray, v: FloatArray, rows: FloatArray, knots_u: Fl
 
     For callers that build the values in that layout themselves and run it inside their
     own one-thread block (:func:`heartspline.fitting.paper.interpolate_grid`): no copy
-    of the values is made. Returns the net, shape (n, m, d).
+    of the values is made. Returns the net, shape (n, m, d), as a view of that layout
+    (:func:`~heartspline.fitting.channels.assemble_model` lays it out in one copy).
     """
     p, q = degree
     n, d, m = rows.shape
@@ -466,9 +468,7 @@ def interpolate_rows(u: FloatArray, v: FloatArray, rows: FloatArray, knots_u: Fl
     # along u: every column of every channel at once, B_u^-1 Y
     across = _solve_collocation(u, knots_u, p, periodic_u, along.reshape(n, d * m),
                                 overwrite=True)
-    net = np.empty((n, m, d))
-    net[...] = across.reshape(n, d, m).transpose(0, 2, 1)
-    return net
+    return np.asarray(across.reshape(n, d, m).transpose(0, 2, 1))
 
 
 def _solve_collocation(x: FloatArray, knots: FloatArray, degree: int, periodic: bool,
