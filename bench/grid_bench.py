@@ -215,6 +215,12 @@ def summary(results: dict[str, dict[str, dict[str, tuple[float, float]]]]) -> st
         return (f"{r['default'][method][0] * 1e3:.3g} ms ({r['1 thread'][method][0] * 1e3:.3g} "
                 "ms in one thread)")
 
+    def ratio(table_: str) -> str:
+        r = results[table_]
+        lsq = "heartspline fit (lsq, cylindrical)"
+        itp = "heartspline fit (interpolate, cylindrical)"
+        return " / ".join(f"{r[s][itp][0] / r[s][lsq][0]:.2f}" for s in ("default", "1 thread"))
+
     ev = "Evaluation (model fitted to the 25 x 40 grid)"
     lines = ["| target (issue 9) | this run, min |", "|---|---|"]
     for n, m, goal in ((25, 40, "0.5"), (100, 200, "1")):
@@ -226,7 +232,8 @@ def summary(results: dict[str, dict[str, dict[str, tuple[float, float]]]]) -> st
             f"{ms(t, 'heartspline fit_grid (separable solve alone)')}; splipy "
             f"{ms(t, 'splipy least_square_fit')} |",
             f"| {n} x {m} interpolation within 1.5 x of least squares: whole `fit` | "
-            f"{ms(t, 'heartspline fit (interpolate, cylindrical)')} |"]
+            f"{ms(t, 'heartspline fit (interpolate, cylindrical)')}; {ratio(t)} x least "
+            "squares (default; one thread) |"]
     lines += [
         f"| 200 x 200 cylindrical grid <= 1 ms | "
         f"{ms(ev, 'heartspline cylindrical evaluate_grid 200^2')} |",

@@ -398,7 +398,8 @@ def graph_measures(rtz: FloatArray, u: FloatArray, v: FloatArray, *, around: boo
     layout : GridLayout, optional
         With ``grid_shape``: what the grid's rows and columns are known to share
         (:mod:`heartspline.fitting.layout`); a separable one spares the test of every
-        point's u and v.
+        point's u and v, and its ``z_range`` (the points' own lowest and highest height)
+        the search for them.
 
     Returns
     -------

@@ -140,7 +140,7 @@ def _interpolate_prepared(prep: Prepared, shape: tuple[int, int], degree: tuple[
     else:
         rows = np.array(x.transpose(0, 2, 1), order="C")
         ku = averaging(u, n, p)
-    if np.any(np.diff(v) <= 0):
+    if (v[1:] <= v[:-1]).any():
         raise InputError("interpolation needs slices at distinct heights, ordered apex -> base")
     kv = averaging(v, len(v), q)
     try:

@@ -221,9 +221,9 @@ def meridian_parametrization(rtz: FloatArray, n_bins: int | None = None,
         zc, rc = np.append(zc, top), np.append(rc, rc[-1])
     zs = np.concatenate([[z_apex], zc]) if pole else zc
     rs = np.concatenate([[0.0], rc]) if pole else rc
-    keep = np.concatenate([[True], np.diff(zs) > 0])
+    keep = np.concatenate([[True], zs[1:] > zs[:-1]])
     zs, rs = zs[keep], rs[keep]
-    seg = np.hypot(np.diff(zs), np.diff(rs))
+    seg = np.hypot(zs[1:] - zs[:-1], rs[1:] - rs[:-1])
     s = np.concatenate([[0.0], np.cumsum(seg)])
     rim = _rim_fit(rtz, zs[0], grid_shape, scan) if pole and z_base is None else None
     return MeridianParametrization(zs, s / s[-1], pole, z_base is not None, rim)
@@ -314,7 +314,7 @@ def _flat_grid_rim(theta: FloatArray, z: FloatArray, n_sec: int, z_high: float,
         low, top, at_top = scan.u_low, scan.u_high, scan.u.reshape(theta.shape)[:, high]
     first = np.minimum((low * n_sec).astype(np.intp), n_sec - 1)
     last = np.minimum((top * n_sec).astype(np.intp), n_sec - 1)
-    if np.any(last - first > 1):
+    if (last - first > 1).any():
         return False
     covered = np.zeros(n_sec, dtype=bool)
     covered[np.minimum((at_top * n_sec).astype(np.intp), n_sec - 1)] = True
@@ -392,7 +392,7 @@ def _grid_profile(z: FloatArray, r: FloatArray, heights: FloatArray | None = Non
     ``bincount`` where no two columns share a height).
     """
     zr = np.round(z[0], 6)
-    ordered = bool(np.all(zr[1:] > zr[:-1]))  # slices apex -> base: their own levels
+    ordered = bool((zr[1:] > zr[:-1]).all())  # slices apex -> base: their own levels
     levels, which = (zr, None) if ordered else np.unique(zr, return_inverse=True)
     if len(levels) > 256:
         return None

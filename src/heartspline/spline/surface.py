@@ -70,7 +70,7 @@ class BSplineSurface:
             c = c[:, :, None]
         if c.ndim != 3:
             raise InputError(f"control net must be (nu, nv, d); got shape {c.shape}")
-        if not np.all(np.isfinite(c)):
+        if not np.isfinite(c).all():
             raise InputError("control net contains NaN or inf")
         _check_net(tu, int(self.degree_u), c.shape[0], self.periodic_u, "BSplineSurface u")
         _check_net(tv, int(self.degree_v), c.shape[1], False, "BSplineSurface v")
