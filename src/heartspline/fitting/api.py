@@ -209,7 +209,7 @@ def _stack_ends(stack: ContourStack, z: FloatArray) -> dict[str, float | None]:
     spacing = stack.meta.get("slice_spacing_mm")
     if not stack.native_slices or (spacing is not None and spacing < SPARSE_SPACING_MM):
         return {"z_apex": None, "z_base": None}
-    heights = np.sort(z.mean(axis=0))
+    heights = np.sort(z.sum(axis=0) / z.shape[0])  # the columns' means
     if spacing is None and len(heights) >= 2:
         steps = np.sort(heights[1:] - heights[:-1])  # their median, as numpy.median
         half = len(steps) // 2

@@ -386,8 +386,8 @@ def data_knots(v: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
         return np.array(knots, dtype=float)
     n_coarse = min(DENSE_BINS_PER_SPAN * (n_inner + 1), KNOT_BINS)
     if len(v) < n_coarse:  # too few data to fill every coarse bin between their ends?
-        ends = np.clip(np.array([v.min(), v.max()]) * KNOT_BINS, 0, KNOT_BINS - 1)
-        first, last = (ends.astype(np.intp) * n_coarse) // KNOT_BINS
+        first, last = (int(min(max(float(end) * KNOT_BINS, 0.0), KNOT_BINS - 1.0)) * n_coarse
+                       // KNOT_BINS for end in (v.min(), v.max()))
         if len(v) < last - first + 1:
             return np.array(knots, dtype=float)   # lumps along v: uniform knots
     cells = np.multiply(v, KNOT_BINS)

@@ -51,13 +51,12 @@ def theta_of(x: ArrayLike, y: ArrayLike, out: FloatArray | None = None) -> Float
     # (a product, not a masked assignment: a quarter of the time on 10^6 points) and any
     # rounding to 2 pi back to 0.
     theta += TWO_PI * (theta < 0.0)
-    wrapped = theta >= TWO_PI
-    if wrapped.any():
-        theta[wrapped] -= TWO_PI
+    if theta.max(initial=0.0) >= TWO_PI:
+        theta[theta >= TWO_PI] -= TWO_PI
     x1 = np.atleast_1d(x)
     if (x1 == 0.0).any():
         theta[(x1 == 0.0) & (np.atleast_1d(y) == 0.0)] = 0.0
-    return theta.reshape(np.broadcast_shapes(x.shape, y.shape))
+    return theta.reshape(x.shape if x.shape == y.shape else np.broadcast_shapes(x.shape, y.shape))
 
 
 def to_cylindrical(points: ArrayLike) -> FloatArray:
