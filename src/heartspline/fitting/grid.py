@@ -240,6 +240,8 @@ def fit_grid_unlimited(u: FloatArray, v: FloatArray, values: FloatArray, knots_u
 
 DENSE_SITES = 400
 """Largest clamped collocation system factorised densely (else banded LU, one call)."""
+SCRATCH = 8192
+"""Most values (64 KB) of the scratch an in-place solve by a dense inverse takes at once."""
 BLOCK_ROWS = 32
 """Rows per diagonal block of :class:`_BandedInverse`: larger blocks cost more flops,
 smaller ones more products (either way far less than the dense inverse's product)."""
@@ -487,6 +489,12 @@ def _solve_collocation(x: FloatArray, knots: FloatArray, degree: int, periodic: 
                                      periodic)
         if isinstance(solver, _BandedInverse):
             return solver.solve(rhs.T, overwrite).T if right else solver.solve(rhs, overwrite)
+        if overwrite and not right and rhs.flags.c_contiguous:
+            # in place, a block of columns at a time: scratch of at most SCRATCH values
+            step = max(1, SCRATCH // len(x))
+            for start in range(0, rhs.shape[1], step):
+                rhs[:, start:start + step] = solver @ rhs[:, start:start + step]
+            return rhs
         return np.asarray(rhs @ solver.T if right else solver @ rhs)
     if right:
         return np.ascontiguousarray(_banded_solve(x, knots, degree, rhs.T).T)
