@@ -21,7 +21,14 @@ from heartspline.analysis.measure import (
 )
 from heartspline.errors import FitError, InputError
 from heartspline.fitting import fit
-from heartspline.fitting.grid import _dense_basis, fit_grid, interpolate_net
+from heartspline.fitting.grid import (
+    BLOCK_ROWS,
+    _BandedInverse,
+    _collocation_solver,
+    _dense_basis,
+    fit_grid,
+    interpolate_net,
+)
 from heartspline.fitting.prepare import knots_for
 from heartspline.geometry import AxisFrame, ContourStack
 from heartspline.models import CartesianModel, CylindricalModel, ModelBase, RadialModel
@@ -300,6 +307,52 @@ def test_interpolate_net_matches_dense_solves(shape: tuple[int, int], periodic: 
     for _ in range(2):  # the second call reuses the cached inverse
         got = interpolate_net(u, v, x, ku, kv, degree, periodic)
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("n, m, start", [(150, 160, 0.0), (150, 160, 1 / 3), (140, 300, 0.41),
+                                         (64, 900, 0.0)])
+@pytest.mark.parametrize("degree", [(3, 3), (2, 3), (3, 2)])
+def test_banded_collocation_solves_match_dense_solves(n: int, m: int, start: float,
+                                                      degree: tuple[int, int]) -> None:
+    """Long directions by block LU (rolled and bordered when periodic), against np.linalg.solve.
+
+    Rays from any starting angle (rows whose supports wrap), clamped directions up to
+    and beyond DENSE_SITES (banded LU), and the dense inverse of short directions.
+    """
+    p, q = degree
+    rng = np.random.default_rng(n + m + p)
+    shift = 0.5 / n if p % 2 == 0 else 0.0
+    u = np.mod(start + np.arange(n) / n + shift, 1.0)
+    v = np.concatenate([[0.0], np.sort(rng.uniform(0.01, 1.0, m - 1))])
+    ku, kv = periodic_uniform(n, p), averaging(v, m, q)
+    x = rng.normal(size=(n, m, 3))
+    bu = _dense_basis(u, ku, p, True)
+    bv = _dense_basis(v, kv, q, False)
+    ref = np.linalg.solve(bu, np.linalg.solve(bv, x.transpose(1, 0, 2).reshape(m, -1))
+                          .reshape(m, n, 3).transpose(1, 0, 2).reshape(n, -1)).reshape(n, m, 3)
+    solver = _collocation_solver(u.tobytes(), ku.tobytes(), p, True)
+    long = n > 4 * BLOCK_ROWS  # block LU, rolled and bordered; else the dense inverse
+    assert isinstance(solver, _BandedInverse) == long
+    assert not long or (isinstance(solver, _BandedInverse) and solver.border > 0)
+    for _ in range(2):  # the second call reuses the cached factorisation
+        got = interpolate_net(u, v, x, ku, kv, degree, True)
+        assert got.flags.c_contiguous
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    rhs = rng.normal(size=(n, 7))
+    direct = solver.solve(rhs) if isinstance(solver, _BandedInverse) else solver @ rhs
+    np.testing.assert_allclose(direct, np.linalg.solve(bu, rhs), rtol=0,
+                               atol=1e-12 * np.abs(rhs).max())
+
+
+def test_a_collocation_matrix_whose_rows_do_not_follow_its_columns_keeps_its_inverse() -> None:
+    """Rows in shuffled order leave no narrow band: the dense inverse solves them."""
+    n = 200
+    u = np.random.default_rng(3).permutation(np.arange(n) / n)
+    ku = periodic_uniform(n, 3)
+    solver = _collocation_solver(u.tobytes(), ku.tobytes(), 3, True)
+    assert not isinstance(solver, _BandedInverse)
+    b = _dense_basis(u, ku, 3, True)
+    np.testing.assert_allclose(solver @ b, np.eye(n), rtol=0, atol=1e-10)
 
 
 def test_uniform_cubic_closed_form_matches_the_recursion() -> None:

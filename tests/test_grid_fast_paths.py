@@ -16,10 +16,11 @@ from heartspline.errors import FitError, InputError
 from heartspline.fitting import fit
 from heartspline.fitting.api import _stack_ends
 from heartspline.fitting.graph import MAX_GAP_DEG, SPREAD, _cells, _neck, graph_measures
-from heartspline.fitting.layout import grid_layout, slice_heights
+from heartspline.fitting.layout import grid_layout, scan_grid, slice_heights
 from heartspline.fitting.parametrize import _profile, _repeat_period, _rim_fit
 from heartspline.fitting.prepare import (
     Prepared,
+    _clearly_spread,
     check_point_columns,
     check_points,
     cylindrical,
@@ -155,6 +156,51 @@ def test_grid_graph_measures_from_a_known_layout_equal_the_cell_by_cell_loop(nam
     fast = graph_measures(rtz, prep.u, prep.v, grid_shape=(n, m), layout=prep.layout)
     for key, want in naive.items():
         assert fast[key] == pytest.approx(want, rel=1e-9, abs=1e-12), (name, key)
+
+
+def test_the_grid_scan_holds_the_grids_own_extremes_and_angles() -> None:
+    frame = AxisFrame(origin=[2.0, -1.0, -3.0], axis=[0.05, 0.02, 1.0])
+    for g in (_grid(30, 20), _grid(36, 45, tilt=4.0), _grid(48, 50, start=1 / 3)):
+        n, m = g.shape[:2]
+        local = grid_local(frame.to_world(g.reshape(-1, 3)).reshape(n, m, 3), frame, True)[0]
+        rtz = cylindrical(local)
+        scan = scan_grid(rtz, (n, m))
+        u = rtz[:, 1].reshape(n, m) / (2 * np.pi)
+        z = rtz[:, 2].reshape(n, m)
+        np.testing.assert_array_equal(scan.u, u.ravel())
+        np.testing.assert_array_equal(scan.u_low, u.min(axis=1))
+        np.testing.assert_array_equal(scan.u_high, u.max(axis=1))
+        np.testing.assert_array_equal(scan.z_low, z.min(axis=0))
+        np.testing.assert_array_equal(scan.z_high, z.max(axis=0))
+        assert scan.z_range == (z.min(), z.max())
+        heights = slice_heights(rtz[:, 2].copy(), (n, m))
+        assert (scan.heights is None) == (heights is None)
+        if heights is not None:
+            np.testing.assert_array_equal(scan.heights, heights)
+        # the rim test from the scan decides as the one that reduces the grid itself
+        z_apex = float(z.min()) - 5.0
+        a, b = _rim_fit(rtz, z_apex, (n, m), scan), _rim_fit(rtz, z_apex, (n, m))
+        assert (a is None) == (b is None)
+        if a is not None and b is not None:
+            np.testing.assert_array_equal(a, b)
+
+
+def test_collinearity_shortcut_agrees_with_the_eigenvalues() -> None:
+    rng = np.random.default_rng(SEED)
+    for spread in (1.0, 1e-3, 1e-5, 1e-6, 1e-7, 1e-8, 0.0):
+        pts = np.outer(rng.uniform(-50, 50, 500), [0.6, 0.8, 0.0]) + np.array([100.0, -20.0, 7.0])
+        pts[:, 2] += spread * rng.normal(size=500)
+        mean = pts.mean(axis=0)
+        cov = (pts - mean).T @ (pts - mean) / len(pts)
+        ev = np.sqrt(np.abs(np.linalg.eigvalsh(cov)))[::-1]
+        refused = ev[1] <= 1e-7 * ev[0]
+        if _clearly_spread(cov):
+            assert not refused, spread
+        if refused:
+            with pytest.raises(InputError, match="collinear"):
+                check_points(pts)
+        else:
+            check_points(pts)
 
 
 def test_the_layout_holds_only_what_every_row_and_column_share() -> None:
