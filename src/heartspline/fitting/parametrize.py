@@ -302,9 +302,10 @@ def _flat_grid_rim(theta: FloatArray, z: FloatArray, n_sec: int, z_high: float,
     holds the rows' smallest and largest u = theta / 2 pi already (the same sectors:
     dividing by 2 pi keeps the order).
     """
-    if scan is not None and scan.heights is None:
-        return False  # some column keeps no one height
-    high = (z[0] if scan is None else scan.heights) > z_high
+    heights = z[0] if scan is None else scan.heights
+    if heights is None:
+        return False  # some column keeps no one height (the scan says so)
+    high = np.asarray(heights > z_high)
     if not high.any() or (scan is None and not np.array_equal(z.max(axis=0), z.min(axis=0))):
         return False
     if scan is None:
