@@ -7,6 +7,7 @@ fitted control net becomes the model.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -95,6 +96,15 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
     raise InputError(f"unknown model {kind!r}; expected one of {MODEL_KINDS}")
 
 
+@lru_cache(maxsize=32)
+def _turn(knots_u: bytes, degree: int, n: int) -> FloatArray:
+    """2 pi times the first n Greville abscissae of the knots, as a column (n, 1), read-only."""
+    g = greville(np.frombuffer(knots_u), degree)[:n]
+    out = TWO_PI * g[:, None]
+    out.flags.writeable = False
+    return out
+
+
 def assemble_model(kind: str, net: FloatArray, knots_u: FloatArray, knots_v: FloatArray,
                    degree: tuple[int, int], closed: bool, frame: AxisFrame,
                    param: MeridianParametrization, info: dict[str, Any]) -> ModelBase:
@@ -114,8 +124,8 @@ def assemble_model(kind: str, net: FloatArray, knots_u: FloatArray, knots_v: Flo
         if closed:
             # theta = 2 pi u is reproduced exactly by control values 2 pi * Greville
             # (Marsden), and those grow by 2 pi per period: the lift.
-            g = greville(knots_u, p)[: net.shape[0]]
-            net[:, :, 1] += TWO_PI * g[:, None]
+            net[:, :, 1] += _turn(np.ascontiguousarray(knots_u, float).tobytes(), p,
+                                  net.shape[0])
             surf = BSplineSurface(knots_u, knots_v, net, p, q, True, np.array([0, TWO_PI, 0]))
         else:
             surf = BSplineSurface(knots_u, knots_v, net, p, q)

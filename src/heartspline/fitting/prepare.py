@@ -578,10 +578,15 @@ def _solve(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray, deg: tuple[
     net = None
     if grid_shape is not None and _on_grid(prep, *grid_shape):
         n, m = grid_shape
-        u0 = prep.u[::m]
-        u_axis = np.mod(u0, 1.0) if prep.closed else u0
+        lay = prep.layout
+        if lay is not None and lay.shape == (n, m) and lay.separable:
+            assert lay.u_rows is not None and lay.v_cols is not None
+            u_axis, v_axis = lay.u_rows, lay.v_cols  # the rows' u, in [0, 1) already
+        else:
+            u0 = prep.u[::m]
+            u_axis, v_axis = (np.mod(u0, 1.0) if prep.closed else u0), prep.v[:m]
         try:
-            net = fit_grid_unlimited(u_axis, prep.v[:m], prep.values.reshape(n, m, -1),
+            net = fit_grid_unlimited(u_axis, v_axis, prep.values.reshape(n, m, -1),
                                      knots_u, knots_v, deg, prep.closed, prep.pole, smoothing)
         except FitError:
             # e.g. fewer slices than control rows, or no data next to the
