@@ -6,8 +6,9 @@ tensor problem separates into a fit along v of every data row and one along u of
 result (:func:`fit_grid`). Pole rules as in :mod:`heartspline.fitting.lsq`. Global
 interpolation of a grid separates the same way into two square collocation systems
 (:func:`interpolate_net`), banded in a clamped direction and cyclic in a periodic one,
-each solved by its inverse, cached per sites and knots (banded LU beyond
-:data:`DENSE_SITES` sites).
+each factorised once per sites and knots: block LU of the band for a long direction
+(:class:`_BandedInverse`), the inverse for a short one (banded LU per call beyond
+:data:`DENSE_SITES` clamped sites).
 """
 
 from __future__ import annotations
@@ -239,7 +240,8 @@ def fit_grid_unlimited(u: FloatArray, v: FloatArray, values: FloatArray, knots_u
 
 
 DENSE_SITES = 400
-"""Largest clamped collocation system factorised densely (else banded LU, one call)."""
+"""Largest clamped collocation system built densely and factorised once (block LU or its
+inverse); beyond it, banded LU at every call."""
 SCRATCH = 8192
 """Most values (64 KB) of the scratch an in-place solve by a dense inverse takes at once."""
 BLOCK_ROWS = 32
@@ -345,10 +347,9 @@ def _banded_inverse(b: FloatArray, degree: int, periodic: bool) -> _BandedInvers
     """:class:`_BandedInverse` of a square collocation matrix, or None where it does not pay.
 
     None where the matrix is small (at most four blocks: there the dense product is as
-    fast), where its band is wider than a
-    block (a cyclic one whose rows do not follow its columns), or where the elimination,
-    which pivots within blocks only, does not reproduce seeded right-hand sides to 1e-12:
-    the dense inverse serves then.
+    fast), where its band is wider than a block (a cyclic one whose rows do not follow
+    its columns), or where the elimination, which pivots within blocks only, does not
+    reproduce seeded right-hand sides to 1e-12: the dense inverse serves then.
     """
     n = len(b)
     if n <= 4 * BLOCK_ROWS:
@@ -436,10 +437,12 @@ def interpolate_net(u: FloatArray, v: FloatArray, values: FloatArray, knots_u: F
     values laid out angle, channel, slice): each direction by the block LU of its banded
     collocation matrix (:class:`_BandedInverse`), or for a short one (at most
     4 x :data:`BLOCK_ROWS` sites) by the product with its inverse; both cached per
-    sites and knots. Banded LU of one right-hand side (of n d or m d) after another
-    would run at a small fraction of the processor's speed (0.7 ms against 0.25 ms for
-    201 slices by 300 columns). A clamped direction of more than :data:`DENSE_SITES`
-    sites is solved by banded LU. Small dense work only, in one BLAS thread.
+    sites and knots; both in place where the values are the caller's scratch
+    (:func:`interpolate_rows`). Banded LU of one right-hand side (of n d or m d) after
+    another would run at a small fraction of the processor's speed (0.7 ms against
+    0.25 ms for 201 slices by 300 columns). A clamped direction of more than
+    :data:`DENSE_SITES` sites is solved by banded LU. Small dense work only, in one BLAS
+    thread.
 
     Raises
     ------
