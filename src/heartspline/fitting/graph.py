@@ -185,8 +185,9 @@ class _GridCells:
 
 _GRID_TOL = 1e-12
 _GRID_MIN_POINTS = 2000
-"""Fewest points for which the block sums of a grid beat the per-point ones (measured:
-1000 points 114 us per point against 140 in blocks, 2000 even, 20 000 1200 against 344)."""
+"""Fewest points for which the block sums of a grid beat the per-point ones (measured with
+a known layout: 1000 points 124 us per point against 129 in blocks, 2000 173 against 148,
+20 000 1320 against 290)."""
 
 
 def _grid_cells(u: FloatArray, v: FloatArray, nu: int, nv: int,
