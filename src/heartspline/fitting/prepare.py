@@ -97,14 +97,22 @@ def check_points(points: ArrayLike) -> FloatArray:
     return p
 
 
-def check_point_columns(points: ArrayLike) -> FloatArray:
+def check_point_columns(points: ArrayLike, origin: FloatArray | None = None) -> FloatArray:
     """:func:`check_points`, returning the coordinates as rows: x, y, z, shape (3, N).
 
     A contiguous copy of each coordinate (24 bytes a point): its moments and the frame
     change (:func:`local_columns`) then run on contiguous rows, a third of the cost of
     the (N, 3) products. For grids and other moderate sets; the same checks.
+    ``origin`` (3,): the rows are those of ``points - origin``, the shift made in the
+    same pass as the copy (and the checks made on them: a shift changes neither which
+    points are finite nor their spread).
     """
-    q = np.ascontiguousarray(_as_points(points).T)
+    p = _as_points(points)
+    if origin is None:
+        q = np.ascontiguousarray(p.T)
+    else:
+        q = np.empty((3, len(p)))
+        np.subtract(p.T, origin[:, None], out=q)
     mean = q.sum(axis=1) / q.shape[1]
     # six dot products of rows (a (3, N) @ (N, 3) product is a slow BLAS shape)
     second = np.empty((3, 3))
@@ -123,6 +131,11 @@ def local_columns(frame: AxisFrame, q: FloatArray) -> FloatArray:
     out Fortran-ordered; ``q`` is overwritten with ``p - o``.
     """
     q -= frame.origin[:, None]
+    return _rotated(frame, q)
+
+
+def _rotated(frame: AxisFrame, q: FloatArray) -> FloatArray:
+    """Rows of ``p - o`` (3, N) -> local points ``R (p - o)`` (N, 3), Fortran-ordered."""
     out = np.empty_like(q)
     np.matmul(frame.rotation, q, out=out)
     return out.T
@@ -150,11 +163,11 @@ def grid_local(grid: FloatArray, frame: AxisFrame | None, closed: bool
     found : bool
         The frame was found from the points.
     """
+    if frame is not None:  # the shift in the copy's pass: the same p - o, one pass less
+        return _rotated(frame, check_point_columns(grid.reshape(-1, 3), frame.origin)), frame, False
     q = check_point_columns(grid.reshape(-1, 3))
-    found = frame is None and closed
-    if frame is None:
-        frame = find_axis(q.T) if closed else default_frame(q.T)
-    return local_columns(frame, q), frame, found
+    frame = find_axis(q.T) if closed else default_frame(q.T)
+    return local_columns(frame, q), frame, closed
 
 
 def _as_points(points: ArrayLike) -> FloatArray:
@@ -243,6 +256,10 @@ def prepare_points(points: ArrayLike, model: str, frame: AxisFrame | None, close
     Fortran-ordered); more, in place as (N, 3) products (no copy of the coordinates).
     """
     p = _as_points(points)
+    if frame is not None and len(p) <= COLUMN_POINTS:  # shifted in the copy's pass
+        local = _rotated(frame, check_point_columns(p, frame.origin))
+        return prepare_local(local, model, frame, closed, False, z_apex, z_base,
+                             reuse_local=True)
     q = check_point_columns(p) if len(p) <= COLUMN_POINTS else None
     if q is None:
         check_points(p)
