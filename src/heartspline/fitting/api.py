@@ -179,7 +179,8 @@ def _fit_grid_stack(stack: ContourStack, model: str, degree: tuple[int, int],
         local, frame, _ = grid_local(grid, stack.frame, closed)
         prep, rtz = prepare_local(local, model, frame, closed, False,
                                   **_stack_ends(stack, local[:, 2].reshape(n, m)),
-                                  grid_shape=(n, m))
+                                  grid_shape=(n, m), reuse_local=True)
+        del local  # its memory holds a cylindrical model's values now
         v_cols = None if prep.layout is None else prep.layout.v_cols
         # where every column shares one v, its m values have the same shares as all n m
         placed = data_knots(prep.v if v_cols is None else v_cols, kv, degree[1])
@@ -206,11 +207,13 @@ def _stack_ends(stack: ContourStack, z: FloatArray) -> dict[str, float | None]:
     if ext:
         return {"z_apex": ext.get("z_apex_mm"), "z_base": ext.get("z_base_mm")}
     spacing = stack.meta.get("slice_spacing_mm")
-    heights = np.sort(z.mean(axis=0))
+    if not stack.native_slices or (spacing is not None and spacing < SPARSE_SPACING_MM):
+        return {"z_apex": None, "z_base": None}
+    heights = np.sort(z.sum(axis=0) / z.shape[0])  # the columns' means
     if spacing is None and len(heights) >= 2:
         steps = np.sort(heights[1:] - heights[:-1])  # their median, as numpy.median
         half = len(steps) // 2
         spacing = float(steps[half] if len(steps) % 2 else 0.5 * (steps[half - 1] + steps[half]))
-    if not stack.native_slices or spacing is None or spacing < SPARSE_SPACING_MM:
+    if spacing is None or spacing < SPARSE_SPACING_MM:
         return {"z_apex": None, "z_base": None}
     return {"z_apex": float(heights[0] - 0.5 * spacing), "z_base": float(heights[-1])}

@@ -7,6 +7,7 @@ fitted control net becomes the model.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,8 @@ TWO_PI = 2.0 * np.pi
 
 def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
                   param: MeridianParametrization, closed: bool,
-                  heights: FloatArray | None = None
+                  heights: FloatArray | None = None, u: FloatArray | None = None,
+                  reuse_local: bool = False
                   ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[RowRules, ...]]:
     """Parameters (u, v), values (N, d) and row rules (apex, base) for one model kind.
 
@@ -51,8 +53,14 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
     heights : ndarray, shape (m,), optional
         The points are an angle-major grid whose column j lies at height ``heights[j]``
         (see :meth:`MeridianParametrization.uv`).
+    u : ndarray, shape (N,), optional
+        The points' u = theta / 2 pi, where the caller has it already.
+    reuse_local : bool
+        The caller is done with ``local``: a cylindrical model's values may be written
+        into its memory where its columns are contiguous (its heights are already the
+        values' third column), instead of into a new (N, 3) buffer.
     """
-    u, v = param.uv(rtz, heights)
+    u, v = param.uv(rtz, heights, u)
     top_z: PoleRule = param.z_base if param.base_known else "free"
     free: tuple[RowRules, ...] = (("free", "free"),) * 3
     rules: tuple[RowRules, ...]
@@ -63,14 +71,16 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
         # Closed: spline the offset of theta from the linear turn 2 pi u; it is periodic.
         # One (3, N) buffer, filled row by row (no temporaries, no column_stack), handed
         # back as (N, 3) columns, Fortran-ordered like the Cartesian model's local points.
-        buf = np.empty((3, len(u)))
+        own = reuse_local and local.T.flags.c_contiguous
+        buf = local.T if own else np.empty((3, len(u)))
         buf[0] = rtz[:, 0]
         if closed:
             np.multiply(u, TWO_PI, out=buf[1])
             np.subtract(rtz[:, 1], buf[1], out=buf[1])
         else:
             buf[1] = rtz[:, 1]
-        buf[2] = rtz[:, 2]
+        if not own:  # local's heights are rtz's (both are the frame's z)
+            buf[2] = rtz[:, 2]
         vals = buf.T
         rules = ((0.0, "free"), ("free", "free"), (param.z_apex, top_z))
         return u, v, vals, rules if closed else free
@@ -86,11 +96,26 @@ def data_channels(kind: str, local: FloatArray, rtz: FloatArray,
     raise InputError(f"unknown model {kind!r}; expected one of {MODEL_KINDS}")
 
 
+@lru_cache(maxsize=32)
+def _turn(knots_u: bytes, degree: int, n: int) -> FloatArray:
+    """2 pi times the first n Greville abscissae of the knots, as a column (n, 1), read-only."""
+    g = greville(np.frombuffer(knots_u), degree)[:n]
+    out = TWO_PI * g[:, None]
+    out.flags.writeable = False
+    return out
+
+
 def assemble_model(kind: str, net: FloatArray, knots_u: FloatArray, knots_v: FloatArray,
                    degree: tuple[int, int], closed: bool, frame: AxisFrame,
                    param: MeridianParametrization, info: dict[str, Any]) -> ModelBase:
-    """Turn a fitted control net (nu, nv, d) into a model of the given kind."""
+    """Turn a fitted control net (nu, nv, d) into a model of the given kind.
+
+    The model's net is C-ordered whatever the layout of ``net`` (a copy only where it
+    is not; a cylindrical model's net is always a new array, its theta lifted).
+    """
     p, q = degree
+    if kind != "cylindrical":
+        net = np.ascontiguousarray(net)
     if kind == "cartesian":
         surf = BSplineSurface(knots_u, knots_v, net, p, q, periodic_u=closed)
         return CartesianModel(surf, frame, closed, info)
@@ -99,8 +124,8 @@ def assemble_model(kind: str, net: FloatArray, knots_u: FloatArray, knots_v: Flo
         if closed:
             # theta = 2 pi u is reproduced exactly by control values 2 pi * Greville
             # (Marsden), and those grow by 2 pi per period: the lift.
-            g = greville(knots_u, p)[: net.shape[0]]
-            net[:, :, 1] += TWO_PI * g[:, None]
+            net[:, :, 1] += _turn(np.ascontiguousarray(knots_u, float).tobytes(), p,
+                                  net.shape[0])
             surf = BSplineSurface(knots_u, knots_v, net, p, q, True, np.array([0, TWO_PI, 0]))
         else:
             surf = BSplineSurface(knots_u, knots_v, net, p, q)

@@ -23,7 +23,7 @@ from heartspline.fitting.axis import find_axis
 from heartspline.fitting.channels import MODEL_KINDS, assemble_model, data_channels
 from heartspline.fitting.graph import check_single_valued
 from heartspline.fitting.grid import fit_grid_unlimited
-from heartspline.fitting.layout import GridLayout, grid_layout, slice_heights
+from heartspline.fitting.layout import GridLayout, grid_layout, scan_grid
 from heartspline.fitting.lsq import fit_scattered
 from heartspline.fitting.parametrize import MeridianParametrization, meridian_parametrization
 from heartspline.geometry.cylindrical import theta_of
@@ -97,14 +97,22 @@ def check_points(points: ArrayLike) -> FloatArray:
     return p
 
 
-def check_point_columns(points: ArrayLike) -> FloatArray:
+def check_point_columns(points: ArrayLike, origin: FloatArray | None = None) -> FloatArray:
     """:func:`check_points`, returning the coordinates as rows: x, y, z, shape (3, N).
 
     A contiguous copy of each coordinate (24 bytes a point): its moments and the frame
     change (:func:`local_columns`) then run on contiguous rows, a third of the cost of
     the (N, 3) products. For grids and other moderate sets; the same checks.
+    ``origin`` (3,): the rows are those of ``points - origin``, the shift made in the
+    same pass as the copy (and the checks made on them: a shift changes neither which
+    points are finite nor their spread).
     """
-    q = np.ascontiguousarray(_as_points(points).T)
+    p = _as_points(points)
+    if origin is None:
+        q = np.ascontiguousarray(p.T)
+    else:
+        q = np.empty((3, len(p)))
+        np.subtract(p.T, origin[:, None], out=q)
     mean = q.sum(axis=1) / q.shape[1]
     # six dot products of rows (a (3, N) @ (N, 3) product is a slow BLAS shape)
     second = np.empty((3, 3))
@@ -123,6 +131,11 @@ def local_columns(frame: AxisFrame, q: FloatArray) -> FloatArray:
     out Fortran-ordered; ``q`` is overwritten with ``p - o``.
     """
     q -= frame.origin[:, None]
+    return _rotated(frame, q)
+
+
+def _rotated(frame: AxisFrame, q: FloatArray) -> FloatArray:
+    """Rows of ``p - o`` (3, N) -> local points ``R (p - o)`` (N, 3), Fortran-ordered."""
     out = np.empty_like(q)
     np.matmul(frame.rotation, q, out=out)
     return out.T
@@ -150,11 +163,11 @@ def grid_local(grid: FloatArray, frame: AxisFrame | None, closed: bool
     found : bool
         The frame was found from the points.
     """
+    if frame is not None:  # the shift in the copy's pass: the same p - o, one pass less
+        return _rotated(frame, check_point_columns(grid.reshape(-1, 3), frame.origin)), frame, False
     q = check_point_columns(grid.reshape(-1, 3))
-    found = frame is None and closed
-    if frame is None:
-        frame = find_axis(q.T) if closed else default_frame(q.T)
-    return local_columns(frame, q), frame, found
+    frame = find_axis(q.T) if closed else default_frame(q.T)
+    return local_columns(frame, q), frame, closed
 
 
 def _as_points(points: ArrayLike) -> FloatArray:
@@ -175,9 +188,28 @@ def _refuse_degenerate(q: FloatArray, mean: FloatArray, cov: FloatArray) -> None
                              f"{int(np.flatnonzero(bad)[0])}); remove them first")
         centred = q - mean[:, None]
         cov = centred @ centred.T / q.shape[1]
+    if _clearly_spread(cov):
+        return
     spread = np.sqrt(np.abs(np.linalg.eigvalsh(cov)))[::-1]
     if spread[1] <= 1e-7 * max(spread[0], 1e-300):
         raise InputError("the points are collinear (or all coincide): they span no surface")
+
+
+def _clearly_spread(cov: FloatArray) -> bool:
+    r"""Whether a 3 x 3 covariance is far from collinear, without its eigenvalues.
+
+    For eigenvalues :math:`\lambda_1 \ge \lambda_2 \ge \lambda_3 \ge 0`, the sum of the
+    principal 2 x 2 minors :math:`c_2 = \lambda_1 \lambda_2 + \lambda_1 \lambda_3 + \lambda_2
+    \lambda_3 \le 3 \lambda_1 \lambda_2` and the trace :math:`T \ge \lambda_1`, so
+    :math:`\lambda_2 / \lambda_1 \ge c_2 / (3 T^2)`. Where that bound exceeds 1e-12 (a
+    spread ratio of 1e-6, against the 1e-7 refused, far above the rounding of
+    :math:`c_2`), the set is not collinear; otherwise the eigenvalues decide.
+    """
+    c = cov
+    trace = float(c[0, 0] + c[1, 1] + c[2, 2])
+    minors = float(c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0] + c[0, 0] * c[2, 2]
+                   - c[0, 2] * c[2, 0] + c[1, 1] * c[2, 2] - c[1, 2] * c[2, 1])
+    return trace > 0.0 and minors > 3e-12 * trace * trace
 
 
 def default_frame(points: FloatArray) -> AxisFrame:
@@ -224,6 +256,10 @@ def prepare_points(points: ArrayLike, model: str, frame: AxisFrame | None, close
     Fortran-ordered); more, in place as (N, 3) products (no copy of the coordinates).
     """
     p = _as_points(points)
+    if frame is not None and len(p) <= COLUMN_POINTS:  # shifted in the copy's pass
+        local = _rotated(frame, check_point_columns(p, frame.origin))
+        return prepare_local(local, model, frame, closed, False, z_apex, z_base,
+                             reuse_local=True)
     q = check_point_columns(p) if len(p) <= COLUMN_POINTS else None
     if q is None:
         check_points(p)
@@ -231,7 +267,7 @@ def prepare_points(points: ArrayLike, model: str, frame: AxisFrame | None, close
     if frame is None:
         frame = find_axis(p) if closed else default_frame(p)
     local = frame.to_local(p) if q is None else local_columns(frame, q)
-    return prepare_local(local, model, frame, closed, found, z_apex, z_base)
+    return prepare_local(local, model, frame, closed, found, z_apex, z_base, reuse_local=True)
 
 
 def check_model(model: str) -> None:
@@ -252,7 +288,8 @@ def cylindrical(local: FloatArray) -> FloatArray:
     out = np.empty((3, len(local)))
     r, t = out[0], out[1]
     np.multiply(x, x, out=r)
-    r += y * y
+    np.multiply(y, y, out=t)  # scratch: the angles overwrite it next
+    r += t
     np.sqrt(r, out=r)
     theta_of(x, y, out=t)  # eq. 5's [0, 2 pi), into the buffer
     out[2] = local[:, 2]
@@ -261,26 +298,32 @@ def cylindrical(local: FloatArray) -> FloatArray:
 
 def prepare_local(local: FloatArray, model: str, frame: AxisFrame, closed: bool, found: bool,
                   z_apex: float | None, z_base: float | None,
-                  grid_shape: tuple[int, int] | None = None) -> tuple[Prepared, FloatArray]:
+                  grid_shape: tuple[int, int] | None = None, reuse_local: bool = False
+                  ) -> tuple[Prepared, FloatArray]:
     """:func:`prepare` of points already checked and in the frame; also their (r, theta, z).
 
     For callers that run it inside their own one-thread block (:func:`prepare`, the
     grid path of :func:`heartspline.fitting.api.fit`). ``grid_shape`` declares an
     angle-major n x m grid (see
-    :func:`~heartspline.fitting.parametrize.meridian_parametrization`); its
-    :class:`~heartspline.fitting.layout.GridLayout` is then found once and kept in
-    ``Prepared.layout``.
+    :func:`~heartspline.fitting.parametrize.meridian_parametrization`); its rows and
+    columns are looked at once (:func:`~heartspline.fitting.layout.scan_grid`) and its
+    :class:`~heartspline.fitting.layout.GridLayout` kept in ``Prepared.layout``.
+    ``reuse_local``: the caller is done with ``local``, whose memory may then hold the
+    values (:func:`~heartspline.fitting.channels.data_channels`).
     """
     rtz = cylindrical(local)
-    heights = None if grid_shape is None else slice_heights(rtz[:, 2], grid_shape)
+    scan = None if grid_shape is None else scan_grid(rtz, grid_shape)
+    heights = None if scan is None else scan.heights
     param = meridian_parametrization(rtz, z_apex=z_apex, pole=closed,
                                      z_base=z_base if closed else None, grid_shape=grid_shape,
-                                     slice_heights=heights)
-    u, v, values, pole = data_channels(model, local, rtz, param, closed, heights)
+                                     scan=scan)
+    u, v, values, pole = data_channels(model, local, rtz, param, closed, heights,
+                                       None if scan is None else scan.u, reuse_local)
     layout = None
     if grid_shape is not None:
         by_column = heights is not None and (param.rim is None or model == "radial")
-        layout = grid_layout(grid_shape, u, v[:grid_shape[1]].copy() if by_column else None)
+        layout = grid_layout(grid_shape, u, v[:grid_shape[1]].copy() if by_column else None,
+                             scan)
     return Prepared(model, closed, frame, param, u, v, values, pole, len(local), found,
                     layout), rtz
 
@@ -360,8 +403,8 @@ def data_knots(v: FloatArray, knots: FloatArray, degree: int) -> FloatArray:
         return np.array(knots, dtype=float)
     n_coarse = min(DENSE_BINS_PER_SPAN * (n_inner + 1), KNOT_BINS)
     if len(v) < n_coarse:  # too few data to fill every coarse bin between their ends?
-        ends = np.clip(np.array([v.min(), v.max()]) * KNOT_BINS, 0, KNOT_BINS - 1)
-        first, last = (ends.astype(np.intp) * n_coarse) // KNOT_BINS
+        first, last = (int(min(max(float(end) * KNOT_BINS, 0.0), KNOT_BINS - 1.0)) * n_coarse
+                       // KNOT_BINS for end in (v.min(), v.max()))
         if len(v) < last - first + 1:
             return np.array(knots, dtype=float)   # lumps along v: uniform knots
     cells = np.multiply(v, KNOT_BINS)
@@ -552,10 +595,15 @@ def _solve(prep: Prepared, knots_u: FloatArray, knots_v: FloatArray, deg: tuple[
     net = None
     if grid_shape is not None and _on_grid(prep, *grid_shape):
         n, m = grid_shape
-        u0 = prep.u[::m]
-        u_axis = np.mod(u0, 1.0) if prep.closed else u0
+        lay = prep.layout
+        if lay is not None and lay.shape == (n, m) and lay.separable:
+            assert lay.u_rows is not None and lay.v_cols is not None
+            u_axis, v_axis = lay.u_rows, lay.v_cols  # the rows' u, in [0, 1) already
+        else:
+            u0 = prep.u[::m]
+            u_axis, v_axis = (np.mod(u0, 1.0) if prep.closed else u0), prep.v[:m]
         try:
-            net = fit_grid_unlimited(u_axis, prep.v[:m], prep.values.reshape(n, m, -1),
+            net = fit_grid_unlimited(u_axis, v_axis, prep.values.reshape(n, m, -1),
                                      knots_u, knots_v, deg, prep.closed, prep.pole, smoothing)
         except FitError:
             # e.g. fewer slices than control rows, or no data next to the
