@@ -431,6 +431,8 @@ HEART_KINDS: dict[str, dict[str, float]] = {
                                                 "wall_mm": 28.0},
     "dilated, failing (wall 5-6 mm beside the lung)": {"a_ed_mm": 34.0, "a_es_mm": 31.0,
                                                        "wall_mm": 20.0},
+    "dilated, wall 3.4 mm (thinned, as over a scar)": {"a_ed_mm": 36.0, "a_es_mm": 33.0,
+                                                       "wall_mm": 16.0},
     "hyperdynamic (ES cavity nearly closed)": {"a_ed_mm": 26.0, "a_es_mm": 9.0,
                                                "wall_mm": 24.0},
     "small (a child's: 1 mm pixels, 6 mm slices)": {"a_ed_mm": 16.0, "a_es_mm": 11.0,
@@ -483,9 +485,19 @@ def _kinds_lines(rows: list[dict[str, Any]]) -> list[str]:
           "into the wall over systole, ESV +27.0 %, EF 4.1 % for 16.9 %, ES at phase 6, "
           "with no warning; the others moved by under 2 points of EF (measured 2026-12-17). "
           "On Sunnybrook it moved the ED endocardium from 1.72 mm / 0.915 to 1.66 mm / "
-          "0.919 and the ES phase from 6 to the experts' 7; on biv-me the ES endocardium "
-          "from 2.26 to 2.08 mm from its guide points and the ED epicardium from 1.54 to "
-          "1.67 mm.", ""]
+          "0.919 and the ES phase from 6 to the experts' 7, but EDV from -2.0 to -3.1 %, "
+          "ESV from -1.1 to -2.2 %, the mass from -1.9 to -3.2 % of the experts' and the "
+          "ED-to-ES mass change from -1 to +4 %; on biv-me the ES endocardium from 2.26 to "
+          "2.08 mm from its guide points (better) and the ED epicardium from 1.54 to 1.67 mm "
+          "(95th percentile 4.06 to 4.90 mm), its ES wall from +21 to +19 % of ED's.", "",
+          "**Not handled: a wall thinner than about 4.5 mm.** With 1.5 mm pixels and the 1 mm "
+          "smoothing, the dark band of a 3.4 mm wall between the blood and the bright fat or "
+          "right ventricle no longer falls to the 15 % level, and the endocardium passes it "
+          "(at ED 4-5 mm beyond the true edge on the mid slices, the epicardium 10-12 mm): "
+          "the cavities come out a third too large and the EF several points low, with no "
+          "warning. A wall of 4.2 mm (w = 18) leaks on the basal half alike (measured "
+          "2026-12-17). Its first dark dip would mark it, but so do the trabeculae of a real "
+          "LV, which the rule is built to keep inside.", ""]
     return L
 
 
@@ -576,7 +588,8 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
           "from its guide points (3.75), but ES at phase 6 for the experts' 7 and a 1.5 mm "
           "blur +5.3 % in EDV (+1 % at 0.15): nearer the wall the edge follows the blur, so "
           "0.15 stays.", "",
-          "Measured 2026-12-17: the wall's motion (`ActiveOptions.track_motion`, "
+          "Measured 2026-12-17, before the endocardium's second evolution (the section on "
+          "kinds of heart): the wall's motion (`ActiveOptions.track_motion`, "
           "`segment.motion`; the tables above are with it). The ED endocardium and epicardium "
           "are carried phase by phase by optical flow, and every later phase's endocardium is "
           "kept at least as wide as the carried one, its epicardium within the carried one plus "
@@ -595,7 +608,7 @@ def _shortfall(sb: dict[str, Any]) -> list[str]:
           "phantom's ES cavity 1.25 x the truth (1.13 x with Lucas-Kanade, 1.12 x without "
           "motion): on the cines too, part of its gain was that lag, so it is not used. Radii "
           "of 4.5 and 9 mm moved Sunnybrook's ES APD by under 0.05 mm and biv-me's ES distance "
-          "by under 0.05 mm. biv-me's wall still comes out 21 % larger at ES: its slices are "
+          "by under 0.05 mm. biv-me's wall still came out 21 % larger at ES: its slices are "
           "17.7 mm apart, and its ES epicardium lies 1.8-2.2 mm outside its guide points on the "
           "two apical slices, within 0.8 mm on the two mid ones (not measured further).", ""]
     return L
