@@ -55,6 +55,7 @@ class PixelImage(Artist):
             raise ValueError(f"expected an (H, W, 4) uint8 image; got {rgba.shape} {rgba.dtype}")
         self._rgba = rgba
         self._extent = extent
+        self._ax = ax
         self.axes = ax
         self.set_figure(ax.figure)
         self.set_transform(ax.transData)
@@ -74,7 +75,7 @@ class PixelImage(Artist):
             return
         left, right, bottom, top = self._extent
         (x0, y0), (x1, y1) = self.get_transform().transform([(left, bottom), (right, top)])
-        clip = self.axes.bbox
+        clip = self._ax.bbox
         # the output pixels whose centres the clipped image covers (matplotlib's rounding)
         px0 = int(np.floor(max(min(x0, x1), clip.x0) + 0.5))
         px1 = int(np.floor(min(max(x0, x1), clip.x1) + 0.5))
