@@ -39,12 +39,35 @@ def test_files_and_warnings_keep_the_order_of_the_drawings(tmp_path, monkeypatch
 
 
 def test_a_busy_machine_draws_in_this_process(monkeypatch):
+    import heartspline.study._idle
+
+    cores = len(present.os.sched_getaffinity(0))
+    monkeypatch.setattr(heartspline.study._idle, "idle_cores", lambda: None)  # the load average
     monkeypatch.setattr(present.os, "getloadavg", lambda: (40.0, 40.0, 40.0))
     assert present._workers(8) == 0
     monkeypatch.setattr(present.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
-    cores = len(present.os.sched_getaffinity(0))
     assert present._workers(8) == (min(8, cores) if cores >= 2 else 0)
     assert present._workers(1) == 0
+    # what stood idle since the start counts, whatever the load average says
+    monkeypatch.setattr(present.os, "getloadavg", lambda: (40.0, 40.0, 40.0))
+    monkeypatch.setattr(heartspline.study._idle, "idle_cores", lambda: 64.0)
+    assert present._workers(8) == (min(8, cores) if cores >= 2 else 0)
+    monkeypatch.setattr(present.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(heartspline.study._idle, "idle_cores", lambda: 0.2)  # others use the rest
+    assert present._workers(8) == 0
+
+
+def test_idle_cores_counts_the_idle_time_since_the_start():
+    import time
+
+    import heartspline.study._idle as idle
+
+    if idle._START is None:
+        pytest.skip("no /proc/stat here")
+    time.sleep(0.25)
+    lately = idle.idle_cores()
+    assert lately is not None and 0.0 <= lately <= (present.os.cpu_count() or 1) + 0.5
+    assert idle.idle_cores(min_window_s=1e9) is None
 
 
 _KILLED_STUDY = """

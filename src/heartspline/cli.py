@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import heartspline.study._idle  # noqa: F401  (counts idle cores from now: the figures)
 from heartspline.errors import FitError, HeartsplineError, InputError, UsageError
 
 __all__ = ["build_parser", "main"]

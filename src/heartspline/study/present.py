@@ -219,16 +219,28 @@ def _exit_with_parent(parent: int) -> None:
 def _workers(n: int) -> int:
     """Worker processes for ``n`` drawings: one per idle core; 0 (draw here) if fewer than 2.
 
-    Idle cores are the usable cores less the 1-minute load average of the others (this
-    process counts as one). On a busy machine the drawings run here, one after the other:
-    workers would only take turns on the same cores and cost more CPU (the forks' page
-    copies), as BLAS threads do on small products. Never without fork.
+    Idle cores are this process's and those that stood idle since the command started
+    (:func:`heartspline.study._idle.idle_cores`, Linux), at most the usable cores; elsewhere,
+    or within 0.2 s of the start, the usable cores less the 1-minute load average of
+    the others (this process counts as one), which lags a minute behind (after the
+    previous study of a loop it still counts the cores that one used). On a busy
+    machine the drawings run here, one after the other: workers would only take turns
+    on the same cores and cost more CPU (the forks' page copies), as BLAS threads do on
+    small products. Never without fork.
     """
+    from heartspline.study._idle import idle_cores
+
     if n < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return 0
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    others = max(0.0, os.getloadavg()[0] - 1.0) if hasattr(os, "getloadavg") else 0.0
-    idle = int((cores or 1) - others + 0.5)
+    cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+             else os.cpu_count()) or 1
+    lately = idle_cores()
+    if lately is not None:
+        free = min(float(cores), lately + 1.0)
+    else:
+        free = cores - (max(0.0, os.getloadavg()[0] - 1.0) if hasattr(os, "getloadavg")
+                        else 0.0)
+    idle = int(free + 0.5)
     return min(n, idle) if idle >= 2 else 0
 
 
