@@ -128,6 +128,25 @@ def test_a_dilated_thin_walled_ventricle_beside_the_lung_keeps_its_ef() -> None:
     assert 100 * (edv - esv) / edv == pytest.approx(ph.truth["ef_percent"], abs=2.5)
 
 
+@pytest.mark.parametrize("kind", [
+    {"a_ed_mm": 22.0, "a_es_mm": 12.0, "wall_mm": 28.0},     # hypertrophic: EF -2.5 points
+    {"a_ed_mm": 26.0, "a_es_mm": 9.0, "wall_mm": 24.0},      # hyperdynamic: EF -1.6 points
+])
+def test_thick_walled_and_hyperdynamic_ventricles_keep_their_ef(kind) -> None:  # type: ignore[no-untyped-def]
+    """Kinds of heart beside the normal phantom (the table in
+    docs/accuracy_segmentation.md): every phase passes, ES is found, and the EF is within
+    3.5 points although the ES cavity (small here) takes the level's millimetre as a
+    larger share than the ED one."""
+    ph = cine_lv_phantom(**kind)
+    rep = segment_cine(ph.volume).report
+    assert rep["failed_phases"] == []
+    vols = {t: p["volume_discs_ml"] for t, p in rep["phases"].items()}
+    ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+    assert abs(es - ph.truth["es_phase"]) <= 1
+    ef = 100 * (vols[ed] - vols[es]) / vols[ed]
+    assert ef == pytest.approx(ph.truth["ef_percent"], abs=3.5)
+
+
 def test_epicardium_against_the_analytic_areas(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
     from heartspline.analysis.baselines import polygon_area_mm2
 
