@@ -147,6 +147,17 @@ def test_thick_walled_and_hyperdynamic_ventricles_keep_their_ef(kind) -> None:  
     assert ef == pytest.approx(ph.truth["ef_percent"], abs=3.5)
 
 
+def test_a_wall_too_thin_to_find_is_warned_about(segmented) -> None:  # type: ignore[no-untyped-def]
+    """A dilated LV with a 3.4 mm wall before bright fat and the right ventricle: the edge
+    level passes the wall (EDV +35 %, not handled), and the dark band the ED contour then
+    encloses on a third of its rays is said; the normal phantom's contour crosses none."""
+    ph = cine_lv_phantom(a_ed_mm=36.0, a_es_mm=33.0, wall_mm=16.0)
+    with pytest.warns(UserWarning, match="passes a dark band on"):
+        seg = segment_cine(ph.volume)
+    assert seg.report["ed_rays_past_a_dark_band"] > 0.25
+    assert segmented.report["ed_rays_past_a_dark_band"] < 0.05
+
+
 def test_epicardium_against_the_analytic_areas(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
     from heartspline.analysis.baselines import polygon_area_mm2
 

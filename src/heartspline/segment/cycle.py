@@ -22,6 +22,7 @@ slices, used by the study exactly as expert contours are (:mod:`heartspline.io.c
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -49,7 +50,7 @@ if TYPE_CHECKING:
     from heartspline.imaging.localize import LVLocation
 
 __all__ = ["MAX_FAILED_SHARE", "MAX_PHASE_CHANGE", "MIN_BEAT_CORRELATION", "ActiveSegmentation",
-           "PhaseResult", "max_phase_change", "segment_cine"]
+           "PhaseResult", "dark_band_share", "max_phase_change", "segment_cine"]
 
 #: Largest relative change of the cavity volume between neighbouring phases at 25 frames
 #: per cycle (a healthy LV changes by under 15 % per frame at 20-30 frames);
@@ -79,6 +80,15 @@ LOCATED_MARGIN_MM = 3.0
 ED_MARGIN_MM = 2.0
 #: Fewest slices of an LV segmentation.
 MIN_SLICES = 3
+#: A dip of the grey profile inside the ED endocardium (over its outer half) deeper than
+#: this share of the slice's blood-to-wall contrast is a dark band the contour passed ...
+DARK_BAND_DEPTH = 0.3
+#: ... and when more than this share of the rays (basal slice left out) cross one, the
+#: segmentation warns: a wall too thin for the edge level to find, with bright fat or the
+#: right ventricle behind it (cine phantoms with a 3.4 and a 4.2 mm wall: 35 and 30 % of
+#: the rays, EDV +35 %; Sunnybrook's and biv-me's cines 1.6 and 6 %, at most 5 and 12 %
+#: as acquired otherwise; the other kinds of heart at most 2 %; measured 2026-12-17).
+MAX_DARK_BAND_SHARE = 0.2
 #: Gaussian smoothing of each slice before sampling, mm (the image noise, not anatomy).
 SMOOTHING_MM = 1.0
 
@@ -361,6 +371,26 @@ def _disc_volume_ml(polar: PolarSlices, radius: FloatArray, step_mm: float) -> f
     return float(np.sum(_areas_mm2(radius)) * step_mm / 1e3)
 
 
+def dark_band_share(polar: PolarSlices, endo: Evolution) -> FloatArray:
+    """Share of each slice's rays that cross a dark band inside the endocardium, (K,).
+
+    Over the outer half of each ray inside the contour (from half its radius to it), the
+    deepest dip of the grey profile below the lower of the brightest values on either
+    side of it, as a share of the slice's blood-to-wall contrast (``endo.meta``'s levels);
+    a ray crosses a dark band where that exceeds :data:`DARK_BAND_DEPTH`. Papillary
+    muscles make a few such rays; a thin wall the contour passed makes many.
+    """
+    s = polar.radii_mm[None, None, :]
+    r = endo.radius[..., None]
+    v = np.where((s > 0.5 * r) & (s <= r) & polar.inside, polar.values, np.nan)
+    left = np.fmax.accumulate(v, axis=2)
+    right = np.fmax.accumulate(v[..., ::-1], axis=2)[..., ::-1]
+    pit = np.nan_to_num(np.minimum(left, right) - v, nan=0.0).max(axis=2)
+    contrast = (np.asarray(endo.meta["blood_mean"], dtype=float)
+                - np.asarray(endo.meta["wall_level"], dtype=float))
+    return np.asarray(np.mean(pit > DARK_BAND_DEPTH * np.abs(contrast)[:, None], axis=1))
+
+
 def _problems(ev: Evolution, polar: PolarSlices, what: str) -> list[str]:
     out = []
     if not ev.converged:
@@ -481,6 +511,15 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
                                polars[ed].points(results[ed].epi.radius)], axis=1)
     walls[ed] = {int(k): w for k, w in zip(polars[ed].slices[:-1], ed_walls[:-1],
                                            strict=True)}
+    dark = float(np.mean(dark_band_share(polars[ed], results[ed].endo)[:-1]))
+    if dark > MAX_DARK_BAND_SHARE:
+        warnings.warn(f"the end-diastolic endocardium passes a dark band on {dark:.0%} of its "
+                      f"rays (at most {MAX_DARK_BAND_SHARE:.0%} expected): a myocardial wall "
+                      "thinner than the edge level can find (about 4.5 mm at 1.5 mm pixels), "
+                      "with fat or the right ventricle bright behind it, so the cavity may "
+                      "reach beyond the wall (on a phantom with a 3.4 mm wall, EDV +35 % and "
+                      "the EF 4.5 points low); check the overlays, or give contours or a "
+                      "label map", stacklevel=2)
     if not results[ed].ok:
         raise FitError("the active surface failed at end-diastole (phase "
                        f"{ed}): {'; '.join(results[ed].problems)}; expected a short-axis "
@@ -514,6 +553,7 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
             "slices_base_to_apex": [int(k) for k in loc.slices], "ed_phase": ed,
             "quality": float(loc.quality), "seconds": t_loc},
         "options": {k: v for k, v in vars(o).items()},
+        "ed_rays_past_a_dark_band": dark,
         "phases": {int(t): {"volume_discs_ml": r.volume_ml, "ok": r.ok,
                             "problems": r.problems, "seconds": r.seconds,
                             "slices": [int(k) for k in r.slices],
