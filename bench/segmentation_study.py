@@ -444,18 +444,24 @@ HEART_KINDS: dict[str, dict[str, float]] = {
 
 def kinds_study() -> list[dict[str, Any]]:
     """Disc EDV, ESV and EF of the active surface on each cine phantom of HEART_KINDS."""
+    import warnings
+
     from heartspline.phantom.cine import cine_lv_phantom
 
     rows = []
     for name, kw in HEART_KINDS.items():
         ph = cine_lv_phantom(**kw)
-        seg = segment_cine(ph.volume)
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter("always")
+            seg = segment_cine(ph.volume)
         vols = {int(t): p["volume_discs_ml"] for t, p in seg.report["phases"].items()
                 if p["ok"]}
         ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
         rows.append({"kind": name, "truth": ph.truth, "ed": ed, "es": es, "edv": vols[ed],
                      "esv": vols[es], "ef": 100 * (vols[ed] - vols[es]) / vols[ed],
-                     "failed": seg.report["failed_phases"]})
+                     "failed": seg.report["failed_phases"],
+                     "dark": seg.report["ed_rays_past_a_dark_band"],
+                     "warned": any(issubclass(w.category, UserWarning) for w in said)})
     return rows
 
 
@@ -470,15 +476,17 @@ def _kinds_lines(rows: list[dict[str, Any]]) -> list[str]:
          "share that millimetre is of each, more at ES and in small hearts, and the EF a "
          "little low.", "",
          "| kind | EDV (ml) auto / truth | ESV (ml) auto / truth | EF (%) auto / truth | "
-         "EF error (points) | ES phase auto / truth | failed phases |",
-         "|---|---|---|---|---|---|---|"]
+         "EF error (points) | ES phase auto / truth | failed phases | ED rays past a dark "
+         "band | warned |",
+         "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         t = r["truth"]
         L.append(f"| {r['kind']} | {r['edv']:.1f} / {t['edv_ml']:.1f} "
                  f"({100 * (r['edv'] / t['edv_ml'] - 1):+.1f} %) | {r['esv']:.1f} / "
                  f"{t['esv_ml']:.1f} ({100 * (r['esv'] / t['esv_ml'] - 1):+.1f} %) | "
                  f"{r['ef']:.1f} / {t['ef_percent']:.1f} | {r['ef'] - t['ef_percent']:+.1f} | "
-                 f"{r['es']} / {t['es_phase']} | {len(r['failed'])} |")
+                 f"{r['es']} / {t['es_phase']} | {len(r['failed'])} | {r['dark']:.0%} | "
+                 f"{'yes' if r['warned'] else 'no'} |")
     L += ["", "Before the endocardium's second evolution against the myocardium's own grey "
           "(`segment.active.evolve_endo`), the dilated LV's level lay below its wall's grey "
           "(the slice's dark class held the lung behind the thin wall): its endocardium sank "
@@ -490,14 +498,20 @@ def _kinds_lines(rows: list[dict[str, Any]]) -> list[str]:
           "ED-to-ES mass change from -1 to +4 %; on biv-me the ES endocardium from 2.26 to "
           "2.08 mm from its guide points (better) and the ED epicardium from 1.54 to 1.67 mm "
           "(95th percentile 4.06 to 4.90 mm), its ES wall from +21 to +19 % of ED's.", "",
-          "**Not handled: a wall thinner than about 4.5 mm.** With 1.5 mm pixels and the 1 mm "
-          "smoothing, the dark band of a 3.4 mm wall between the blood and the bright fat or "
-          "right ventricle no longer falls to the 15 % level, and the endocardium passes it "
-          "(at ED 4-5 mm beyond the true edge on the mid slices, the epicardium 10-12 mm): "
-          "the cavities come out a third too large and the EF several points low, with no "
-          "warning. A wall of 4.2 mm (w = 18) leaks on the basal half alike (measured "
-          "2026-12-17). Its first dark dip would mark it, but so do the trabeculae of a real "
-          "LV, which the rule is built to keep inside.", ""]
+          "**Not handled, but warned about: a wall thinner than about 4.5 mm.** With 1.5 mm "
+          "pixels and the 1 mm smoothing, the dark band of a 3.4 mm wall between the blood "
+          "and the bright fat or right ventricle no longer falls to the 15 % level, and the "
+          "endocardium passes it (at ED 4-5 mm beyond the true edge on the mid slices, the "
+          "epicardium 10-12 mm): the cavities come out a third too large and the EF several "
+          "points low. A wall of 4.2 mm (w = 18) leaks on the basal half alike. The band "
+          "stays inside the ED contour as a dip of the grey profile deeper than 30 % of the "
+          "contrast (`segment.cycle.dark_band_share`): on 35 and 30 % of the rays of these "
+          "two phantoms, 0.3-2 % on the other kinds, 1.6 % on Sunnybrook's cine and 6 % on "
+          "biv-me's (at most 5 and 12 % over their variants acquired otherwise), so "
+          "`segment_cine` (and `heartspline fit` / `ef` on a cine) warns beyond 20 % "
+          "(measured 2026-12-17). Moving the contour back to the band was not tried: a "
+          "papillary muscle makes the same dip on a few rays, which the convention keeps "
+          "inside.", ""]
     return L
 
 
