@@ -418,3 +418,33 @@ def test_a_phase_after_a_failed_one_is_held_to_the_change_of_its_frames() -> Non
     assert not _change_problems(last, phase(3, shrunk), -1, 20)      # two frames back
     assert _change_problems(last, phase(4, shrunk), -1, 20)          # one frame back
     assert "over 6 frame(s)" in _change_problems(last, phase(19, 0.3 * shrunk), -1, 20)[0]
+
+
+def test_dark_band_share_counts_the_rays_with_a_deep_dip_inside_the_contour() -> None:
+    """Eight rays of one slice, blood 300 and wall 100 (contrast 200), contour at 30 mm:
+    a dip of 0.5 of the contrast at 20 mm counts, one of 0.2 does not, nor one of 0.5 at
+    10 mm (inside half the radius) or beyond the contour, nor a profile that only falls."""
+    from heartspline.segment.active import Evolution
+    from heartspline.segment.cycle import dark_band_share
+    from heartspline.segment.polar import PolarSlices
+
+    s = np.arange(0.0, 40.5, 0.5)
+    m = 8
+    v = np.full((1, m, len(s)), 300.0)
+
+    def dip(ray: int, at_mm: float, depth: float) -> None:
+        v[0, ray] -= depth * 200.0 * np.exp(-0.5 * ((s - at_mm) / 1.0) ** 2)
+
+    dip(0, 20.0, 0.5)
+    dip(1, 22.0, 0.6)
+    dip(2, 20.0, 0.2)
+    dip(3, 10.0, 0.5)
+    dip(4, 35.0, 0.5)
+    v[0, 5] = np.where(s > 25.0, 300.0 - 8.0 * (s - 25.0), 300.0)    # falls towards the edge
+    angles = np.linspace(0.0, 2 * np.pi, m, endpoint=False)
+    polar = PolarSlices(v, np.cumsum(v, axis=2) * 0.5, s, angles, np.zeros((1, 3)),
+                        np.column_stack([np.cos(angles), np.sin(angles), np.zeros(m)]),
+                        np.array([0]), np.ones_like(v, dtype=bool))
+    endo = Evolution(np.full((1, m), 30.0), np.zeros(1), 1, True, [],
+                     {"blood_mean": [300.0], "wall_mean": [100.0], "wall_level": [100.0]})
+    assert dark_band_share(polar, endo) == pytest.approx([2 / 8])
