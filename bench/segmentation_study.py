@@ -174,6 +174,12 @@ def sunnybrook_study(root: Path) -> dict[str, Any]:
     return out
 
 
+def disc_ed_es(report: dict[str, Any]) -> tuple[dict[int, float], int, int]:
+    """The disc volume (ml) of every phase that passed, and the ED and ES phases they pick."""
+    vols = {int(t): p["volume_discs_ml"] for t, p in report["phases"].items() if p["ok"]}
+    return vols, max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+
+
 def _guide_distances(seg: ActiveSegmentation, gp: Any, phase: int, kind: str,
                      types: tuple[str, ...]) -> np.ndarray:
     """Distance of each guide point to the automatic contour of the nearest slice, mm."""
@@ -201,8 +207,7 @@ def bivme_study(root: Path) -> dict[str, Any]:
     seg = segment_cine(vol)
     seconds = time.perf_counter() - t0
     rep = seg.report
-    vols = {int(t): p["volume_discs_ml"] for t, p in rep["phases"].items() if p["ok"]}
-    ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+    vols, ed, es = disc_ed_es(rep)
     out: dict[str, Any] = {"segment_seconds": seconds, "n_phases": len(rep["phases"]),
                            "failed_phases": rep["failed_phases"], "ed_phase": ed,
                            "es_phase": es, "edv_discs_ml": vols[ed], "esv_discs_ml": vols[es],
@@ -319,8 +324,7 @@ def otherwise_study(root: Path) -> list[dict[str, Any]]:
             except HeartsplineError as exc:
                 row["refused"] = str(exc)
             else:
-                vols = {t: p["volume_discs_ml"] for t, p in rep["phases"].items() if p["ok"]}
-                ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+                vols, ed, es = disc_ed_es(rep)
                 row.update(edv_ml=vols[ed], esv_ml=vols[es],
                            ef_pct=100 * (1 - vols[es] / vols[ed]),
                            n_slices=len(rep["phases"][ed]["slices"]),
@@ -454,9 +458,7 @@ def kinds_study() -> list[dict[str, Any]]:
         with warnings.catch_warnings(record=True) as said:
             warnings.simplefilter("always")
             seg = segment_cine(ph.volume)
-        vols = {int(t): p["volume_discs_ml"] for t, p in seg.report["phases"].items()
-                if p["ok"]}
-        ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+        vols, ed, es = disc_ed_es(seg.report)
         rows.append({"kind": name, "truth": ph.truth, "ed": ed, "es": es, "edv": vols[ed],
                      "esv": vols[es], "ef": 100 * (vols[ed] - vols[es]) / vols[ed],
                      "failed": seg.report["failed_phases"],

@@ -89,10 +89,15 @@ def segmented(phantom):  # type: ignore[no-untyped-def]
     return segment_cine(phantom.volume)
 
 
+def _disc_volumes(phases: dict) -> dict:  # type: ignore[type-arg]
+    """Each phase's disc volume (ml) from a segmentation report's ``phases``."""
+    return {t: p["volume_discs_ml"] for t, p in phases.items()}
+
+
 def test_cycle_finds_ed_and_es_and_every_phase_passes(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
     rep = segmented.report
     assert rep["failed_phases"] == []
-    vols = {t: p["volume_discs_ml"] for t, p in rep["phases"].items()}
+    vols = _disc_volumes(rep["phases"])
     assert max(vols, key=vols.__getitem__) in (0, 1, len(vols) - 1)
     assert abs(min(vols, key=vols.__getitem__) - phantom.truth["es_phase"]) <= 1
     assert all(p["endo_converged"] and p["epi_converged"] for p in rep["phases"].values())
@@ -119,7 +124,7 @@ def test_a_dilated_thin_walled_ventricle_beside_the_lung_keeps_its_ef() -> None:
     ph = cine_lv_phantom(a_ed_mm=34.0, a_es_mm=31.0, wall_mm=20.0)
     rep = segment_cine(ph.volume).report["phases"]
     es = ph.truth["es_phase"]
-    vols = {t: p["volume_discs_ml"] for t, p in rep.items()}
+    vols = _disc_volumes(rep)
     assert abs(min(vols, key=vols.__getitem__) - es) <= 1
     for t in (0, es):
         truth = ph.endo_area_mm2[t, rep[t]["slices"]].sum() * 10.0 / 1e3
@@ -140,7 +145,7 @@ def test_thick_walled_and_hyperdynamic_ventricles_keep_their_ef(kind) -> None:  
     ph = cine_lv_phantom(**kind)
     rep = segment_cine(ph.volume).report
     assert rep["failed_phases"] == []
-    vols = {t: p["volume_discs_ml"] for t, p in rep["phases"].items()}
+    vols = _disc_volumes(rep["phases"])
     ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
     assert abs(es - ph.truth["es_phase"]) <= 1
     ef = 100 * (vols[ed] - vols[es]) / vols[ed]
