@@ -4,6 +4,8 @@
 samples the rays only inside their edge windows. Both are held to the naive reference
 (``map_coordinates`` with its own prefilter on the whole image; every ray sample, then
 :func:`~heartspline.imaging.edges.gradient_edge`) bit for bit, on a seeded noisy image.
+The image's cubic coefficients, computed once by ``extract`` and handed to the rays and
+the axial profiles, give the values each would compute on its own.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from heartspline.errors import InputError
 from heartspline.geometry.frames import AxisFrame
 from heartspline.imaging import edges, extent
 from heartspline.imaging.volume import Volume
@@ -43,6 +46,28 @@ def test_block_profiles_are_the_whole_image_values(image):
         ref = ndimage.map_coordinates(image.data, idx, order=3, mode="nearest")
         got = extent._profiles(image, starts, d, t)
         np.testing.assert_array_equal(got, ref.reshape(len(starts), len(t)).astype(float))
+
+
+def test_shared_coefficients_give_the_profiles_and_rays_each_computes_alone(image):
+    coeffs = edges.cubic_coefficients(image)
+    assert coeffs.shape == tuple(n + 2 * edges.PREPAD for n in image.shape)
+    frame = AxisFrame(origin=np.array([25.0, 30.0, 2.0]), axis=np.array([0.1, -0.05, 1.0]))
+    rng = np.random.default_rng(11)
+    starts = rng.uniform(-10.0, 60.0, size=(25, 3))       # inside, near and past the faces
+    t = np.arange(-9.0, 9.01, 0.25)
+    own = extent._profiles(image, starts, frame.axis, t)
+    shared = extent._profiles(image, starts, frame.axis, t, coeffs)
+    # float32 coefficients against the block's float64: a few float32 ulps of the range
+    np.testing.assert_allclose(shared, own, rtol=0, atol=1e-5 * np.ptp(image.data))
+    mask = image.data > 150.0
+    heights = np.linspace(5.0, 70.0, 12)
+    alone = edges.ray_edges(image, mask, frame, heights, n_angles=16)
+    given = edges.ray_edges(image, mask, frame, heights, n_angles=16, coefficients=coeffs)
+    np.testing.assert_array_equal(given.radius, alone.radius)
+    assert np.isfinite(alone.radius).sum() > 150
+    with pytest.raises(InputError, match="do not belong to the image"):
+        edges.ray_edges(image, mask, frame, heights,
+                        coefficients=edges.cubic_coefficients(Volume(image.data[1:], image.affine)))
 
 
 @pytest.mark.parametrize("polarity", ["falling", "rising", "either"])

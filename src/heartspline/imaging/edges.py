@@ -29,10 +29,12 @@ from heartspline.geometry.frames import AxisFrame
 from heartspline.imaging.volume import Volume
 
 __all__ = [
+    "PREPAD",
     "STATUS",
     "RayEdges",
     "axis_points",
     "crossing_radius",
+    "cubic_coefficients",
     "gradient_edge",
     "ray_directions",
     "ray_edges",
@@ -87,6 +89,37 @@ def ray_directions(frame: AxisFrame, n_angles: int) -> tuple[FloatArray, FloatAr
     theta = 2.0 * np.pi * np.arange(n_angles) / n_angles
     local = np.stack([np.cos(theta), np.sin(theta), np.zeros_like(theta)], axis=-1)
     return theta, frame.directions_to_world(local)
+
+
+#: Edge padding of an image before its cubic prefilter, as scipy's own for
+#: ``mode="nearest"``: the coefficients then give ``map_coordinates``' values up to the
+#: image's faces and beyond.
+PREPAD = 12
+
+
+def cubic_coefficients(image: Volume) -> Volume:
+    """Cubic B-spline coefficients of ``image``, on its grid grown by :data:`PREPAD` voxels.
+
+    The image is padded by repeating its faces and prefiltered
+    (``scipy.ndimage.spline_filter(order=3, mode="nearest")``), as ``map_coordinates``
+    does for itself: ``map_coordinates(c.data, i, order=3, mode="nearest",
+    prefilter=False)`` at the indices ``i`` of a world point on the returned grid ``c``
+    gives ``map_coordinates(image.data, j, order=3, mode="nearest")`` at its indices
+    ``j`` on the image's (within float32 rounding). Computed once, they serve every
+    cubic sampling of that image (the rays of :func:`ray_edges`, the axial profiles of
+    :mod:`~heartspline.imaging.extent`), which otherwise each run the prefilter again.
+
+    Returns
+    -------
+    Volume
+        float32 coefficients, shape ``image.shape + 2 * PREPAD``, affine shifted by
+        ``PREPAD`` voxels along each index.
+    """
+    padded = np.pad(np.asarray(image.data, dtype=np.float32), PREPAD, mode="edge")
+    coeffs = ndimage.spline_filter(padded, order=3, output=np.float32, mode="nearest")
+    affine = np.array(image.affine, dtype=float)
+    affine[:3, 3] -= affine[:3, :3] @ np.full(3, float(PREPAD))
+    return Volume(np.asarray(coeffs), affine)
 
 
 def sample_rays(data: np.ndarray, volume: Volume, frame: AxisFrame, heights: ArrayLike,
@@ -344,7 +377,8 @@ def ray_edges(image: Volume, mask: ArrayLike, frame: AxisFrame, heights: ArrayLi
               n_angles: int = 25, max_radius_mm: float | None = None,
               step_mm: float | None = None, window_mm: float = 3.0,
               polarity: Polarity = "falling", order: int = 3,
-              crossing: Literal["first", "last"] = "first") -> RayEdges:
+              crossing: Literal["first", "last"] = "first",
+              coefficients: Volume | None = None) -> RayEdges:
     """Edge points on rays cast in the slices perpendicular to ``frame.axis``.
 
     Parameters
@@ -371,6 +405,9 @@ def ray_edges(image: Volume, mask: ArrayLike, frame: AxisFrame, heights: ArrayLi
         Interpolation order of the image (1 or 3); the mask is always linear.
     crossing : {"first", "last"}
         Which mask crossing centres the window (see :func:`crossing_radius`).
+    coefficients : Volume, optional
+        With ``order=3``: the image's :func:`cubic_coefficients`, when the caller has
+        them; computed here otherwise.
 
     Returns
     -------
@@ -394,19 +431,24 @@ def ray_edges(image: Volume, mask: ArrayLike, frame: AxisFrame, heights: ArrayLi
         loc = frame.to_local(image.index_to_world(corners))
         max_radius_mm = float(np.hypot(loc[:, 0], loc[:, 1]).max())
     t = np.arange(0.0, max_radius_mm + 2 * step, step)
-    if order > 1:
-        coeffs = ndimage.spline_filter(np.asarray(data, dtype=np.float32), order=order,
-                                       output=np.float32, mode="nearest")
+    if order == 1:
+        grid = Volume(np.asarray(data, dtype=np.float32), image.affine)
+    elif coefficients is None:
+        grid = cubic_coefficients(image)
+    elif coefficients.shape != tuple(n + 2 * PREPAD for n in data.shape):
+        raise InputError(f"coefficients of shape {coefficients.shape} do not belong to the "
+                         f"image of shape {data.shape}; compute them with "
+                         "cubic_coefficients(image)")
     else:
-        coeffs = np.asarray(data, dtype=np.float32)
+        grid = coefficients
     mask32 = np.asarray(m_arr, dtype=np.float32)
     if crossing == "first":
         centre = _first_crossing(mask32, image, frame, h, dirs, t)
     else:
         mprof = sample_rays(mask32, image, frame, h, dirs, t, order=1, cval=0.0)
         centre = crossing_radius(mprof, t, which=crossing)
-    radius, slope = _window_edge(coeffs, image, frame, h, dirs, t, centre, order=order,
-                                 window_mm=window_mm, polarity=polarity)
+    radius, slope = _window_edge(np.asarray(grid.data), grid, frame, h, dirs, t, centre,
+                                 order=order, window_mm=window_mm, polarity=polarity)
     status = np.where(np.isnan(centre), 1, np.where(np.isnan(radius), 2, 0)).astype(np.intp)
     points = axis_points(frame, h)[None, :, :] + radius[..., None] * dirs[:, None, :]
     return RayEdges(radius=radius, points=points, status=status, slope=slope, heights=h,

@@ -18,7 +18,7 @@ from scipy import ndimage
 
 from heartspline._typing import FloatArray
 from heartspline.geometry.frames import AxisFrame
-from heartspline.imaging.edges import Polarity, gradient_edge
+from heartspline.imaging.edges import PREPAD, Polarity, gradient_edge
 from heartspline.imaging.volume import Volume
 
 __all__ = ["align_to_base", "apex_vertex", "axial_extent", "fit_plane"]
@@ -28,18 +28,24 @@ _PROFILES = 64
 #: block: the B-spline prefilter's boundary effect decays as 0.268^k, so 24 voxels leave
 #: the values within 1e-13 of those on the whole image (relative to its range).
 _BLOCK_MARGIN = 24
-#: Edge padding of the block before the prefilter, as scipy's own for ``mode="nearest"``.
-_PREPAD = 12
 
 
-def _profiles(image: Volume, starts: FloatArray, direction: FloatArray, t: FloatArray
-              ) -> FloatArray:
+def _profiles(image: Volume, starts: FloatArray, direction: FloatArray, t: FloatArray,
+              coefficients: Volume | None = None) -> FloatArray:
     """Image values at ``starts + t * direction`` (world mm), shape (P, K), cubic.
 
-    The values of ``map_coordinates(order=3, mode="nearest")`` on the whole image,
-    with the cubic prefilter run on the block the samples touch (+ a margin) only.
+    The values of ``map_coordinates(order=3, mode="nearest")`` on the whole image:
+    from ``coefficients`` (:func:`~heartspline.imaging.edges.cubic_coefficients`) when
+    given, otherwise with the cubic prefilter run on the block the samples touch (+ a
+    margin) only.
     """
     pts = starts[:, None, :] + t[None, :, None] * direction
+    if coefficients is not None:
+        vals = ndimage.map_coordinates(coefficients.data,
+                                       coefficients.world_to_index(pts.reshape(-1, 3)).T,
+                                       order=3, mode="nearest", prefilter=False,
+                                       output=np.float32)
+        return np.asarray(vals.reshape(len(starts), len(t)), dtype=float)
     idx = image.world_to_index(pts.reshape(-1, 3))
     shape = np.asarray(image.data.shape)
     # At least the margin's depth of image inside every face, even for samples far outside.
@@ -48,15 +54,16 @@ def _profiles(image: Volume, starts: FloatArray, direction: FloatArray, t: Float
     hi = np.clip(np.ceil(idx.max(axis=0)).astype(int) + _BLOCK_MARGIN + 1,
                  np.minimum(_BLOCK_MARGIN + 1, shape), shape)
     block = np.asarray(image.data[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], dtype=np.float32)
-    coeffs = ndimage.spline_filter(np.pad(block, _PREPAD, mode="edge"), order=3,
+    coeffs = ndimage.spline_filter(np.pad(block, PREPAD, mode="edge"), order=3,
                                    output=np.float64, mode="nearest")
-    vals = ndimage.map_coordinates(coeffs, (idx - lo + _PREPAD).T, order=3, mode="nearest",
+    vals = ndimage.map_coordinates(coeffs, (idx - lo + PREPAD).T, order=3, mode="nearest",
                                    prefilter=False, output=np.float32)
     return np.asarray(vals.reshape(len(starts), len(t)), dtype=float)
 
 
 def _end_points(image: Volume, local: FloatArray, frame: AxisFrame, end: int,
-                window_mm: float, polarity: Polarity, footprint: float) -> FloatArray:
+                window_mm: float, polarity: Polarity, footprint: float,
+                coefficients: Volume | None) -> FloatArray:
     """World edge points found on axis-parallel profiles through one end of the mask.
 
     ``end = +1`` is the base (max local z), ``-1`` the apex (min local z); profiles
@@ -76,7 +83,7 @@ def _end_points(image: Volume, local: FloatArray, frame: AxisFrame, end: int,
     direction = frame.axis * float(end)  # outwards through this end
     dt = 0.25 * min(image.spacing)
     t = np.arange(-3.0 * window_mm, 3.0 * window_mm + dt / 2, dt)
-    prof = _profiles(image, starts, direction, t)
+    prof = _profiles(image, starts, direction, t, coefficients)
     edge, _ = gradient_edge(prof, t, np.zeros(len(prof)), window_mm=2.0 * window_mm,
                             polarity=polarity)
     ok = np.isfinite(edge)
@@ -91,17 +98,18 @@ def fit_plane(points: FloatArray) -> tuple[FloatArray, FloatArray, float]:
 
 
 def apex_vertex(image: Volume, local_points: FloatArray, frame: AxisFrame, *,
-                window_mm: float = 3.0, polarity: Polarity = "falling"
-                ) -> FloatArray | None:
+                window_mm: float = 3.0, polarity: Polarity = "falling",
+                coefficients: Volume | None = None) -> FloatArray | None:
     """The apex tip, world mm: vertex of a paraboloid fitted to the apical edge points.
 
     Edge points on axis-parallel profiles near the tip are fitted by
     :math:`z = z_0 + a((x - x_0)^2 + (y - y_0)^2)` (linear least squares in
     :math:`1, x, y, x^2 + y^2`); the vertex :math:`(x_0, y_0, z_0)` is the tip, where
     the surface is perpendicular to the axis. ``None`` when too few edges are found or
-    the cap is not rounded (a <= 0 in the apex -> base direction).
+    the cap is not rounded (a <= 0 in the apex -> base direction). Arguments as in
+    :func:`axial_extent`.
     """
-    pts = _end_points(image, local_points, frame, -1, window_mm, polarity, 0.5)
+    pts = _end_points(image, local_points, frame, -1, window_mm, polarity, 0.5, coefficients)
     if len(pts) < 6:
         return None
     q = frame.to_local(pts)
@@ -119,13 +127,15 @@ def apex_vertex(image: Volume, local_points: FloatArray, frame: AxisFrame, *,
 
 def align_to_base(image: Volume, local_points: FloatArray, frame: AxisFrame, *,
                   window_mm: float = 3.0, polarity: Polarity = "falling",
-                  max_tilt_deg: float = 25.0) -> tuple[AxisFrame, dict[str, Any]]:
+                  max_tilt_deg: float = 25.0, coefficients: Volume | None = None
+                  ) -> tuple[AxisFrame, dict[str, Any]]:
     """Turn the long axis perpendicular to a flat base, when the structure has one.
 
     The base edge points (maximum slope along the axis across the basal footprint) are
     fitted by a plane; when it is flat to within one voxel and within ``max_tilt_deg``
     of the current axis, the axis becomes its normal — short-axis slices parallel to
     the base, as in clinical short-axis imaging — keeping the origin and direction.
+    Other arguments as in :func:`axial_extent`.
 
     Returns
     -------
@@ -134,7 +144,7 @@ def align_to_base(image: Volume, local_points: FloatArray, frame: AxisFrame, *,
     info : dict
         The plane fit: ``base_point``, ``base_normal``, ``base_rms_mm``, ``aligned``.
     """
-    pts = _end_points(image, local_points, frame, +1, window_mm, polarity, 0.6)
+    pts = _end_points(image, local_points, frame, +1, window_mm, polarity, 0.6, coefficients)
     info: dict[str, Any] = {"aligned": False, "n_base_points": len(pts)}
     if len(pts) < 6:
         return frame, info
@@ -151,7 +161,8 @@ def align_to_base(image: Volume, local_points: FloatArray, frame: AxisFrame, *,
 
 
 def axial_extent(image: Volume, local_points: FloatArray, frame: AxisFrame, *,
-                 window_mm: float = 3.0, polarity: Polarity = "falling") -> dict[str, Any]:
+                 window_mm: float = 3.0, polarity: Polarity = "falling",
+                 coefficients: Volume | None = None) -> dict[str, Any]:
     """Sub-voxel heights of the apex tip and of the base plane along ``frame.axis``.
 
     Parameters
@@ -166,6 +177,10 @@ def axial_extent(image: Volume, local_points: FloatArray, frame: AxisFrame, *,
         Half-width of the edge search around the mask's end, mm.
     polarity : {"falling", "rising", "either"}
         Expected change of the grey level going out of the structure.
+    coefficients : Volume, optional
+        :func:`~heartspline.imaging.edges.cubic_coefficients` of ``image``, when the
+        caller has them; otherwise the cubic prefilter runs on the block of image each
+        end's profiles touch.
 
     Returns
     -------
@@ -176,7 +191,8 @@ def axial_extent(image: Volume, local_points: FloatArray, frame: AxisFrame, *,
     """
     out: dict[str, Any] = {"method": "maximum slope along the axis (paper Sec. 4.1, step 4)"}
     for name, end, footprint in (("base", +1, 0.6), ("apex", -1, 0.25)):
-        pts = _end_points(image, local_points, frame, end, window_mm, polarity, footprint)
+        pts = _end_points(image, local_points, frame, end, window_mm, polarity, footprint,
+                          coefficients)
         z = frame.to_local(pts)[:, 2] if len(pts) else np.empty(0)
         mask_end = local_points[:, 2].max() if end > 0 else local_points[:, 2].min()
         out[f"z_{name}_mm"] = float(np.median(z)) if len(z) else float(mask_end)

@@ -34,6 +34,7 @@ from heartspline.imaging.edges import (
     RayEdges,
     axis_points,
     crossing_radius,
+    cubic_coefficients,
     ray_directions,
     ray_edges,
     sample_rays,
@@ -123,7 +124,7 @@ def _frame(pts: FloatArray, image: Volume, axis: AxisSpec) -> AxisFrame:
 
 
 def _align(image: Volume, pts: FloatArray, frame: AxisFrame, axis: AxisSpec, window_mm: float,
-           polarity: Polarity) -> tuple[AxisFrame, dict[str, Any]]:
+           polarity: Polarity, coefficients: Volume | None) -> tuple[AxisFrame, dict[str, Any]]:
     """With ``axis="auto"``: turn the axis perpendicular to a flat base, through the apex.
 
     See :func:`~heartspline.imaging.extent.align_to_base` and
@@ -132,9 +133,9 @@ def _align(image: Volume, pts: FloatArray, frame: AxisFrame, axis: AxisSpec, win
     if not (isinstance(axis, str) and axis == "auto"):
         return frame, {"aligned": False, "reason": "axis given"}
     frame, info = align_to_base(image, frame.to_local(pts), frame, window_mm=window_mm,
-                                polarity=polarity)
+                                polarity=polarity, coefficients=coefficients)
     tip = apex_vertex(image, frame.to_local(pts), frame, window_mm=window_mm,
-                      polarity=polarity)
+                      polarity=polarity, coefficients=coefficients)
     if tip is not None:  # the axis through the apex tip: the pole of a closed model
         frame = AxisFrame(origin=tip, axis=frame.axis, reference=frame.reference)
         info["apex_world"] = tip.tolist()
@@ -175,11 +176,13 @@ def _max_radius(pts: FloatArray, image: Volume, frame: AxisFrame, window_mm: flo
 def _rays_on_image(image: Volume, mask: np.ndarray, pts: FloatArray, frame: AxisFrame,
                    heights: FloatArray, *, n_angles: int, window_mm: float,
                    polarity: Polarity, order: int,
-                   sampling: Literal["direct", "reformat"]) -> RayEdges:
+                   sampling: Literal["direct", "reformat"],
+                   coefficients: Volume | None) -> RayEdges:
     rmax = _max_radius(pts, image, frame, window_mm)
     if sampling == "direct":
         return ray_edges(image, mask, frame, heights, n_angles=n_angles, max_radius_mm=rmax,
-                         window_mm=window_mm, polarity=polarity, order=order)
+                         window_mm=window_mm, polarity=polarity, order=order,
+                         coefficients=coefficients)
     if sampling != "reformat":
         raise InputError(f"sampling must be 'direct' or 'reformat'; got {sampling!r}")
     d = min(image.spacing)
@@ -327,18 +330,21 @@ def extract(volume: Volume, target: Target = "outer", *, n_angles: int = 25,
     t = target_threshold(image, target) if threshold is None else float(threshold)
     mask = segment(image, target, t, seed=seed)
     pts = mask_points(mask, image)
+    # One cubic prefilter of the smoothed image for the rays and the axial profiles.
+    coeffs = cubic_coefficients(image) if order == 3 else None
     frame = _frame(pts, image, axis)
-    frame, base_info = _align(image, pts, frame, axis, window_mm, polarity)
+    frame, base_info = _align(image, pts, frame, axis, window_mm, polarity, coeffs)
     em = _default_end_margin(image, smoothing_mm) if end_margin_mm is None else end_margin_mm
     heights, step, native = _heights(pts, image, frame, slice_step_mm, em)
     edges = _rays_on_image(image, mask, pts, frame, heights, n_angles=n_angles, window_mm=window_mm,
-                           polarity=polarity, order=order, sampling=sampling)
+                           polarity=polarity, order=order, sampling=sampling,
+                           coefficients=coeffs)
     meta = _params_meta(volume, target, info, n_angles=n_angles, n_slices=n_slices,
                         threshold=t, auto=threshold is None, seed=seed, axis=axis,
                         slice_step_mm=step, native=native, end_margin_mm=em,
                         window_mm=window_mm, polarity=polarity, order=order, sampling=sampling)
     meta["extent"] = axial_extent(image, frame.to_local(pts), frame, window_mm=window_mm,
-                                  polarity=polarity)
+                                  polarity=polarity, coefficients=coeffs)
     meta["base_plane"] = base_info
     return _stack(edges, frame, target, n_slices=n_slices, remove_noise=remove_noise,
                   noise_k=noise_k, noise_min_mm=noise_min_mm, noise_size=noise_size,
@@ -397,15 +403,16 @@ remove_noise, margin_mm
     masks = {"epi": segment(image, "epi", lo_hi[0], seed=seed),
              "endo": segment(image, "endo", lo_hi[1], seed=seed)}
     pts = {name: mask_points(mask, image) for name, mask in masks.items()}
+    coeffs = cubic_coefficients(image)  # shared by both surfaces' rays and profiles
     frame = _frame(pts["epi"], image, axis)
-    frame, base_info = _align(image, pts["epi"], frame, axis, window_mm, "falling")
+    frame, base_info = _align(image, pts["epi"], frame, axis, window_mm, "falling", coeffs)
     em = _default_end_margin(image, smoothing_mm) if end_margin_mm is None else end_margin_mm
     out = {}
     for name, mask in masks.items():
         heights, step, native = _heights(pts[name], image, frame, slice_step_mm, em)
         edges = _rays_on_image(image, mask, pts[name], frame, heights, n_angles=n_angles,
                                window_mm=window_mm, polarity="falling", order=3,
-                               sampling="direct")
+                               sampling="direct", coefficients=coeffs)
         meta = _params_meta(volume, name, info, n_angles=n_angles, n_slices=n_slices,
                             threshold=lo_hi[0] if name == "epi" else lo_hi[1],
                             auto=thresholds is None, seed=seed, axis=axis,
@@ -414,7 +421,8 @@ remove_noise, margin_mm
                             sampling="direct")
         meta["base_plane"] = base_info
         meta["extent"] = axial_extent(image, frame.to_local(pts[name]), frame,
-                                      window_mm=window_mm, polarity="falling")
+                                      window_mm=window_mm, polarity="falling",
+                                      coefficients=coeffs)
         out[name] = _stack(edges, frame, name, n_slices=n_slices, remove_noise=remove_noise,
                            noise_k=4.0, noise_min_mm=1.0, noise_size=3, meta=meta)
     return out["endo"], out["epi"]
@@ -505,7 +513,9 @@ def extract_label_rays(label_volume: Volume, target: Target = "endo", *,
     pts = mask_points(mask, vol)
     frame = _frame(pts, vol, axis)
     fraction = Volume(frac_c, vol.affine)
-    frame, base_info = _align(fraction, pts, frame, axis, 2.0 * max(vol.spacing), "falling")
+    coeffs = cubic_coefficients(fraction)  # for the four sets of axial profiles
+    frame, base_info = _align(fraction, pts, frame, axis, 2.0 * max(vol.spacing), "falling",
+                              coeffs)
     em = max(vol.spacing) if end_margin_mm is None else end_margin_mm
     heights, step, native = _heights(pts, vol, frame, slice_step_mm, em)
     theta, dirs = ray_directions(frame, n_angles)
@@ -523,7 +533,8 @@ def extract_label_rays(label_volume: Volume, target: Target = "endo", *,
             "native": native, "end_margin_mm": em, "crossing": crossing, "method": "rays",
             "roi": {"crop_vox": vol.meta["roi_vox"]}, "base_plane": base_info,
             "extent": axial_extent(fraction, frame.to_local(pts), frame,
-                                   window_mm=2.0 * max(vol.spacing), polarity="falling")}
+                                   window_mm=2.0 * max(vol.spacing), polarity="falling",
+                                   coefficients=coeffs)}
     return _stack(edges, frame, target, n_slices=n_slices, remove_noise=remove_noise,
                   noise_k=noise_k, noise_min_mm=noise_min_mm, noise_size=noise_size,
                   meta=meta)
