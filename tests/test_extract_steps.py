@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from heartspline.errors import InputError
 from heartspline.imaging import Volume
@@ -136,6 +137,18 @@ def test_holes_are_filled_per_slice_including_the_end_slices() -> None:
     filled = fill_holes_per_slice(m)
     assert filled[0, 4, 4] and filled[2, 4, 4]
     assert not filled[1, 4, 4]         # ...so it is not a hole there, whatever slices 0/2 say
+
+
+@pytest.mark.parametrize("shape", [(6, 20, 24), (4, 1, 9), (3, 7, 1), (5, 30, 30)])
+def test_holes_per_slice_are_scipys_2d_holes_slice_by_slice(shape) -> None:
+    rng = np.random.default_rng(sum(shape))
+    for share in (0.3, 0.5, 0.7):
+        m = rng.random(shape) < share
+        m[:, ::7] |= ndimage.gaussian_filter(rng.random(shape), 1.0)[:, ::7] > 0.5
+        naive = np.stack([ndimage.binary_fill_holes(s) for s in m])   # 4-connected in 2-D
+        np.testing.assert_array_equal(fill_holes_per_slice(m), naive)
+        if share >= 0.5 and min(shape[1:]) > 2:
+            assert (naive & ~m).any()              # the denser masks do have holes
 
 
 def test_segment_keeps_the_seeded_component_and_fills_it() -> None:
