@@ -133,6 +133,18 @@ def test_a_dilated_thin_walled_ventricle_beside_the_lung_keeps_its_ef() -> None:
     assert 100 * (edv - esv) / edv == pytest.approx(ph.truth["ef_percent"], abs=2.5)
 
 
+def test_a_stack_planned_off_the_long_axis_keeps_its_disc_volumes(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
+    """The heart moved 2.7 mm across the image per 10 mm slice (the stack 15 degrees off
+    the LV's axis): the in-plane sections are the untilted ones, so their discs are too.
+    They were 1 / cos(15 deg) = +3.5 % large while the discs' thickness was taken along
+    the tilted axis."""
+    tilted = segment_cine(cine_lv_phantom(drift_mm=2.7).volume).report["phases"]
+    straight = segmented.report["phases"]
+    for t in (0, phantom.truth["es_phase"]):
+        assert tilted[t]["volume_discs_ml"] == pytest.approx(straight[t]["volume_discs_ml"],
+                                                             rel=0.015)
+
+
 @pytest.mark.parametrize("kind", [
     {"a_ed_mm": 22.0, "a_es_mm": 12.0, "wall_mm": 28.0},     # hypertrophic: EF -2.5 points
     {"a_ed_mm": 26.0, "a_es_mm": 9.0, "wall_mm": 24.0},      # hyperdynamic: EF -1.6 points

@@ -60,7 +60,7 @@ class CinePhantom:
 def cine_lv_phantom(*, n_phases: int = 16, n_slices: int = 10, slice_step_mm: float = 10.0,
                     pixel_mm: float = 1.5, size: int = 128, a_ed_mm: float = 28.0,
                     a_es_mm: float = 20.0, wall_mm: float = 22.0, noise: float = 10.0,
-                    seed: int = 0) -> CinePhantom:
+                    drift_mm: float = 0.0, seed: int = 0) -> CinePhantom:
     r"""Build the phantom (see the module docstring).
 
     Parameters
@@ -80,6 +80,11 @@ def cine_lv_phantom(*, n_phases: int = 16, n_slices: int = 10, slice_step_mm: fl
     noise : float
         Sigma of the complex Gaussian noise under the magnitude (the blood is 300, the
         muscle 100, the lung 20).
+    drift_mm : float
+        In-plane shift of the heart from one slice to the next (along the image rows),
+        mm: a stack planned off the LV's long axis, tilted by ``atan(drift / step)``.
+        The sections and their areas are those of the unshifted stack (a shear keeps
+        every disc), so the truth is unchanged.
     seed : int
         Noise seed.
 
@@ -95,13 +100,15 @@ def cine_lv_phantom(*, n_phases: int = 16, n_slices: int = 10, slice_step_mm: fl
     prof = np.sqrt(np.clip(1 - ((z - h) / h) ** 2, 0, None))
     r_endo = a[:, None] * prof[None, :]                               # (t, z)
     r_epi = np.sqrt(r_endo ** 2 + wall_mm ** 2)
-    yy, xx = (np.mgrid[:size, :size] - (size - 1) / 2) * pixel_mm     # mm about the centre
-    rho = np.hypot(xx, yy)
-    phi = np.arctan2(yy, xx)
-    gain = 0.7 + 0.6 * (xx - xx.min()) / (xx.max() - xx.min())
+    yy, grid_x = (np.mgrid[:size, :size] - (size - 1) / 2) * pixel_mm  # mm about the centre
+    gain = 0.7 + 0.6 * (grid_x - grid_x.min()) / (grid_x.max() - grid_x.min())
     data = np.empty((n_phases, n_slices, size, size), dtype=np.float32)
+    shifted = [grid_x - drift_mm * (k - (n_slices - 1) / 2) for k in range(n_slices)]
     for i in range(n_phases):
         for k in range(n_slices):
+            xx = shifted[k]                                            # about the LV's centre
+            rho = np.hypot(xx, yy)
+            phi = np.arctan2(yy, xx)
             re, rp = r_endo[i, k], r_epi[i, k]
             img = np.full((size, size), 20.0)                          # lung
             fat = (rho < rp + 4) & (np.cos(phi) > 0.3)                 # lateral fat layer

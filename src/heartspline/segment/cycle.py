@@ -445,7 +445,10 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
                               np.asarray(loc.axis_direction))
     heights = (crossings - crossings[0]) @ np.asarray(loc.axis_direction)
     centres = _ray_centres(loc, slices, crossings)
-    step = float(np.median(np.diff(heights))) if len(heights) > 1 else cine.spacing[0]
+    # The contours lie in the slice planes, so their discs are as thick as the planes are
+    # apart along their normal; the axis' steps are longer by 1 / cos of its tilt.
+    step = (abs(float(np.median(np.diff((crossings - crossings[0]) @ cine.slice_normal))))
+            if len(slices) > 1 else cine.spacing[0])
     n_t = cine.n_phases
     ed = int(loc.ed_phase)
 
