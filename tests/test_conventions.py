@@ -93,6 +93,28 @@ def test_surface_metrics_give_both_conventions_and_the_disc_figure():
     assert forced["convention_reason"].startswith("asked for")
 
 
+@pytest.mark.parametrize("drift", [2.0, 4.0])            # 11 and 22 degrees off the axis
+def test_discs_of_sections_sheared_off_the_axis_are_the_upright_stacks(drift):
+    """Horizontal rings drifting sideways slice by slice (a stack planned off the LV's
+    axis), with the stack's axis through their centres: the same discs as the upright
+    stack. Its in-plane areas times the spacing along the tilted axis made them
+    1 / cos(tilt) large (+2.0 % and +8.2 % here)."""
+    h, r, n = 10.0, 22.0, 64
+    heights = np.arange(7) * h
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    pts = np.concatenate([np.column_stack([r * np.cos(t) + drift * k, r * np.sin(t),
+                                           np.full(n, z)]) for k, z in enumerate(heights)])
+    axis = np.array([drift, 0.0, h])
+    stack = ContourStack(pts, np.repeat(np.arange(7), n),
+                         AxisFrame(origin=[0, 0, 0], axis=axis / np.linalg.norm(axis)),
+                         label="endo")
+    m = surface_metrics(hs.fit(stack), stack, "slabs")
+    polygon = 0.5 * n * r**2 * np.sin(2 * np.pi / n)
+    assert m["volume_discs_ml"] == pytest.approx(7 * h * polygon / 1000, rel=1e-9)
+    # the model's sections across the tilted axis cut the flat, tilted end rings: -1.2 %
+    assert m["volume_slabs_ml"] == pytest.approx(m["volume_discs_ml"], rel=2e-2)
+
+
 def test_slabs_on_points_without_slices_are_refused():
     rng = np.random.default_rng(0)
     u, v = rng.uniform(0, 2 * np.pi, 4000), rng.uniform(0.05, 1.0, 4000)

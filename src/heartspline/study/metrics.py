@@ -63,31 +63,32 @@ MIN_LV_ROUNDNESS = 0.55
 
 
 # -- one surface -------------------------------------------------------------------------
-def _ordered_polygon(points: FloatArray, normal: FloatArray) -> FloatArray:
-    """A slice's points ordered by angle about their centroid in the slice plane."""
-    c = points.mean(axis=0)
-    e1 = np.cross(normal, np.eye(3)[int(np.argmin(np.abs(normal)))])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(normal, e1)
-    d = points - c
-    return points[np.argsort(np.arctan2(d @ e2, d @ e1))]
+def _ordered_polygon(points: FloatArray) -> FloatArray:
+    """2-D points ordered by angle about their centroid."""
+    d = points - points.mean(axis=0)
+    return points[np.argsort(np.arctan2(d[:, 1], d[:, 0]))]
 
 
 def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
     """Heights, spacing and contour areas of a stack of slices (None for point sets).
 
-    Heights and spacing are the stack's own (:meth:`ContourStack.slice_heights`,
-    :meth:`ContourStack.slice_spacing`); areas are the recorded contour areas, else each
-    slice's points ordered by angle about their centroid, by the shoelace formula.
+    Heights and spacing are the stack's own, along its axis
+    (:meth:`ContourStack.slice_heights`, :meth:`ContourStack.slice_spacing`); areas are
+    the recorded contour areas, else each slice's points ordered by angle about their
+    centroid, by the shoelace formula, projected onto the plane perpendicular to the
+    axis. Projected, ``areas * spacing`` are the discs of the stack whatever the
+    contours' tilt to the axis (a stack of sections planned off the axis through their
+    centres is a sheared stack: its in-plane areas are the discs of the slice spacing
+    along the planes' normal, shorter than the axis' by the cosine of the tilt).
     """
     if not isinstance(stack, ContourStack) or stack.n_slices < 2:
         return None
-    axis = stack.frame.axis
     keep = np.bincount(stack.slice_index, minlength=stack.n_slices) >= 3
     heights = stack.slice_heights()[keep]
     areas = stack.meta.get("slice_areas_mm2")
     if areas is None or len(areas) != len(heights):
-        areas = [polygon_area_mm2(_ordered_polygon(stack.slice_points(int(j)), axis))
+        areas = [polygon_area_mm2(_ordered_polygon(
+                     stack.frame.to_local(stack.slice_points(int(j)))[:, :2]))
                  for j in np.flatnonzero(keep)]
     return {"heights_mm": heights, "spacing_mm": stack.slice_spacing(),
             "areas_mm2": np.asarray(areas, dtype=float), "n_slices": len(heights)}
