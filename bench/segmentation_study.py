@@ -443,6 +443,12 @@ HEART_KINDS: dict[str, dict[str, float]] = {
                                                      "wall_mm": 13.0, "pixel_mm": 1.0,
                                                      "slice_step_mm": 6.0},
     "noisy (noise 30 instead of 10)": {"noise": 30.0},
+    "infarct (90 degrees akinetic, 4 mm thin, beside the lung)": {"infarct_deg": 90.0,
+                                                                 "infarct_wall_mm": 4.0},
+    "dilated with an infarct (90 degrees akinetic, 3 mm)": {
+        "a_ed_mm": 34.0, "a_es_mm": 29.0, "wall_mm": 20.0, "infarct_deg": 90.0,
+        "infarct_wall_mm": 3.0},
+    "stack planned 15 degrees off the long axis": {"drift_mm": 2.7},
 }
 
 
@@ -513,7 +519,18 @@ def _kinds_lines(rows: list[dict[str, Any]]) -> list[str]:
           "`segment_cine` (and `heartspline fit` / `ef` on a cine) warns beyond 20 % "
           "(measured 2026-12-17). Moving the contour back to the band was not tried: a "
           "papillary muscle makes the same dip on a few rays, which the convention keeps "
-          "inside.", ""]
+          "inside.", "",
+          "**Infarcts and tilted stacks.** An akinetic sector of 90 degrees whose wall is "
+          "thinned to 4 mm costs under a point of EF more than the normal phantom (a first "
+          "version of the sector, with a linear taper, gave -1.8 to -1.9 points at 3 and 4 "
+          "mm, 2.5 mm over 60 degrees and 5 mm over 120, measured 2026-12-17): the rest of "
+          "the wall holds the endocardium. The same infarct in a dilated LV whose "
+          "whole wall is thin is the thin-wall case above, and is warned about. Before the "
+          "disc volumes took the slices' spacing along their normal, the tilted stack's "
+          "discs were 1 / cos(15 deg) = 3.5 % larger than the upright one's (Sunnybrook's "
+          "0.7 %, biv-me's 0.5 %); its EF is unchanged. At 25 degrees (4.7 mm per slice) "
+          "the segmentation is as good, but the model of the contours, about the slice "
+          "normal, is refused as not single-valued.", ""]
     return L
 
 

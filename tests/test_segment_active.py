@@ -9,6 +9,7 @@ are analytic; and the command line on that cine written as an MR DICOM series.
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -143,6 +144,43 @@ def test_a_stack_planned_off_the_long_axis_keeps_its_disc_volumes(phantom, segme
     for t in (0, phantom.truth["es_phase"]):
         assert tilted[t]["volume_discs_ml"] == pytest.approx(straight[t]["volume_discs_ml"],
                                                              rel=0.015)
+
+
+def test_the_infarcted_phantoms_cavity_areas_are_its_bright_pixels() -> None:
+    """Noise-free at 0.25 mm pixels, ED and ES: the blood pool's pixels (above half-way
+    from muscle to blood under the coil's gain, inside the ED cavity's radius, which no
+    phase exceeds) plus the two papillary discs are the truth's polar integrals, to the
+    pixels' own error."""
+    px = 0.25
+    ph = cine_lv_phantom(n_phases=2, pixel_mm=px, size=768, noise=0.0, infarct_deg=90.0)
+    data = ph.volume.data
+    x = (np.arange(768) - 767 / 2) * px
+    gain = 0.7 + 0.6 * (x - x[0]) / (x[-1] - x[0])                 # along each row
+    rho = np.hypot(x[None, :], x[:, None])
+    papillary = 2 * np.pi * 2.5**2
+    for t in (0, 1):                                               # ED; ES (the akinetic
+        for k in (2, 5, 8):                                        # sector held wide)
+            inside = rho < np.sqrt(ph.endo_area_mm2[0, k] / np.pi) + 1.0
+            bright = np.count_nonzero((data[t, k] > 200.0 * gain[None, :]) & inside) * px**2
+            assert bright + papillary == pytest.approx(ph.endo_area_mm2[t, k], rel=2e-3)
+    normal = cine_lv_phantom(n_phases=2, noise=0.0)
+    assert (ph.endo_area_mm2[0] == pytest.approx(normal.endo_area_mm2[0]))     # ED alike
+    assert (ph.endo_area_mm2[1, 1:-1] > 1.05 * normal.endo_area_mm2[1, 1:-1]).all()
+
+
+def test_an_infarcted_ventricle_keeps_its_ef() -> None:
+    """A 90-degree akinetic sector of the wall, thinned to 4 mm, facing the lung (as
+    Sunnybrook's heart-failure-with-infarct cases): ES found, EF within 3 points of the
+    truth as on the normal phantom, and no warning."""
+    ph = cine_lv_phantom(infarct_deg=90.0, infarct_wall_mm=4.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        rep = segment_cine(ph.volume).report
+    vols = _disc_volumes(rep["phases"])
+    ed, es = max(vols, key=vols.__getitem__), min(vols, key=vols.__getitem__)
+    assert abs(es - ph.truth["es_phase"]) <= 1 and rep["failed_phases"] == []
+    ef = 100 * (vols[ed] - vols[es]) / vols[ed]
+    assert ef == pytest.approx(ph.truth["ef_percent"], abs=3.0)
 
 
 @pytest.mark.parametrize("kind", [
