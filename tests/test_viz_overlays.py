@@ -97,13 +97,17 @@ def test_figure_labels_every_surface_and_slice(tmp_path, lv):
 
 
 def test_a_dense_ct_shows_40_slices_spanning_the_models(tmp_path, lv):
-    """The same LV on 1 mm slices (about 100): 40 panels from apex to base, not 100."""
+    """The same LV on 1 mm slices (about 100): 40 panels from apex to base, not 100,
+    from the first to the last slice any surface cuts (the phantom's base lies on a
+    slice's plane, so whether the epicardium's or the endocardium's base reaches that
+    slice is a matter of micrometres)."""
     models = lv[2]
     dense = lv_phantom("ed", spacing=(1.0, 2.5, 2.5), supersample=1).volume
     assert dense.shape[0] > 80
     svg = assert_written(fig_slice_overlays(dense, models, tmp_path / "ct"), "ct")
     shown = sorted({int(k) for k in re.findall(r'<g id="overlay-epi-slice-(\d+)"', svg)})
-    cut = [k for k, c in slice_intersections(dense, models["epi"]).items() if len(c)]
+    cut = sorted({k for m in models.values()
+                  for k, c in slice_intersections(dense, m).items() if len(c)})
     assert 38 <= len(shown) <= 40 and (shown[0], shown[-1]) == (cut[0], cut[-1])
 
 
