@@ -151,6 +151,12 @@ def test_holes_per_slice_are_scipys_2d_holes_slice_by_slice(shape) -> None:
             assert (naive & ~m).any()              # the denser masks do have holes
 
 
+@pytest.mark.parametrize("shape", [(0, 5, 5), (3, 0, 5), (3, 5, 0)])
+def test_holes_per_slice_of_an_empty_array_are_none(shape) -> None:
+    filled = fill_holes_per_slice(np.zeros(shape, dtype=bool))
+    assert filled.shape == shape and filled.dtype == bool
+
+
 def test_segment_keeps_the_seeded_component_and_fills_it() -> None:
     vol, _ = _two_blobs()
     data = vol.data * 100.0

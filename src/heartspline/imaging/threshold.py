@@ -159,6 +159,8 @@ def fill_holes_per_slice(mask: ArrayLike) -> BoolArray:
     ndarray of bool, shape (z, y, x)
     """
     m = np.asarray(mask, dtype=bool)
+    if m.size == 0:                                          # no slice border to index
+        return m.copy()
     structure = np.zeros((3, 3, 3), dtype=bool)
     structure[1] = ndimage.generate_binary_structure(2, 1)   # 4-connected within a slice
     # One labelling of the background (3x cheaper than binary_fill_holes' repeated
