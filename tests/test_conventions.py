@@ -13,7 +13,7 @@ from heartspline.analysis.slabs import (
 )
 from heartspline.errors import InputError
 from heartspline.geometry import AxisFrame, ContourStack
-from heartspline.study.metrics import surface_metrics
+from heartspline.study.metrics import slice_layout, surface_metrics
 
 
 def _stack(radius_of_z, heights: np.ndarray, n: int = 64) -> ContourStack:
@@ -113,6 +113,32 @@ def test_discs_of_sections_sheared_off_the_axis_are_the_upright_stacks(drift):
     assert m["volume_discs_ml"] == pytest.approx(7 * h * polygon / 1000, rel=1e-9)
     # the model's sections across the tilted axis cut the flat, tilted end rings: -1.2 %
     assert m["volume_slabs_ml"] == pytest.approx(m["volume_discs_ml"], rel=2e-2)
+
+
+@pytest.mark.parametrize(("drift", "centred"), [(2.7, False), (2.7, True)])   # 15 degrees
+def test_discs_of_upright_sections_about_a_tilted_axis_are_theirs(drift, centred):
+    """Horizontal rings stacked straight up, and a frame given whose axis is tilted off
+    their line of centres (as a long axis from apex to valve): the discs are still the
+    rings' areas times the 10 mm between their planes. Projected across the axis and
+    times the spacing along it they were cos^2(tilt) small (-6.8 %); wobbling
+    centres under the same tilted axis (``centred``: the axis through the end centres,
+    as the contour CSV reader's) moved them by +0.25 %."""
+    h, r, n = 10.0, 22.0, 64
+    heights = np.arange(7) * h
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    shift = (drift * np.arange(7) + np.random.default_rng(0).normal(0, 1.5, 7) if centred
+             else np.zeros(7))
+    pts = np.concatenate([np.column_stack([r * np.cos(t) + shift[k], r * np.sin(t),
+                                           np.full(n, z)]) for k, z in enumerate(heights)])
+    axis = (np.array([shift[-1] - shift[0], 0.0, heights[-1]]) if centred
+            else np.array([drift, 0.0, h]))
+    stack = ContourStack(pts, np.repeat(np.arange(7), n),
+                         AxisFrame(origin=[shift[0], 0, 0], axis=axis / np.linalg.norm(axis)),
+                         label="endo")
+    layout = slice_layout(stack)
+    polygon = 0.5 * n * r**2 * np.sin(2 * np.pi / n)
+    assert (layout["areas_mm2"].sum() * layout["spacing_mm"]
+            == pytest.approx(7 * h * polygon, rel=1e-9))
 
 
 def test_slabs_on_points_without_slices_are_refused():

@@ -18,7 +18,6 @@ import numpy as np
 
 from heartspline._typing import FloatArray
 from heartspline.analysis import measure
-from heartspline.analysis.baselines import polygon_area_mm2
 from heartspline.analysis.clinical import body_surface_area_m2, mass_index
 from heartspline.analysis.slabs import default_convention, slab_volume_ml
 from heartspline.analysis.wall import WALL_MIN_MM, radial_wall_thickness, thin_wall_fraction
@@ -63,35 +62,63 @@ MIN_LV_ROUNDNESS = 0.55
 
 
 # -- one surface -------------------------------------------------------------------------
-def _ordered_polygon(points: FloatArray) -> FloatArray:
-    """2-D points ordered by angle about their centroid."""
-    d = points - points.mean(axis=0)
-    return points[np.argsort(np.arctan2(d[:, 1], d[:, 0]))]
+def _vector_area(points: FloatArray, stack: ContourStack) -> FloatArray:
+    """Vector area of a slice's points ordered by angle about the stack's axis, mm^2 (3,).
+
+    Its norm is the contour's area in its own plane (planar 3-D shoelace), its direction
+    the plane's normal, on the axis' side.
+    """
+    d = stack.frame.to_local(points)[:, :2]
+    d = d - d.mean(axis=0)
+    p = points[np.argsort(np.arctan2(d[:, 1], d[:, 0]))]
+    p = p - p.mean(axis=0)
+    return np.asarray(0.5 * np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0))
+
+
+def _disc_factor(centres: FloatArray, heights: FloatArray, vectors: FloatArray) -> float:
+    """The slice planes' spacing along their normal over the slices' spacing along the axis.
+
+    A contour's disc is its in-plane area times the planes' spacing along their normal;
+    its area times this factor is that disc per mm of axis. 1 for contours across the
+    axis; ``cos(tilt)`` for sections tilted off an axis through their centres (a
+    sheared stack: their areas projected across the axis); ``1 / cos(tilt)`` for an
+    axis tilted through sections stacked along their normal.
+    """
+    order = np.argsort(heights)
+    normal = (vectors / np.linalg.norm(vectors, axis=1, keepdims=True)).sum(axis=0)
+    along_axis = float(np.median(np.diff(heights[order])))
+    along_normal = float(np.median(np.diff(centres[order] @ (normal / np.linalg.norm(normal)))))
+    if not along_axis > 0 or not along_normal > 0:
+        return 1.0                     # slices on one height: no spacing to compare
+    ratio = along_normal / along_axis
+    return 1.0 if abs(ratio - 1.0) < 1e-9 else ratio
 
 
 def slice_layout(stack: ContourStack | FloatArray) -> dict[str, Any] | None:
     """Heights, spacing and contour areas of a stack of slices (None for point sets).
 
     Heights and spacing are the stack's own, along its axis
-    (:meth:`ContourStack.slice_heights`, :meth:`ContourStack.slice_spacing`); areas are
-    the recorded contour areas, else each slice's points ordered by angle about their
-    centroid, by the shoelace formula, projected onto the plane perpendicular to the
-    axis. Projected, ``areas * spacing`` are the discs of the stack whatever the
-    contours' tilt to the axis (a stack of sections planned off the axis through their
-    centres is a sheared stack: its in-plane areas are the discs of the slice spacing
-    along the planes' normal, shorter than the axis' by the cosine of the tilt).
+    (:meth:`ContourStack.slice_heights`, :meth:`ContourStack.slice_spacing`). Areas are
+    the recorded contour areas, else each slice's points ordered by angle about the axis,
+    by the shoelace formula in their plane; either times the ratio of the planes'
+    spacing along their normal to the slices' spacing along the axis, so that
+    ``areas * spacing`` are the discs (in-plane area times the planes' spacing) whatever
+    the axis: for sections tilted off an axis through their centres (a stack planned
+    off the LV's axis, a contour CSV's axis) the ratio is the cosine of the tilt, and
+    the areas are the sections projected across the axis.
     """
     if not isinstance(stack, ContourStack) or stack.n_slices < 2:
         return None
     keep = np.bincount(stack.slice_index, minlength=stack.n_slices) >= 3
     heights = stack.slice_heights()[keep]
+    slices = [stack.slice_points(int(j)) for j in np.flatnonzero(keep)]
+    vectors = np.array([_vector_area(p, stack) for p in slices])
     areas = stack.meta.get("slice_areas_mm2")
     if areas is None or len(areas) != len(heights):
-        areas = [polygon_area_mm2(_ordered_polygon(
-                     stack.frame.to_local(stack.slice_points(int(j)))[:, :2]))
-                 for j in np.flatnonzero(keep)]
+        areas = np.linalg.norm(vectors, axis=1)
+    factor = _disc_factor(np.array([p.mean(axis=0) for p in slices]), heights, vectors)
     return {"heights_mm": heights, "spacing_mm": stack.slice_spacing(),
-            "areas_mm2": np.asarray(areas, dtype=float), "n_slices": len(heights)}
+            "areas_mm2": np.asarray(areas, dtype=float) * factor, "n_slices": len(heights)}
 
 
 def surface_metrics(model: ModelBase, data: ContourStack | FloatArray, convention: str
