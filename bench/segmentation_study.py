@@ -524,13 +524,16 @@ def _kinds_lines(rows: list[dict[str, Any]]) -> list[str]:
           "thinned to 4 mm costs under a point of EF more than the normal phantom (a first "
           "version of the sector, with a linear taper, gave -1.8 to -1.9 points at 3 and 4 "
           "mm, 2.5 mm over 60 degrees and 5 mm over 120, measured 2026-12-17): the rest of "
-          "the wall holds the endocardium. The same infarct in a dilated LV whose "
-          "whole wall is thin is the thin-wall case above, and is warned about. Before the "
-          "disc volumes took the slices' spacing along their normal, the tilted stack's "
-          "discs were 1 / cos(15 deg) = 3.5 % larger than the upright one's (Sunnybrook's "
-          "0.7 %, biv-me's 0.5 %); its EF is unchanged. At 25 degrees (4.7 mm per slice) "
-          "the segmentation is as good, but the model of the contours, about the slice "
-          "normal, is refused as not single-valued.", ""]
+          "the wall holds the endocardium. The same infarct, 3 mm thin, in the dilated LV "
+          "whose wall is 5-6 mm (the failing one above) costs 10.5 points of EF (29 % of "
+          "the ED rays pass a dark band, as in the thin-wall case above) and is warned "
+          "about. Before the disc volumes took the slices' spacing along their normal, the "
+          "tilted stack's discs were 1 / cos(15 deg) = 3.5 % larger than the upright one's "
+          "(Sunnybrook's 0.7 %, biv-me's 0.5 %); its EF is unchanged. At 25 degrees (4.7 mm "
+          "per slice) the segmentation is as good (discs within 0.2 % of the upright "
+          "stack's at ED and ES), but the model of the ES endocardium, about the slice "
+          "normal, is refused as not single-valued (ED's and the epicardia fit; measured "
+          "2026-12-17).", ""]
     return L
 
 
