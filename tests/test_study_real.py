@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from heartspline.cli import main
-from heartspline.errors import InputError
+from heartspline.errors import FitError, InputError
 from heartspline.geometry import ContourStack
 from heartspline.study import FitOptions, run_ef, run_fit
 from heartspline.study import run as study_run
@@ -140,6 +140,31 @@ def test_a_flat_cavity_is_warned_about_against_a_naive_principal_spread():
     assert roundness(flat.points) < MIN_LV_ROUNDNESS
     assert not [w for w in plausibility({}, {}, {"endo": tall}) if "flat" in w]
     assert [w for w in plausibility({}, {}, {"endo": flat}) if "surface is flat" in w]
+
+
+def _sheared_cavity(drift_mm: float) -> ContourStack:
+    """A half-spheroid cavity on 10 mm slices, each ring moved ``drift_mm`` sideways from
+    the one below, its axis the slice normal (as expert contours and the active surface
+    give them): a stack planned atan(drift / 10) off the LV's axis."""
+    t = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    z = 5.0 + 10.0 * np.arange(10)
+    r = 28.0 * np.sqrt(1 - ((z - 95.0) / 95.0) ** 2)
+    pts = np.concatenate([np.column_stack([rk * np.cos(t) + drift_mm * k, rk * np.sin(t),
+                                           np.full(48, zk)])
+                          for k, (rk, zk) in enumerate(zip(r, z, strict=True))])
+    return ContourStack(pts, np.repeat(np.arange(10), 48), label="endo")
+
+
+def test_a_stack_planned_far_off_the_long_axis_says_so_when_it_cannot_be_fitted():
+    from heartspline.study.metrics import off_axis_warnings
+
+    upright, tilted = _sheared_cavity(1.0), _sheared_cavity(4.7)   # 6 and 25 degrees
+    assert off_axis_warnings("endo", upright) == []
+    said = off_axis_warnings("endo", tilted)
+    assert len(said) == 1 and "42 mm" in said[0] and "25 degrees" in said[0]
+    study_run.fit_stacks({"endo": upright}, FitOptions())
+    with pytest.raises(FitError, match="planned off the ventricle's long axis"):
+        study_run.fit_stacks({"endo": tilted}, FitOptions())
 
 
 def test_a_label_cut_by_the_field_of_view_is_warned_about():

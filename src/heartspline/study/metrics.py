@@ -27,10 +27,11 @@ from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
 from heartspline.models import ModelBase
 
-__all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "MIN_LV_ROUNDNESS", "PLAUSIBLE",
-           "SURFACE_ML", "body_indices", "extent_consistency", "mass_consistency",
-           "plausibility", "roundness", "roundness_warnings", "slice_layout", "summary",
-           "surface_metrics", "unit_warnings", "voxel_volumes_ml"]
+__all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "MIN_LV_ROUNDNESS", "OFF_AXIS_DEG",
+           "PLAUSIBLE", "SURFACE_ML", "body_indices", "extent_consistency",
+           "mass_consistency", "off_axis_warnings", "plausibility", "roundness",
+           "roundness_warnings", "slice_layout", "summary", "surface_metrics",
+           "unit_warnings", "voxel_volumes_ml"]
 
 #: Ranges outside which a number is reported with a warning (adult and paediatric LVs).
 PLAUSIBLE = {"lv_mass_g": (30.0, 400.0), "edv_ml": (20.0, 600.0), "ef_percent": (5.0, 90.0)}
@@ -59,6 +60,10 @@ COARSE_SPACING_MM = 12.0
 #: expert contours, guide points, CT; ED and ES). Below this the cavity is flat: a
 #: slice spacing or pixel size lost from the header, or contours covering a part of it.
 MIN_LV_ROUNDNESS = 0.55
+#: Tilt of the line through a stack's slice centres from its axis beyond which a fit that
+#: fails says so (:func:`off_axis_warnings`): Sunnybrook's and biv-me's lie 6-7 degrees off
+#: the slice normal, the cine phantom fits up to 20 and is refused at 25.
+OFF_AXIS_DEG = 15.0
 
 
 # -- one surface -------------------------------------------------------------------------
@@ -533,6 +538,40 @@ def roundness_warnings(name: str, stack: Any) -> list[str]:
             "probably wrong (a header that lost it: NIfTI pixdim, DICOM PixelSpacing or "
             "ImagePositionPatient), or the contours cover a part of the ventricle; every "
             "volume scales with the spacing"]
+
+
+def off_axis_warnings(name: str, stack: Any) -> list[str]:
+    """Slices whose centres drift off the stack's axis until it leaves a contour.
+
+    A stack planned off the ventricle's long axis puts the axis along the slice normal
+    outside its small apical contours, where no closed model about that axis can wind.
+
+    Parameters
+    ----------
+    name : str
+        The surface, for the message.
+    stack : ContourStack or ndarray
+        Its contours (anything else gives no warning).
+
+    Returns
+    -------
+    list of str
+        Empty, or one warning.
+    """
+    if not isinstance(stack, ContourStack) or stack.n_slices < 3:
+        return []
+    centres = np.array([stack.frame.to_local(stack.slice_points(j)).mean(axis=0)
+                        for j in range(stack.n_slices)])
+    line = np.linalg.svd(centres - centres.mean(axis=0), full_matrices=False)[2][0]
+    tilt = float(np.degrees(np.arccos(min(1.0, abs(float(line[2]))))))
+    off = np.hypot(*(centres[:, :2] - centres[:, :2].mean(axis=0)).T)
+    if tilt < OFF_AXIS_DEG:
+        return []
+    return [f"the {name} slices' centres drift {2 * off.max():.0f} mm across the stack, on a "
+            f"line {tilt:.0f} degrees off its axis (the slice normal): the stack was planned "
+            "off the ventricle's long axis, and the apical contours lie off the axis that the "
+            "closed model winds around; re-plan the short-axis stack, or give contours whose "
+            "stack is upright"]
 
 
 def _coverage_warnings(name: str, stack: Any, surface: Mapping[str, Any]) -> list[str]:

@@ -91,6 +91,7 @@ def fit_stacks(stacks: Stacks, options: FitOptions, progress: Progress = quiet,
                 model = fit_points(stack, options.model, options.degree, net, **kw)
         except FitError as exc:  # a flattened stack (a lost spacing) folds: say so
             hint = M.roundness_warnings("endo", stacks["endo"]) if "endo" in stacks else []
+            hint += M.off_axis_warnings(name, stack)  # or one planned off the LV's axis
             if not hint:
                 raise
             raise type(exc)(f"{exc}; {hint[0]}") from exc
