@@ -183,6 +183,25 @@ def test_an_infarcted_ventricle_keeps_its_ef() -> None:
     assert ef == pytest.approx(ph.truth["ef_percent"], abs=3.0)
 
 
+def test_a_sheared_grid_keeps_its_disc_volumes(phantom, segmented) -> None:  # type: ignore[no-untyped-def]
+    """The tilted stack's images on a grid sheared to hold the LV upright (each slice's
+    pixels 2.7 mm across from the one before, as under a tilted CT gantry): the planes are
+    still 10 mm apart along their normal, though the slice step is 10.36 mm long. With
+    the step's direction taken for the planes' normal the discs were 4 % large."""
+    drifted = cine_lv_phantom(drift_mm=2.7).volume
+    affine = drifted.affine.copy()
+    affine[0, 2] = -2.7
+    sheared = Volume(drifted.data, affine, trigger_times_ms=drifted.trigger_times_ms,
+                     meta=drifted.meta)
+    assert sheared.spacing[0] == pytest.approx(np.hypot(10.0, 2.7))
+    assert abs(sheared.plane_normal @ [0.0, 0.0, 1.0]) == pytest.approx(1.0)
+    tilted = segment_cine(sheared).report["phases"]
+    straight = segmented.report["phases"]
+    for t in (0, phantom.truth["es_phase"]):
+        assert tilted[t]["volume_discs_ml"] == pytest.approx(straight[t]["volume_discs_ml"],
+                                                             rel=0.015)
+
+
 @pytest.mark.parametrize("kind", [
     {"a_ed_mm": 22.0, "a_es_mm": 12.0, "wall_mm": 28.0},     # hypertrophic: EF -2.5 points
     {"a_ed_mm": 26.0, "a_es_mm": 9.0, "wall_mm": 24.0},      # hyperdynamic: EF -1.6 points

@@ -98,6 +98,19 @@ class Volume:
         v = self.affine[:3, 2]
         return np.asarray(v / np.linalg.norm(v))
 
+    @property
+    def plane_normal(self) -> FloatArray:
+        """Unit normal of the slice planes, on the side of increasing slice index, (3,).
+
+        The cross product of the in-plane index steps: :attr:`slice_normal` unless the
+        grid is sheared (slices stepped off their normal, as under a tilted CT gantry),
+        where the slices lie ``|affine[:3, 2] @ plane_normal|`` mm apart, not
+        ``spacing[0]``.
+        """
+        n = np.cross(self.affine[:3, 0], self.affine[:3, 1])
+        n = n / np.linalg.norm(n)
+        return np.asarray(n if n @ self.affine[:3, 2] >= 0 else -n)
+
     def phase(self, t: int) -> Volume:
         """The 3-D volume of cine phase ``t`` (0-based)."""
         if self.data.ndim == 3:

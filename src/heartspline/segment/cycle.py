@@ -181,7 +181,7 @@ def _smoothed(image: Volume) -> Volume:
 def _axis_centres(volume: Volume, slices: np.ndarray, point: FloatArray,
                   direction: FloatArray) -> FloatArray:
     """Where the long axis crosses each slice plane, (K, 3) world mm."""
-    normal = volume.slice_normal
+    normal = volume.plane_normal
     out = []
     for k in slices:
         p0 = volume.index_to_world([float(k), 0.0, 0.0])
@@ -446,9 +446,10 @@ def segment_cine(cine: Volume, seed: ArrayLike | None = None,
     heights = (crossings - crossings[0]) @ np.asarray(loc.axis_direction)
     centres = _ray_centres(loc, slices, crossings)
     # The contours lie in the slice planes, so their discs are as thick as the planes are
-    # apart along their normal; the axis' steps are longer by 1 / cos of its tilt.
-    step = (abs(float(np.median(np.diff((crossings - crossings[0]) @ cine.slice_normal))))
-            if len(slices) > 1 else cine.spacing[0])
+    # apart along their normal; the axis' steps are longer by 1 / cos of its tilt (and a
+    # sheared grid's slice steps by 1 / cos of its shear).
+    step = (abs(float(np.median(np.diff((crossings - crossings[0]) @ cine.plane_normal))))
+            if len(slices) > 1 else abs(float(cine.affine[:3, 2] @ cine.plane_normal)))
     n_t = cine.n_phases
     ed = int(loc.ed_phase)
 
