@@ -120,10 +120,9 @@ class SunnybrookCase:
         """Return the contours of one phase and kind as a ContourStack.
 
         Slices are renumbered 0 .. m-1 from apex to base. The long axis is the slice
-        planes' normal (:attr:`~heartspline.imaging.volume.Volume.plane_normal`); its
-        sense (apex -> base) is taken from the contour areas, which grow towards the base
-        (``meta["axis_from"]`` says so), and the frame origin is the centroid of the
-        apical contour. ``meta["volume_slices"]`` gives the volume slice
+        normal; its sense (apex -> base) is taken from the contour areas, which grow
+        towards the base (``meta["axis_from"]`` says so), and the frame origin is the
+        centroid of the apical contour. ``meta["volume_slices"]`` gives the volume slice
         of each stack slice.
         """
         key = (phase, kind)
@@ -131,7 +130,7 @@ class SunnybrookCase:
             have = sorted(self.contours)
             raise ReaderError(f"no {kind} contours at phase {phase}; this case has {have}")
         entries = self.contours[key]
-        axis = self.volume.plane_normal
+        axis = self.volume.slice_normal
         if len(entries) > 1:
             areas = [_polygon_area(_in_plane(self.volume, p)) for _, p in entries]
             pos = [float(p.mean(axis=0) @ axis) for _, p in entries]
