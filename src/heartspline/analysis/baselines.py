@@ -55,6 +55,7 @@ __all__ = [
     "max_cross_section_area",
     "partial_volume_volume",
     "polygon_area_mm2",
+    "polygon_area_vector",
     "voxel_count_volume",
 ]
 
@@ -229,11 +230,28 @@ def polygon_area_mm2(polygon: ArrayLike) -> float:
                          f"shape {p.shape}")
     if not np.all(np.isfinite(p)):
         raise InputError("polygon vertices must be finite; found NaN or inf")
+    if p.shape[1] == 3:
+        return float(np.linalg.norm(polygon_area_vector(p)))
     p = p - p.mean(axis=0)  # centring keeps the sum of cross products well conditioned
     q = np.roll(p, -1, axis=0)
-    if p.shape[1] == 2:
-        return float(0.5 * abs(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1])))
-    return float(0.5 * np.linalg.norm(np.cross(p, q).sum(axis=0)))
+    return float(0.5 * abs(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1])))
+
+
+def polygon_area_vector(polygon: ArrayLike) -> FloatArray:
+    """Area vector ``0.5 * sum(p_i x p_i+1)`` of a closed 3-D polygon, mm^2, shape (3,).
+
+    For a planar polygon its norm is the area and its direction the plane's normal (by
+    the right-hand rule of the vertices' order); its component along a unit vector is
+    the area of the polygon's projection across that vector.
+
+    Parameters
+    ----------
+    polygon : array_like, shape (n, 3)
+        Vertices in order, mm, finite (not checked: see :func:`polygon_area_mm2`).
+    """
+    p = np.asarray(polygon, dtype=float)
+    p = p - p.mean(axis=0)  # centring keeps the sum of cross products well conditioned
+    return np.asarray(0.5 * np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0))
 
 
 def disc_summation_volume(areas_mm2: ArrayLike, slice_step_mm: float) -> float:
@@ -336,8 +354,7 @@ def discs_from_contours(polygons: Sequence[ArrayLike], slice_normal: ArrayLike, 
         if p.ndim != 2 or p.shape[1] != 3 or len(p) < 3:
             raise InputError(f"contour {i} must be an (n, 3) array of world mm with n >= 3; "
                              f"got shape {p.shape}")
-        c = p - p.mean(axis=0)
-        areas[i] = 0.5 * abs(float(np.cross(c, np.roll(c, -1, axis=0)).sum(axis=0) @ n))
+        areas[i] = abs(float(polygon_area_vector(p) @ n))
         positions[i] = float(p.mean(axis=0) @ n)
     order = np.argsort(positions)
     positions, areas = positions[order], areas[order]

@@ -18,6 +18,7 @@ import numpy as np
 
 from heartspline._typing import FloatArray
 from heartspline.analysis import measure
+from heartspline.analysis.baselines import polygon_area_vector
 from heartspline.analysis.clinical import body_surface_area_m2, mass_index
 from heartspline.analysis.slabs import default_convention, slab_volume_ml
 from heartspline.analysis.wall import WALL_MIN_MM, radial_wall_thickness, thin_wall_fraction
@@ -25,6 +26,7 @@ from heartspline.errors import HeartsplineError, InputError
 from heartspline.fitting import residual_summary
 from heartspline.fitting.residuals import closest_points
 from heartspline.geometry import ContourStack
+from heartspline.geometry.frames import principal_axis
 from heartspline.models import ModelBase
 
 __all__ = ["COARSE_SPACING_MM", "MASS_AGREEMENT", "MIN_LV_ROUNDNESS", "OFF_AXIS_DEG",
@@ -70,14 +72,12 @@ OFF_AXIS_DEG = 15.0
 def _vector_area(points: FloatArray, stack: ContourStack) -> FloatArray:
     """Vector area of a slice's points ordered by angle about the stack's axis, mm^2 (3,).
 
-    Its norm is the contour's area in its own plane (planar 3-D shoelace), its direction
-    the plane's normal, on the axis' side.
+    Its norm is the contour's area in its own plane (:func:`polygon_area_vector`), its
+    direction the plane's normal, on the axis' side.
     """
     d = stack.frame.to_local(points)[:, :2]
     d = d - d.mean(axis=0)
-    p = points[np.argsort(np.arctan2(d[:, 1], d[:, 0]))]
-    p = p - p.mean(axis=0)
-    return np.asarray(0.5 * np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0))
+    return polygon_area_vector(points[np.argsort(np.arctan2(d[:, 1], d[:, 0]))])
 
 
 def _disc_factor(centres: FloatArray, heights: FloatArray, vectors: FloatArray) -> float:
@@ -562,7 +562,7 @@ def off_axis_warnings(name: str, stack: Any) -> list[str]:
         return []
     centres = np.array([stack.frame.to_local(stack.slice_points(j)).mean(axis=0)
                         for j in range(stack.n_slices)])
-    line = np.linalg.svd(centres - centres.mean(axis=0), full_matrices=False)[2][0]
+    line = principal_axis(centres)[1]
     tilt = float(np.degrees(np.arccos(min(1.0, abs(float(line[2]))))))
     off = np.hypot(*(centres[:, :2] - centres[:, :2].mean(axis=0)).T)
     if tilt < OFF_AXIS_DEG:
